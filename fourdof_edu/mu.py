@@ -152,6 +152,12 @@ _G_CAP = 1e8
 # the previous frequency's scales) must be below _START_COND, to leave room.
 _COND_CAP = 1e7
 _START_COND = 1e5
+# A warm start extrapolated along a grid moves each log D-scale by at most
+# this much from the previous frequency's (a factor e^3 = 20): the optimal
+# scales of neighbouring grid points differ far less, and an unbounded
+# extrapolation of a jump (a D-scale that goes to 0 or infinity at one
+# frequency) overflows within a few frequencies.
+_EXTRAP_MAX = 3.0
 
 
 @dataclass(frozen=True)
@@ -603,6 +609,9 @@ def _eig_desc(H):
     """Eigenvalues (descending) and eigenvectors of a Hermitian matrix,
     from its upper triangle. LAPACK zheevd is called directly: numpy's
     wrapper costs as much as the decomposition of a small matrix."""
+    if not np.all(np.isfinite(H)):
+        # (LAPACK would print "illegal value" noise and return garbage)
+        raise np.linalg.LinAlgError("the matrix of the bound is not finite")
     lam, X, info = scipy.linalg.lapack.zheevd(H)
     if info != 0:
         lam, X = np.linalg.eigh(H, UPLO="U")
@@ -965,6 +974,25 @@ def _scales_for(st):
     return _DiagonalScales(st) if st.diagonal else _GeneralScales(st)
 
 
+def _try_evaluate(sc, Mp, state):
+    """``sc.evaluate(Mp, state)``, or None where the scales or the bound are
+    not finite or the eigensolver fails (a step or a start too far out:
+    ``exp`` overflows and the matrix of (*) holds inf or NaN). A caller
+    treats None as a rejected step or a discarded start, never as a bound."""
+    if not all(x is None or np.all(np.isfinite(x)) for x in state):
+        return None
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            out = sc.evaluate(Mp, state)
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        return None
+    Mt, lam, X = out
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(Mt))
+            and np.all(np.isfinite(X))):
+        return None
+    return out
+
+
 def _upper_one(Mp, st, starts, sc=None, gcap=None):
     """Minimise the upper bound (*) for one padded matrix.
 
@@ -981,7 +1009,10 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
 
     best = None
     for state in starts:
-        Mt, lam, X = sc.evaluate(Mp, state)
+        ev = _try_evaluate(sc, Mp, state)
+        if ev is None:
+            continue                   # a start that overflows: not a start
+        Mt, lam, X = ev
         # a start close to the limit leaves no room to move (see _COND_CAP)
         close = st.pg and sc.size(Mt, state) > _START_COND * abs(lam[0])
         if (best is None or lam[0] < best[0][0]) and not close:
@@ -1059,8 +1090,9 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
             dgdmu = -(dY * (wq * (lq - lbar))).sum(axis=1) / mu ** 2
             step = (mu - mun) * (V @ ((V.T @ dgdmu) / evp))
             new = sc.move(state, step, P)
-            trial = sc.evaluate(Mp, new)
-            if (_smoothed(trial[1], mun)[0] < _smoothed(lam, mun)[0]
+            trial = _try_evaluate(sc, Mp, new)
+            if (trial is not None
+                    and _smoothed(trial[1], mun)[0] < _smoothed(lam, mun)[0]
                     and not unreliable(trial[0], trial[1], new)):
                 state, (Mt, lam, X) = new, trial
             mu, at_mu = mun, 0
@@ -1089,8 +1121,8 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
                 # level of data that is real up to rounding (see _G_CAP)
                 radius = 0.25 * np.linalg.norm(metric * d)
                 continue
-            trial = sc.evaluate(Mp, new)
-            if unreliable(trial[0], trial[1], new):
+            trial = _try_evaluate(sc, Mp, new)
+            if trial is None or unreliable(trial[0], trial[1], new):
                 radius = 0.25 * np.linalg.norm(metric * d)
                 continue
             f1, w1 = _smoothed(trial[1], mu)
@@ -1114,8 +1146,8 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
             new2 = sc.move(state, d2, P)
             if not pred2 > 0 or (st.pg and sc.g_unscaled(new2) > gcap):
                 break
-            trial2 = sc.evaluate(Mp, new2)
-            if unreliable(trial2[0], trial2[1], new2):
+            trial2 = _try_evaluate(sc, Mp, new2)
+            if trial2 is None or unreliable(trial2[0], trial2[1], new2):
                 break
             f2, w2 = _smoothed(trial2[1], mu)
             ratio2 = (f0 - f2) / pred2
@@ -1844,15 +1876,18 @@ def _upper_bounds(stack, st):
         if n >= 1:
             starts.append(states[-1])
         if st.diagonal and n >= 2:
-            # D and G change smoothly along a grid: extrapolate log D and G
-            # from the last two (linear) and three (quadratic) matrices
-            for c in ([2.0, -1.0], [3.0, -3.0, 1.0])[:min(n, 3) - 1]:
-                last = states[:-len(c) - 1:-1]
-                logs = sum(ci * np.log(h[0]) for ci, h in zip(c, last))
-                gs = None if st.pg == 0 else sum(ci * h[1] for ci, h in zip(c, last))
-                starts.append((np.exp(logs), gs))
-        state, iterations[n] = _upper_one(Mp[n], st, starts, sc, gcaps[n])
-        states.append(state)
+            starts.extend(_extrapolated(states, st))
+        try:
+            state, iterations[n] = _upper_one(Mp[n], st, starts, sc, gcaps[n])
+            ok = _try_evaluate(sc, Mp[n], state) is not None
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            ok = False
+        if not ok:
+            # a batch must not fail where its matrices succeed alone: start
+            # again cold, from exactly the starts of a single matrix
+            state, iterations[n] = _upper_one(Mp[n], st, _cold_starts(Mp[n], st, sc),
+                                              sc, gcaps[n])
+        states.append(_normalised(state, sc, st))
     Dps, Dpis, Gts = _final_scales(states, sc, st)
     # start vectors for the lower bound: the top eigenvector x of (*)
     # mapped back through D (b = D^-1 x, w = D^H x)
@@ -1880,6 +1915,58 @@ def _upper_bounds(stack, st):
     else:
         upper = np.linalg.norm(Mt, ord=2, axis=(1, 2))
     return _UpperResult(upper, dl, dr, g, (seeds_b, seeds_w), iterations)
+
+
+def _normalised(state, sc, st):
+    """The same scales with the reference block's D at 1.
+
+    ``D M D^-1`` and the G-scales seen through D (``Gt``) do not change when
+    D is multiplied by a constant, so the bound does not either; but the
+    optimiser moves the overall factor freely (its reference block changes),
+    and along a grid that drift would be extrapolated with the scales until
+    ``exp`` overflows. Normalising every frequency's scales removes it.
+    """
+    if st.diagonal:
+        e, g = state
+        return e / e[st.starts[st.norm_block]], g
+    E, Einv, Gt = state
+    c = st.block_scales(E)[st.norm_block]
+    return E / c, Einv * c, Gt
+
+
+def _extrapolated(states, st):
+    """Warm starts from the (normalised) scales of the last two and three
+    matrices of a grid: linear and quadratic extrapolation of log D and G,
+    each guarded (finite, and no farther than ``_EXTRAP_MAX`` in log D and
+    in G relative to its size from the last matrix's scales)."""
+    n = len(states)
+    out = []
+    e0, g0 = states[-1]
+    for c in ([2.0, -1.0], [3.0, -3.0, 1.0])[:min(n, 3) - 1]:
+        last = states[:-len(c) - 1:-1]
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            logs = sum(ci * np.log(h[0]) for ci, h in zip(c, last))
+            step = np.clip(logs - np.log(e0), -_EXTRAP_MAX, _EXTRAP_MAX)
+            e = e0 * np.exp(step)
+            gs = None
+            if st.pg:
+                gs = sum(ci * h[1] for ci, h in zip(c, last))
+                room = _EXTRAP_MAX * max(np.abs(g0).max(), _TINY)
+                gs = g0 + np.clip(gs - g0, -room, room)
+        if np.all(np.isfinite(e)) and np.all(e > 0) and (
+                gs is None or np.all(np.isfinite(gs))):
+            out.append((e, gs))
+    return out
+
+
+def _cold_starts(Mp1, st, sc):
+    """The starts of a single matrix (no warm start): balanced scales and
+    Osborne's iteration."""
+    balanced, first = _balanced_starts(Mp1[None], st)
+    starts = [sc.from_diagonal(balanced[0])]
+    if first is not None:
+        starts.append(sc.from_diagonal(first[0]))
+    return starts
 
 
 def _final_scales(states, sc, st):
