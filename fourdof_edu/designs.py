@@ -31,8 +31,9 @@ from fourdof_edu.lti import daug, nd2sys, zp2sys
 __all__ = ["names", "load_spec", "build", "Design", "DesignResult",
            "DESIGN_DIR"]
 
+from fourdof_edu._data import data_path as _data_path  # noqa: E402
 #: Where the design files live: ``data/designs`` at the repository root.
-DESIGN_DIR = Path(__file__).resolve().parent.parent / "data" / "designs"
+DESIGN_DIR = _data_path("designs")
 
 
 def _design_dir() -> Path:

@@ -62,9 +62,10 @@ def tyler_morari() -> control.StateSpace:
 # The rotary inverted pendulum of chapter 6
 # ---------------------------------------------------------------------------
 
+from ._data import data_path as _data_path  # noqa: E402
 #: The default parameters: ``data/pendulum.json`` at the repository root,
 #: next to the package (the package is installed editable, ``pip install -e .``).
-_DATA_FILE = pathlib.Path(__file__).resolve().parents[1] / "data" / "pendulum.json"
+_DATA_FILE = _data_path("pendulum.json")
 _SCHEMA = "fourdof_edu.pendulum/1"
 
 # name -> (unit, what it is); the order is the order of the dataclass fields.

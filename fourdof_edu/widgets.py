@@ -709,124 +709,156 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-try:
-    import ipywidgets as _ipw
-    _Base = _ipw.VBox
-except ImportError:            # pragma: no cover - ipywidgets is a dependency
-    _ipw, _Base = None, object
+def _ipywidgets():
+    """ipywidgets, imported when a widget is first built (not with the library).
 
-
-class WeightExplorer(_Base):
-    """The widget of :func:`weight_explorer` (an ``ipywidgets.VBox``).
-
-    Attributes
-    ----------
-    design_name : str
-    sliders : dict of str -> ipywidgets.FloatLogSlider
-        One per parameter of :func:`parameters`.
-    hinf_button, dk_button : ipywidgets.Button
-    progress : ipywidgets.IntProgress
-        The stages of the running redesign.
-    status : ipywidgets.HTML
-        What was done last and how long it took, or why it failed.
-    output : ipywidgets.Output
-        The figure and the table of numbers.
-    dk_log : ipywidgets.Output
-        Where the DK-iteration shows its progress bar.
-    last : ExploreResult
-        The last successful redesign.
+    The library is used without the course's packages (graders, scripts,
+    the command line): ``import fourdof_edu`` must not need them.
     """
+    try:
+        import ipywidgets
+    except ImportError as err:
+        raise ImportError(
+            "weight_explorer needs ipywidgets, which the library alone does not "
+            "install: pip install 'fourdof_edu[course]' (or pip install "
+            f"ipywidgets). The import failed with: {err}") from err
+    return ipywidgets
 
-    def __init__(self, name: str):
-        self.design_name = name
-        params = parameters(name)
-        self.sliders = {}
-        for p in params.values():
-            lo, hi = math.log10(p.low), math.log10(p.high)
-            s = _ipw.FloatLogSlider(
-                value=p.default, base=10, min=lo, max=hi,
-                step=1.0 / _STEPS_PER_DECADE, description=p.name,
-                continuous_update=False, readout_format=".3g",
-                tooltip=p.description,
-                style={"description_width": "7em"})
-            s.observe(self._on_slider, names="value")
-            self.sliders[p.name] = s
-        self.hinf_button = _ipw.Button(description="H-infinity redesign",
-                                       button_style="primary")
-        self.dk_button = _ipw.Button(description="DK redesign")
-        self.hinf_button.on_click(lambda _b: self.redesign("hinf"))
-        self.dk_button.on_click(lambda _b: self.redesign("dk"))
-        self.progress = _ipw.IntProgress(value=0, min=0, max=4,
-                                         description="")
-        self.status = _ipw.HTML()
-        self.output = _ipw.Output()
-        self.dk_log = _ipw.Output()
-        self.last = None
-        grid = _ipw.GridBox(list(self.sliders.values()),
-                            layout=_ipw.Layout(
-                                grid_template_columns="repeat(3, 33%)"))
-        buttons = _ipw.HBox([self.hinf_button, self.dk_button, self.progress,
-                             self.status])
-        super().__init__([grid, buttons, self.dk_log, self.output])
-        self.redesign("hinf")
 
-    def values(self) -> dict:
-        """The sliders' values, by parameter name."""
-        return {k: s.value for k, s in self.sliders.items()}
+_WIDGET_CLASS = None
 
-    def _clear_dk_log(self):
-        """Remove the previous DK progress bar."""
-        self.dk_log.outputs = ()
-        try:
-            from IPython import get_ipython
-            in_kernel = getattr(get_ipython(), "kernel", None) is not None
-        except ImportError:             # pragma: no cover
-            in_kernel = False
-        if in_kernel:
-            # the front end holds what was displayed into the widget
-            self.dk_log.clear_output()
 
-    def _on_slider(self, _change):
-        self.redesign("hinf")
+def _widget_class():
+    """Define :class:`WeightExplorer` (an ``ipywidgets.VBox``) on first use."""
+    global _WIDGET_CLASS
+    if _WIDGET_CLASS is not None:
+        return _WIDGET_CLASS
+    _ipw = _ipywidgets()
 
-    def _stage(self, done, total, text):
-        self.progress.max, self.progress.value = total, done
-        self.status.value = text
+    class WeightExplorer(_ipw.VBox):
+        """The widget of :func:`weight_explorer` (an ``ipywidgets.VBox``).
 
-    def redesign(self, method: str = "hinf"):
-        """Redesign with the sliders' weights and redraw (what the buttons do).
-
-        Returns the :class:`ExploreResult`, or None when the redesign failed
-        (the reason is shown in :attr:`status`, the last figure stays).
+        Attributes
+        ----------
+        design_name : str
+        sliders : dict of str -> ipywidgets.FloatLogSlider
+            One per parameter of :func:`parameters`.
+        hinf_button, dk_button : ipywidgets.Button
+        progress : ipywidgets.IntProgress
+            The stages of the running redesign.
+        status : ipywidgets.HTML
+            What was done last and how long it took, or why it failed.
+        output : ipywidgets.Output
+            The figure and the table of numbers.
+        dk_log : ipywidgets.Output
+            Where the DK-iteration shows its progress bar.
+        last : ExploreResult
+            The last successful redesign.
         """
-        from fourdof_edu.hinf import SynthesisError
-        t0 = time.perf_counter()
-        self._clear_dk_log()
-        try:
-            with self.dk_log:              # a kernel shows the DK bar here
-                res = explore(self.design_name, method=method,
-                              progress=method == "dk", on_stage=self._stage,
-                              **self.values())
-        except (ValueError, SynthesisError) as err:
-            # a weight choice the synthesis cannot meet: say so, keep the
-            # last figure; anything else is a bug and propagates
-            self.status.value = f"<b>redesign failed</b>: {err}"
-            return None
-        png = base64.b64encode(_png(res.figure)).decode("ascii")
-        import matplotlib.pyplot as plt
-        plt.close(res.figure)     # shown as an image: nothing left to display
-        # setting the outputs directly works with and without a kernel
-        self.output.outputs = (
-            {"output_type": "display_data", "metadata": {},
-             "data": {"image/png": png, "text/plain": "<explore figure>"}},
-            {"output_type": "display_data", "metadata": {},
-             "data": {"text/html": numbers_table(res.numbers),
-                      "text/plain": str(res.numbers)}},
-        )
-        self.status.value = (f"{'H-infinity' if method == 'hinf' else 'DK'} "
-                             f"redesign: {time.perf_counter() - t0:.2f} s")
-        self.last = res
-        return res
+
+        def __init__(self, name: str):
+            self.design_name = name
+            params = parameters(name)
+            self.sliders = {}
+            for p in params.values():
+                lo, hi = math.log10(p.low), math.log10(p.high)
+                s = _ipw.FloatLogSlider(
+                    value=p.default, base=10, min=lo, max=hi,
+                    step=1.0 / _STEPS_PER_DECADE, description=p.name,
+                    continuous_update=False, readout_format=".3g",
+                    tooltip=p.description,
+                    style={"description_width": "7em"})
+                s.observe(self._on_slider, names="value")
+                self.sliders[p.name] = s
+            self.hinf_button = _ipw.Button(description="H-infinity redesign",
+                                           button_style="primary")
+            self.dk_button = _ipw.Button(description="DK redesign")
+            self.hinf_button.on_click(lambda _b: self.redesign("hinf"))
+            self.dk_button.on_click(lambda _b: self.redesign("dk"))
+            self.progress = _ipw.IntProgress(value=0, min=0, max=4,
+                                             description="")
+            self.status = _ipw.HTML()
+            self.output = _ipw.Output()
+            self.dk_log = _ipw.Output()
+            self.last = None
+            grid = _ipw.GridBox(list(self.sliders.values()),
+                                layout=_ipw.Layout(
+                                    grid_template_columns="repeat(3, 33%)"))
+            buttons = _ipw.HBox([self.hinf_button, self.dk_button, self.progress,
+                                 self.status])
+            super().__init__([grid, buttons, self.dk_log, self.output])
+            self.redesign("hinf")
+
+        def values(self) -> dict:
+            """The sliders' values, by parameter name."""
+            return {k: s.value for k, s in self.sliders.items()}
+
+        def _clear_dk_log(self):
+            """Remove the previous DK progress bar."""
+            self.dk_log.outputs = ()
+            try:
+                from IPython import get_ipython
+                in_kernel = getattr(get_ipython(), "kernel", None) is not None
+            except ImportError:             # pragma: no cover
+                in_kernel = False
+            if in_kernel:
+                # the front end holds what was displayed into the widget
+                self.dk_log.clear_output()
+
+        def _on_slider(self, _change):
+            self.redesign("hinf")
+
+        def _stage(self, done, total, text):
+            self.progress.max, self.progress.value = total, done
+            self.status.value = text
+
+        def redesign(self, method: str = "hinf"):
+            """Redesign with the sliders' weights and redraw (what the buttons do).
+
+            Returns the :class:`ExploreResult`, or None when the redesign failed
+            (the reason is shown in :attr:`status`, the last figure stays).
+            """
+            from fourdof_edu.hinf import SynthesisError
+            t0 = time.perf_counter()
+            self._clear_dk_log()
+            try:
+                with self.dk_log:              # a kernel shows the DK bar here
+                    res = explore(self.design_name, method=method,
+                                  progress=method == "dk", on_stage=self._stage,
+                                  **self.values())
+            except (ValueError, SynthesisError) as err:
+                # a weight choice the synthesis cannot meet: say so, keep the
+                # last figure; anything else is a bug and propagates
+                self.status.value = f"<b>redesign failed</b>: {err}"
+                return None
+            png = base64.b64encode(_png(res.figure)).decode("ascii")
+            import matplotlib.pyplot as plt
+            plt.close(res.figure)     # shown as an image: nothing left to display
+            # setting the outputs directly works with and without a kernel
+            self.output.outputs = (
+                {"output_type": "display_data", "metadata": {},
+                 "data": {"image/png": png, "text/plain": "<explore figure>"}},
+                {"output_type": "display_data", "metadata": {},
+                 "data": {"text/html": numbers_table(res.numbers),
+                          "text/plain": str(res.numbers)}},
+            )
+            self.status.value = (f"{'H-infinity' if method == 'hinf' else 'DK'} "
+                                 f"redesign: {time.perf_counter() - t0:.2f} s")
+            self.last = res
+            return res
+
+    WeightExplorer.__module__ = __name__
+    WeightExplorer.__qualname__ = "WeightExplorer"
+    _WIDGET_CLASS = WeightExplorer
+    return WeightExplorer
+
+
+def __getattr__(name):
+    # WeightExplorer is defined when first asked for, so that importing this
+    # module does not import ipywidgets
+    if name == "WeightExplorer":
+        return _widget_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def weight_explorer(name: str) -> "WeightExplorer":
@@ -855,6 +887,4 @@ def weight_explorer(name: str) -> "WeightExplorer":
     >>> w.last.numbers['reference_alarms'], sorted(w.sliders)[:2]
     (0, ['Wa_gain', 'Wa_shift'])
     """
-    if _ipw is None:                 # pragma: no cover
-        raise ImportError("weight_explorer needs ipywidgets: pip install ipywidgets")
-    return WeightExplorer(name)
+    return _widget_class()(name)
