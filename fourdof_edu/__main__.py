@@ -1,4 +1,7 @@
-"""Command line: ``python -m fourdof_edu reproduce NAME [NAME ...] --out DIR``.
+"""Command line: ``fourdof-edu reproduce NAME [NAME ...] --out DIR``.
+
+Also ``python -m fourdof_edu ...``. ``fourdof-edu list`` lists the designs,
+``fourdof-edu --version`` prints the version.
 
 For each design it synthesises the controller (DK-iteration with the
 design's settings), simulates the thesis scenario and writes ``DIR/NAME/``:
@@ -8,84 +11,180 @@ design's settings), simulates the thesis scenario and writes ``DIR/NAME/``:
     and fault of Figure 23, outputs on top and alarms below);
 ``summary.json``
     gamma, mu peak, controller order, the DK history and the alarm metrics;
+    a ``units`` block (the unit of every quantity and of every CSV column)
+    and a ``provenance`` block (package and dependency versions, the date
+    in UTC and the command);
 ``simulation.csv``
-    columns ``t``, then ``r1..``, ``f1..``, ``y1..``, ``u1..``, ``a1..``;
+    columns ``t_s``, then ``r1..``, ``f1..``, ``y1..``, ``u1..``, ``a1..``
+    with their unit as a suffix (``y1_rad``, ``u1_m_per_s2``; none for a
+    dimensionless signal);
 ``simulation_reduced.csv``, ``simulation_sampled.csv``, ``implementation.png``
     the same scenario with the reduced controller, and with the reduced
     controller sampled (zero-order hold) under seeded measurement noise
     (:mod:`fourdof_edu.implementation`; its numbers are in
     ``summary.json["implementation"]``).
 
-A folder that already holds files is never overwritten without ``--force``.
+Channels, alarms and faults are numbered from 1 in every output (the
+figures, the messages, the CSV columns and ``summary.json``). Numbers in
+``summary.json`` are rounded to 8 significant digits.
+
+Every argument, every design file and the output folder are checked before
+any computation: a problem is one line ``error: ...`` on stderr and exit
+status 2. A folder that already holds files is never overwritten without
+``--force``.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
+import importlib.metadata
 import json
+import math
+import platform
+import shlex
 import sys
+import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+import fourdof_edu
+from fourdof_edu import designs
+from fourdof_edu.implementation import implement
+
+#: Significant digits of the numbers in summary.json: enough for every
+#: quantity reported, and no binary noise such as 115.60000000000001.
+DIGITS = 8
+
+#: The distributions whose versions summary.json records.
+DEPENDENCIES = ("numpy", "scipy", "control", "matplotlib")
+
+
+class UsageError(Exception):
+    """A bad argument, design file or output folder, found before any work."""
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.{DIGITS}g}") if x != 0 else 0.0
+
 
 def _jsonable(x):
+    """``x`` with numpy types made plain and floats rounded to :data:`DIGITS`."""
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
         return _jsonable(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
     if isinstance(x, (np.floating, float)):
         x = float(x)
-        return x if np.isfinite(x) else str(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
+        return _round(x) if math.isfinite(x) else str(x)
     return x
 
 
-def evaluate(design, result, scenario=None) -> dict:
-    """Simulate a designed controller and compute its alarm metrics.
+def _count_from_one(metrics: dict) -> dict:
+    """An ``AlarmMetrics.as_dict()`` with alarms, faults and channels from 1.
 
-    Parameters
-    ----------
-    design : fourdof_edu.designs.Design
-    result : fourdof_edu.designs.DesignResult
-    scenario : fourdof_edu.simulate.Scenario, optional
-
-    Returns
-    -------
-    dict
-        ``sim`` (SimResult), ``threshold``, ``metrics`` (AlarmMetrics) and
-        ``ideal`` (the ideal alarm for the scenario's faults).
+    The library indexes from 0 (Python); the files count from 1 like the
+    CSV columns (``a1``, ``f1``) and the figures.
     """
-    from fourdof_edu.diagnosis import alarm_metrics
-    sc = design.scenario() if scenario is None else scenario
-    sim = design.simulate(result, sc)
-    threshold = design.threshold(sim)
-    metrics = alarm_metrics(sim, threshold, alarm_for=design.alarm_for(sc))
-    return {"sim": sim, "threshold": threshold, "metrics": metrics,
-            "ideal": design.ideal_alarm(sim.t, sim.f)}
+    def fix(x):
+        if isinstance(x, dict):
+            out = {}
+            for k, v in x.items():
+                if k in ("channel", "fault") and isinstance(v, (int, np.integer)) \
+                        and not isinstance(v, bool):
+                    out[k] = int(v) + 1
+                elif k == "fault_locations" and v is not None:
+                    out[k] = [[loc[0], int(loc[1]) + 1] for loc in v]
+                else:
+                    out[k] = fix(v)
+            return out
+        if isinstance(x, list):
+            return [fix(v) for v in x]
+        return x
+    return fix(metrics)
 
 
-def summary(design, result, evaluation, seconds=None) -> dict:
-    """The JSON summary of one reproduced design."""
+def evaluate(design, result, scenario=None):
+    """Former home of :meth:`fourdof_edu.designs.Design.evaluate`; use that.
+
+    Kept so that code written against it keeps working; returns the same
+    :class:`fourdof_edu.designs.Evaluation`.
+    """
+    return design.evaluate(result, scenario)
+
+
+def provenance(command: str | None = None) -> dict:
+    """Package and dependency versions, the date (UTC) and the command."""
+    deps = {}
+    for dist in DEPENDENCIES:
+        try:
+            deps[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            deps[dist] = None
+    return {"package": "fourdof_edu", "version": fourdof_edu.__version__,
+            "python": platform.python_version(), "dependencies": deps,
+            "date": datetime.datetime.now(datetime.timezone.utc)
+                    .isoformat(timespec="seconds"),
+            "command": command}
+
+
+def csv_columns(design, sim) -> tuple[list[str], dict]:
+    """The CSV header of a run of ``design`` and the unit of each column."""
+    units = design.units(sim.scenario)
+    header, _ = sim.as_table(units)
+    flat = [units["t"]] + [u for k in ("r", "f", "y", "u", "a") for u in units[k]]
+    return header, dict(zip(header, flat))
+
+
+def _units(design, sim) -> dict:
+    _, columns = csv_columns(design, sim)
+    alarm = sorted(set(design.units(sim.scenario)["a"])) or ["1"]
+    alarm = alarm[0] if len(alarm) == 1 else "the unit of each alarm (see the CSV columns)"
+    y = sorted(set(design.units(sim.scenario)["y"]))
+    return {
+        "gamma": "1", "mu_peak": "1", "mu_lower_peak": "1",
+        "mu_peak_frequency": "rad/s",
+        "threshold": alarm,
+        "alarm_metrics": {"detection_delay": "s", "start": "s", "stop": "s",
+                          "window": "s", "peak": alarm, "threshold": alarm},
+        "dk.history": {"gamma": "1", "mu_peak": "1", "mu_peak_frequency": "rad/s",
+                       "seconds": "s"},
+        "implementation": {"sampling_period": "s", "bandwidth": "rad/s",
+                           "sampled_threshold": alarm,
+                           "noise.std": y[0] if len(y) == 1 else "the unit of each output",
+                           "noise.bandwidth": "rad/s"},
+        "run_time": "s",
+        "simulation.csv": columns,
+        "numbering": "alarms, faults and channels count from 1, as in the CSV "
+                     "columns (a1 is the first alarm, f1 the first fault)",
+    }
+
+
+def summary(design, result, evaluation, seconds=None, *, command=None) -> dict:
+    """The JSON summary of one reproduced design (plain types, rounded)."""
     mu = result.mu
-    k = int(np.argmax(mu.upper))
     out = {
         "name": design.name, "title": design.title, "thesis": design.thesis,
         "method": result.method,
         "gamma": result.gamma,
         "mu_peak": result.mu_peak,
-        "mu_peak_frequency": float(mu.omega[k]),
+        "mu_peak_frequency": result.mu_peak_frequency,
         "mu_lower_peak": float(np.max(mu.lower)),
         "controller_order": result.controller_order,
         "controller_order_with_alarm_filter": int(result.K.K.nstates),
-        "threshold": evaluation["threshold"],
-        "alarm_metrics": evaluation["metrics"].as_dict(),
+        "threshold": evaluation.threshold,
+        "alarm_metrics": _count_from_one(evaluation.metrics.as_dict()),
         "thesis_values": design.spec.get("thesis_values", {}),
+        "units": _units(design, evaluation.sim),
+        "provenance": provenance(command),
     }
     if result.dk is not None:
         out["dk"] = {
@@ -99,15 +198,15 @@ def summary(design, result, evaluation, seconds=None) -> dict:
                          "seconds": h.seconds} for h in result.dk.history],
         }
     if seconds is not None:
-        out["seconds"] = seconds
+        out["run_time"] = seconds
     return _jsonable(out)
 
 
-def write_figures(design, result, evaluation, folder: Path):
+def write_figures(design, result, evaluation, folder: Path) -> list[str]:
     """Write the four thesis-style figures of a design into ``folder``."""
     import matplotlib.pyplot as plt
     from fourdof_edu import plotting
-    sim = evaluation["sim"]
+    sim = evaluation.sim
     figs = {
         "weights.png": plotting.plot_weights(
             {k: W for k, W in design.siso_weights().items() if W.nstates > 0}),
@@ -116,13 +215,13 @@ def write_figures(design, result, evaluation, folder: Path):
         "simulation.png": plotting.plot_simulation(
             sim, output_scale=design.spec.get("output_scale"),
             output_labels=design.spec.get("output_labels"),
-            threshold=evaluation["threshold"]),
+            threshold=evaluation.threshold),
     }
     for fname, fig in figs.items():
         fig.suptitle(f"{design.name}: {design.title}", fontsize=9)
         fig.savefig(folder / fname, dpi=110)
         plt.close(fig)
-    return sorted(figs)
+    return list(figs)
 
 
 def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
@@ -130,7 +229,7 @@ def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
     import matplotlib.pyplot as plt
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
     scale = np.asarray(design.spec.get("output_scale") or [1] * design.n_y, float)
-    runs = (("full", evaluation["sim"], "-"),
+    runs = (("full", evaluation.sim, "-"),
             (f"reduced ({impl.reduced.order} states)", impl.reduced.sim, "--"),
             (f"sampled, Ts = {impl.Ts:.3g} s, noise", impl.sim_sampled, ":"))
     for label, sim, ls in runs:
@@ -150,93 +249,217 @@ def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
     return "implementation.png"
 
 
-def reproduce(name: str, out: Path, *, force=False, log=print) -> dict:
-    """Design, simulate and write one design's folder ``out/name``."""
-    from fourdof_edu.designs import build
-    folder = Path(out) / name
-    if folder.exists() and any(folder.iterdir()) and not force:
-        raise FileExistsError(
-            f"{folder} already holds files; pass --force to overwrite them, "
-            "or choose another --out folder.")
+def write_csv(design, sim, path: Path) -> None:
+    """One run as CSV: a header of names with units, then one row per sample."""
+    sim.to_csv(path, units=design.units(sim.scenario))
+
+
+def _iteration_line(name, rec) -> str:
+    get = (rec.get if isinstance(rec, dict) else lambda k: getattr(rec, k, None))
+    fmt = lambda v: "?" if v is None else f"{v:.4g}"
+    return (f"[{name}]   iteration {get('iteration')}: gamma {fmt(get('gamma'))}, "
+            f"mu peak {fmt(get('mu_peak'))}, controller order {get('controller_order')}")
+
+
+def _check_folder(out: Path, chosen, force: bool) -> list[Path]:
+    """Create and try ``out/NAME`` for every design; :class:`UsageError` if not usable."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder; give a folder "
+                         "(it is created if it does not exist).")
+    folders = [out / n for n in chosen]
+    not_dirs = [str(f) for f in folders if f.exists() and not f.is_dir()]
+    if not_dirs:
+        raise UsageError(f"{', '.join(not_dirs)} exist(s) as a file, not a folder; "
+                         "remove it or choose another --out folder.")
+    busy = [str(f) for f in folders if f.is_dir() and any(f.iterdir())]
+    if busy and not force:
+        raise UsageError(f"{', '.join(busy)} already hold(s) files; pass --force "
+                         "to overwrite them, or choose another --out folder.")
+    for f in folders:
+        try:
+            f.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=f):
+                pass
+        except OSError as e:
+            raise UsageError(f"cannot write into the output folder {f}: "
+                             f"{e.strerror or e}; choose a writable --out folder.") from None
+    return folders
+
+
+def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
+              command=None) -> dict:
+    """Design, simulate and write one design's folder ``out/name``.
+
+    Parameters
+    ----------
+    name : str
+        A design name.
+    out : path-like
+        The output folder; ``out/name`` is created.
+    force : bool
+        Overwrite a folder that already holds files.
+    log : callable
+        Called with one line of progress at a time.
+    design : fourdof_edu.designs.Design, optional
+        ``designs.build(name)`` if already built.
+    command : str, optional
+        The command line, recorded in ``summary.json``.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+
+    Raises
+    ------
+    UsageError
+        The name or the output folder is not usable (before any computation).
+    """
+    try:
+        design = designs.build(name) if design is None else design
+    except (ValueError, TypeError) as e:
+        raise UsageError(str(e)) from None
+    folder, = _check_folder(out, [name], force)
     t0 = time.perf_counter()
-    log(f"[{name}] building the interconnection")
-    design = build(name)
     log(f"[{name}] DK-iteration ({design.P.nstates} plant states, "
         f"{len(design.omega)} frequencies)")
-    result = design.synthesize("dk")
-    for h in result.dk.history:
-        log(f"[{name}]   iteration {h.iteration}: gamma {h.gamma:.4g}, "
-            f"mu peak {h.mu_peak:.4g}, controller order {h.controller_order}")
+    seen = []
+
+    def on_iteration(rec, *args, **kwargs):
+        seen.append(rec)
+        log(_iteration_line(name, rec))
+
+    result = design.synthesize("dk", callback=on_iteration)
+    if not seen:        # a dkiter without callbacks: report afterwards
+        for h in result.dk.history:
+            log(_iteration_line(name, h))
     log(f"[{name}] simulating the thesis scenario")
-    evaluation = evaluate(design, result)
+    evaluation = design.evaluate(result)
     log(f"[{name}] reducing, sampling and simulating with noise")
-    import warnings
-    from fourdof_edu.implementation import implement
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the open-loop-unstable pendulum warns
         impl = implement(design, result, evaluation)
-    folder.mkdir(parents=True, exist_ok=True)
-    for fname, sim in (("simulation.csv", evaluation["sim"]),
-                       ("simulation_reduced.csv", impl.reduced.sim),
-                       ("simulation_sampled.csv", impl.sim_sampled)):
-        header, table = sim.as_table()
-        np.savetxt(folder / fname, table, delimiter=",",
-                   header=",".join(header), comments="", fmt="%.10g")
-    figs = write_figures(design, result, evaluation, folder)
-    figs.append(write_implementation_figure(design, evaluation, impl, folder))
-    summ = summary(design, result, evaluation,
-                   seconds=time.perf_counter() - t0)
-    summ["implementation"] = _jsonable(impl.as_dict())
     log(f"[{name}] reduced to order {impl.reduced.order} (mu {impl.reduced.mu_peak:.4g}); "
         f"sampled at Ts = {impl.Ts:.3g} s ({impl.method})")
+    written = []
+    for fname, sim in (("simulation.csv", evaluation.sim),
+                       ("simulation_reduced.csv", impl.reduced.sim),
+                       ("simulation_sampled.csv", impl.sim_sampled)):
+        write_csv(design, sim, folder / fname)
+        written.append(fname)
+    written += write_figures(design, result, evaluation, folder)
+    written.append(write_implementation_figure(design, evaluation, impl, folder))
+    summ = summary(design, result, evaluation,
+                   seconds=time.perf_counter() - t0, command=command)
+    impl_dict = impl.as_dict()
+    for key in ("reduced_alarm_metrics", "sampled_alarm_metrics"):
+        impl_dict[key] = _count_from_one(impl_dict[key])
+    summ["implementation"] = _jsonable(impl_dict)
     with open(folder / "summary.json", "w", encoding="utf-8") as fh:
-        json.dump(summ, fh, indent=2)
+        json.dump(summ, fh, indent=2, allow_nan=False)
+    written.append("summary.json")
     log(f"[{name}] mu {result.mu_peak:.4g}, controller order "
-        f"{result.controller_order}; wrote {', '.join(figs)}, summary.json, "
-        f"simulation.csv to {folder} ({summ['seconds']:.1f} s)")
+        f"{result.controller_order} ({summ['run_time']:.1f} s)")
+    log(f"[{name}] wrote {folder}: {', '.join(written)}")
     return summ
 
 
-def main(argv=None) -> int:
-    """Entry point of ``python -m fourdof_edu``."""
-    import matplotlib
-    matplotlib.use("Agg")   # files only: the command line never opens windows
-    from fourdof_edu.designs import names
+def _parser(prog: str) -> argparse.ArgumentParser:
+    # the help must not read the design files (a broken or missing file must
+    # not take --help down with it): names are checked after parsing
     parser = argparse.ArgumentParser(
-        prog="python -m fourdof_edu",
-        description="Reproduce the designs of the thesis.")
+        prog=prog, description="Reproduce the designs of the thesis.")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {fourdof_edu.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="design, simulate and write figures")
     rep.add_argument("names", nargs="*", metavar="NAME",
-                     help=f"design names: {', '.join(names())}")
+                     help="design names (see the 'list' command)")
     rep.add_argument("--all", action="store_true", help="every design")
     rep.add_argument("--out", required=True, type=Path, help="output folder")
     rep.add_argument("--force", action="store_true",
                      help="overwrite folders that already hold files")
     sub.add_parser("list", help="list the design names")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _chosen(args) -> list[str]:
+    """The designs to run, every name and file checked; :class:`UsageError` if not."""
+    if args.all and args.names:
+        raise UsageError("give design names or --all, not both.")
+    if args.all:
+        good, bad = designs.scan()
+        if bad:
+            raise UsageError(str(bad[0]))
+        return good
+    if not args.names:
+        raise UsageError("give design names or --all (see the 'list' command).")
+    twice = sorted({n for n in args.names if args.names.count(n) > 1})
+    if twice:
+        raise UsageError(f"design {', '.join(twice)} given more than once; give "
+                         "each design once.")
+    for n in args.names:
+        try:
+            designs.load_spec(n)
+        except (ValueError, TypeError) as e:
+            raise UsageError(str(e)) from None
+    return list(args.names)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``fourdof-edu`` and ``python -m fourdof_edu``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success, 2 for a bad argument, design file or output folder
+        (nothing computed), 130 when interrupted.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    prog = ("python -m fourdof_edu" if Path(sys.argv[0]).name == "__main__.py"
+            else "fourdof-edu")
+    try:
+        args = _parser(prog).parse_args(argv)
+    except SystemExit as e:          # --help, --version, or argparse's own error
+        return int(e.code or 0)
+
+    def fail(message) -> int:
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        return 2
+
     if args.command == "list":
-        for n in names():
+        good, bad = designs.scan()
+        for n in good:
             print(n)
-        return 0
-    chosen = names() if args.all else args.names
-    if not chosen:
-        parser.error("give design names or --all")
-    unknown = [n for n in chosen if n not in names()]
-    if unknown:
-        parser.error(f"unknown design(s) {', '.join(unknown)}; known: "
-                     f"{', '.join(names())}")
-    if not args.force:
-        busy = [str(args.out / n) for n in chosen
-                if (args.out / n).exists() and any((args.out / n).iterdir())]
-        if busy:
-            print(f"error: {', '.join(busy)} already hold files; pass --force "
-                  "to overwrite them, or choose another --out folder.",
-                  file=sys.stderr)
-            return 2
+        for e in bad:
+            print(f"{prog}: error: {e}", file=sys.stderr)
+        return 2 if bad else 0
+    try:
+        chosen = _chosen(args)
+        built = {}
+        for n in chosen:
+            built[n] = designs.build(n)   # cheap; a bad interconnection fails now
+        _check_folder(args.out, chosen, args.force)
+    except UsageError as e:
+        return fail(e)
+    except (ValueError, TypeError) as e:
+        return fail(e)
+    import matplotlib
+    matplotlib.use("Agg")   # files only: the command line never opens windows
+    command = " ".join(["fourdof-edu", *map(shlex.quote, argv)])
     t0 = time.perf_counter()
-    for n in chosen:
-        reproduce(n, args.out, force=args.force)
+    try:
+        for n in chosen:
+            reproduce(n, args.out, force=args.force, design=built[n], command=command)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     print(f"done: {len(chosen)} design(s) in {time.perf_counter() - t0:.1f} s")
     return 0
 

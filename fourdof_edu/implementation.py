@@ -24,6 +24,10 @@ import control
 import numpy as np
 
 from fourdof_edu._validate import as_statespace, describe
+from fourdof_edu.diagnosis import alarm_metrics, threshold_from_fault_free
+from fourdof_edu.mu import mussv
+from fourdof_edu.reduce import balred, hankel_singular_values
+from fourdof_edu.simulate import Noise, simulate
 
 __all__ = ["AlarmComparison", "compare_alarms", "ReducedController",
            "reduce_controller", "sampling_period", "sample_controller",
@@ -139,8 +143,8 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
     ----------
     design : fourdof_edu.designs.Design
     result : fourdof_edu.designs.DesignResult
-    evaluation : dict, optional
-        ``fourdof_edu.__main__.evaluate(design, result)`` if already computed.
+    evaluation : fourdof_edu.designs.Evaluation, optional
+        ``design.evaluate(result)`` if already computed.
     mu_tol, alarm_tol : float, optional
 
     Returns
@@ -149,10 +153,7 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
         If no order below the full one passes, the full controller itself
         (``order = result.controller_order``).
     """
-    from fourdof_edu.__main__ import evaluate
-    from fourdof_edu.mu import mussv
-    from fourdof_edu.reduce import balred, hankel_singular_values
-    ev = evaluate(design, result) if evaluation is None else evaluation
+    ev = design.evaluate(result) if evaluation is None else evaluation
     full_order = result.controller_order
     hsv = np.asarray(hankel_singular_values(result.K_raw))
     n_unstable = full_order - hsv.size
@@ -167,7 +168,10 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
         else:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                Kr = balred(result.K_raw, order).system
+                Kr = balred(result.K_raw, order)
+            # balred is becoming control.balred-like (a StateSpace, details
+            # elsewhere); take the system from either form
+            Kr = getattr(Kr, "system", Kr)
         CL = _closed_loop(design, Kr)
         stable = not CL.nstates or bool(np.max(np.linalg.eigvals(CL.A).real) < 0)
         entry = {"order": order, "stable": stable, "mu_peak": None,
@@ -181,12 +185,12 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
         if not entry["mu_ok"]:
             continue
         K = design.controller(Kr)
-        evr = evaluate(design, K)
-        entry["alarms_ok"] = compare_alarms(evr["metrics"], ev["metrics"]).within(alarm_tol)
+        evr = design.evaluate(K)
+        entry["alarms_ok"] = compare_alarms(evr.metrics, ev.metrics).within(alarm_tol)
         if entry["alarms_ok"] or order == full_order:
             return ReducedController(order=order, K=K, K_raw=Kr,
                                      mu_peak=entry["mu_peak"], mu=mu,
-                                     sim=evr["sim"], metrics=evr["metrics"],
+                                     sim=evr.sim, metrics=evr.metrics,
                                      hsv=hsv, n_unstable=n_unstable,
                                      tried=tuple(tried))
     raise RuntimeError("unreachable: the full order always passes")
@@ -286,7 +290,6 @@ def measurement_noise(std=3e-4, bandwidth=50.0, seed=0):
     -------
     fourdof_edu.simulate.Noise
     """
-    from fourdof_edu.simulate import Noise
     return Noise(std=std, bandwidth=bandwidth, seed=seed)
 
 
@@ -340,8 +343,6 @@ def implement(design, result, evaluation=None, *, method="tustin",
     -------
     Implementation
     """
-    from fourdof_edu.diagnosis import alarm_metrics, threshold_from_fault_free
-    from fourdof_edu.simulate import simulate
     red = reduce_controller(design, result, evaluation)
     Ts, wc = sampling_period(design, red.K)
     Kd = sample_controller(red.K, Ts, method)

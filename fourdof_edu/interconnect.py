@@ -322,6 +322,12 @@ class _Parser:
                                  f"{number.text}*r; expected '*' after {number.text}")
             self.take()
             coef = sign * float(number.text)
+            if not np.isfinite(coef):
+                # float('1e999') is inf: caught here, or it surfaces much
+                # later as a non-finite D matrix that looks like a bad loop
+                raise self.error(f"the coefficient {number.text} is not finite "
+                                 "(it overflows a float); write a finite number",
+                                 number, found=False)
             coef_text = _coefficient_label(number.text)
         name = self.expect("name", "expected a signal name (a subsystem or an input)")
         selection, selection_text = None, ""

@@ -58,6 +58,37 @@ def tyler_morari() -> control.StateSpace:
                       outputs=["y[0]", "y[1]"], name="tyler_morari")
 
 
+def signal_units(plant: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Units of the inputs and outputs of a process of the course.
+
+    Parameters
+    ----------
+    plant : {'tyler_morari', 'pendulum', 'pendulum-nd'}
+        The names used by the design files (``fourdof_edu.designs``).
+
+    Returns
+    -------
+    (tuple of str, tuple of str)
+        One unit per input and per output; ``'1'`` is dimensionless. The
+        article model (thesis 5.1) has no physical units. The pendulum
+        (thesis 6.1) is driven by the pivot acceleration in m/s^2 and
+        measures the pendulum and arm angles in rad (``pendulum-nd`` is the
+        same process with an uncertainty channel).
+
+    Examples
+    --------
+    >>> signal_units('pendulum')
+    (('m/s^2',), ('rad', 'rad'))
+    """
+    units = {"tyler_morari": (("1", "1"), ("1", "1")),
+             "pendulum": (("m/s^2",), ("rad", "rad"))}
+    key = "pendulum" if plant == "pendulum-nd" else plant
+    if key not in units:
+        raise ValueError(f"Parameter plant should be 'tyler_morari', 'pendulum' "
+                         f"or 'pendulum-nd', but got {plant!r}.")
+    return units[key]
+
+
 # ---------------------------------------------------------------------------
 # The rotary inverted pendulum of chapter 6
 # ---------------------------------------------------------------------------

@@ -770,7 +770,7 @@ class SimResult:
     >>> K = FourDOF(control.ss([], [], [], [[0, 1], [1, -1]]), 1, 1, 1, 1)
     >>> res = simulate(control.ss(-1, 1, 1, 0), K, Scenario(2.0, 1.0, (1.0,)))
     >>> res.as_table()[0]
-    ['t', 'r1', 'y1', 'u1', 'a1']
+    ['t_s', 'r1', 'y1', 'u1', 'a1']
     """
 
     t: np.ndarray
@@ -785,8 +785,20 @@ class SimResult:
     fault_locations: tuple
     method: str = ""
 
-    def as_table(self):
-        """Header and data: columns ``t, r1.., f1.., y1.., u1.., a1..``.
+    def as_table(self, units=None):
+        """Header and data: columns ``t_s, r1.., f1.., y1.., u1.., a1..``.
+
+        Channels are numbered from 1. Time is always in seconds (``t_s``);
+        the other columns carry their unit when ``units`` gives it.
+
+        Parameters
+        ----------
+        units : dict, optional
+            Signal kind (``'r'``, ``'f'``, ``'y'``, ``'u'``, ``'a'``) -> one
+            unit per column, e.g. ``{'y': ['rad', 'rad']}`` (as
+            :meth:`fourdof_edu.designs.Design.units` gives). A unit becomes
+            a suffix: ``y1_rad``, ``u1_m_per_s2`` for ``'m/s^2'``; ``'1'``
+            (dimensionless) and kinds not given add none.
 
         Returns
         -------
@@ -801,21 +813,35 @@ class SimResult:
         >>> header, data = res.as_table()
         >>> data.shape
         (3, 5)
+        >>> res.as_table(units={'y': ['rad'], 'u': ['m/s^2']})[0]
+        ['t_s', 'r1', 'y1_rad', 'u1_m_per_s2', 'a1']
         """
-        header = ["t"]
+        units = {} if units is None else units
+        if not isinstance(units, dict):
+            raise TypeError(f"Parameter units should be a dict (signal kind -> "
+                            f"units), but got {describe(units)}.")
+        header = ["t_s"]
         blocks = [self.t[:, None]]
         for name in ("r", "f", "y", "u", "a"):
             arr = getattr(self, name)
-            header += [f"{name}{k + 1}" for k in range(arr.shape[1])]
+            given = units.get(name)
+            if given is not None and len(given) != arr.shape[1]:
+                raise ValueError(
+                    f"Parameter units[{name!r}] should give {arr.shape[1]} "
+                    f"unit(s), one per column {name}1.., but gives {len(given)}.")
+            header += [f"{name}{k + 1}{_unit_suffix(given[k] if given else '1')}"
+                       for k in range(arr.shape[1])]
             blocks.append(arr)
         return header, np.hstack(blocks)
 
-    def to_csv(self, path) -> Path:
+    def to_csv(self, path, units=None) -> Path:
         """Write :meth:`as_table` to a CSV file with a header line.
 
         Parameters
         ----------
         path : str or path-like
+        units : dict, optional
+            The column units, see :meth:`as_table`.
 
         Returns
         -------
@@ -828,13 +854,20 @@ class SimResult:
         >>> res = simulate(control.ss(-1, 1, 1, 0), K, Scenario(2.0, 1.0))
         >>> p = res.to_csv(os.path.join(tempfile.mkdtemp(), 'run.csv'))
         >>> p.read_text().splitlines()[0]
-        't,r1,y1,u1,a1'
+        't_s,r1,y1,u1,a1'
         """
-        header, data = self.as_table()
+        header, data = self.as_table(units)
         path = Path(path)
         np.savetxt(path, data, delimiter=",", header=",".join(header),
                    comments="", fmt="%.12g")
         return path
+
+
+def _unit_suffix(unit: str) -> str:
+    """``'m/s^2'`` -> ``'_m_per_s2'``: a column-name suffix; none for ``'1'``."""
+    if unit in ("1", ""):
+        return ""
+    return "_" + unit.replace("/", "_per_").replace("^", "").replace(" ", "_")
 
 
 # ----------------------------------------------------------------------------

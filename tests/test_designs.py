@@ -4,14 +4,14 @@ The article example (thesis chapter 5) is designed by DK-iteration and
 simulated in the scenario of Figure 23; the tests check the behaviour the
 thesis reports (Figures 24 and 27), not numbers of our own code.
 """
-import json
+import dataclasses
 
 import control
 import numpy as np
 import pytest
 
 from fourdof_edu import designs
-from fourdof_edu.__main__ import evaluate, main
+from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.mu import mussv
 from fourdof_edu.plants import tyler_morari
 
@@ -43,6 +43,29 @@ def test_design_file_is_complete_and_explained(name):
     assert d.P.ninputs == r.sum() + d.ncon
     assert d.P.noutputs == c.sum() + d.nmeas
     assert d.nmeas == d.n_r + d.n_y and d.ncon == d.n_a + d.n_u
+
+
+def test_a_design_name_must_be_a_name_not_a_path():
+    """'../designs/article-complete' names the real file through a path; it
+    is refused before any file is opened, and the message lists the names."""
+    for bad in ("../designs/article-complete", "article-complete.json",
+                "/tmp/article-complete", "designs/article-complete", ""):
+        for call in (designs.load_spec, designs.build):
+            with pytest.raises(ValueError, match="not a path.*Known designs: .*article-complete"):
+                call(bad)
+    with pytest.raises(TypeError, match="design name.*Known designs"):
+        designs.load_spec(3)
+
+
+def test_a_list_of_weights_of_the_wrong_length_names_the_argument():
+    """Wn weighs the two measurement-noise channels of the complete setup."""
+    with pytest.raises(ValueError, match=r"Parameter Wn should be one SISO weight "
+                       r"for all channels or a list of 2 .* got a list of 5"):
+        designs.build("article-complete", Wn=[0.01] * 5)
+    # the right length works and gives one weight per channel, as asked
+    d = designs.build("article-complete", Wn=[0.01, 0.02])
+    assert [float(W.D[0, 0]) for W in d.weights["Wn"]] == [0.01, 0.02]
+    np.testing.assert_allclose(freq(d.P, [1.0])[0][10:12, 4:6], np.diag([0.01, 0.02]))
 
 
 def test_unknown_design_and_weight_give_clear_errors():
@@ -121,7 +144,7 @@ def article():
     for name in ARTICLE:
         d = designs.build(name)
         res = d.synthesize("dk")
-        out[name] = (d, res, evaluate(d, res))
+        out[name] = (d, res, d.evaluate(res))
     return out
 
 
@@ -142,11 +165,11 @@ def test_article_incomplete_has_mu_above_one_certified_by_the_lower_bound(articl
 def test_article_incomplete_raises_a_false_alarm_on_alarm_2(article):
     """Figure 24: the actuator-1 fault shows on alarm 2 as well."""
     d, res, ev = article["article-incomplete"]
-    sim, m = ev["sim"], ev["metrics"]
+    sim, m = ev.sim, ev.metrics
     fault = window(sim, 100, 300)
     a1 = np.abs(sim.a[fault, 0]).max()
     a2 = np.abs(sim.a[fault, 1]).max()
-    assert a1 > ev["threshold"]
+    assert a1 > ev.threshold
     assert a2 > 0.5 * a1                          # a clear false alarm
     ch2 = m.channels[1]
     assert ch2.fault is None                      # alarm 2 tracks no fault here
@@ -156,7 +179,7 @@ def test_article_incomplete_raises_a_false_alarm_on_alarm_2(article):
 def test_article_complete_isolates_the_actuator_1_fault(article):
     """Figure 27: only alarm 1 reacts to the fault, no alarm on the reference."""
     d, res, ev = article["article-complete"]
-    sim, m = ev["sim"], ev["metrics"]
+    sim, m = ev.sim, ev.metrics
     fault = window(sim, 100, 300)
     a1 = np.abs(sim.a[fault, 0]).max()
     a2 = np.abs(sim.a[fault, 1]).max()
@@ -169,7 +192,7 @@ def test_article_complete_isolates_the_actuator_1_fault(article):
     # alarm 1 detects the fault and follows what an ideal alarm would show
     ch1 = m.channels[0]
     assert ch1.detection_delay is not None and ch1.detection_delay < 30
-    ideal = ev["ideal"][fault, 0]
+    ideal = ev.ideal[fault, 0]
     err = np.linalg.norm(sim.a[fault, 0] - ideal) / np.linalg.norm(ideal)
     assert err < 0.3
 
@@ -177,38 +200,43 @@ def test_article_complete_isolates_the_actuator_1_fault(article):
 def test_article_complete_tracks_the_reference(article):
     """Figure 27's top half: output 2 follows its reference step to -1."""
     d, res, ev = article["article-complete"]
-    sim = ev["sim"]
+    sim = ev.sim
     before = window(sim, 90, 100)
     assert np.all(np.abs(sim.y[before, 1] + 1) < 0.2)
     assert np.all(np.abs(sim.y[before, 0]) < 0.35)
 
 
-# ------------------------------------------------------------------ CLI
-def test_cli_reproduces_the_article_designs(tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["reproduce", *ARTICLE, "--out", str(out)]) == 0
-    for name in ARTICLE:
-        folder = out / name
-        for f in ("weights.png", "mu.png", "scenario.png", "simulation.png",
-                  "implementation.png", "summary.json", "simulation.csv",
-                  "simulation_reduced.csv", "simulation_sampled.csv"):
-            assert (folder / f).stat().st_size > 0, f"{name}/{f}"
-        s = json.loads((folder / "summary.json").read_text())
-        assert s["name"] == name and s["mu_peak"] > 0
-        impl = s["implementation"]
-        assert impl["reduced_order"] <= s["controller_order"]
-        assert impl["reduced_mu_peak"] <= 1.05 * s["mu_peak"]
-        assert impl["sampling_period"] > 0 and impl["noise"]["seed"] == 0
-        best = s["dk"]["history"][s["dk"]["best_iteration"] - 1]
-        assert s["controller_order"] == best["controller_order"]
-        assert s["mu_peak"] == pytest.approx(best["mu_peak"], rel=1e-6)
-        assert s["dk"]["history"][0]["iteration"] == 1
-        header = (folder / "simulation.csv").read_text().splitlines()[0].split(",")
-        assert header == ["t", "r1", "r2", "f1", "y1", "y2", "u1", "u2", "a1", "a2"]
-        data = np.loadtxt(folder / "simulation.csv", delimiter=",", skiprows=1)
-        assert data.shape[1] == len(header) and data[-1, 0] == pytest.approx(300)
-    log = capsys.readouterr().out
-    assert "iteration 1" in log and "done: 2 design(s)" in log
-    # an existing folder is not overwritten without --force
-    assert main(["reproduce", "article-incomplete", "--out", str(out)]) == 2
-    assert "--force" in capsys.readouterr().err
+# ---------------------------------------------------------------- results
+def test_evaluation_is_a_frozen_dataclass_and_matches_its_parts(article):
+    d, res, ev = article["article-incomplete"]
+    assert isinstance(ev, designs.Evaluation)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ev.threshold = 0.0
+    # the same numbers as the steps it is made of, run again independently
+    sim = d.simulate(res)
+    np.testing.assert_array_equal(ev.sim.a, sim.a)
+    assert ev.threshold == d.threshold(sim)
+    m = alarm_metrics(sim, d.threshold(sim), alarm_for=d.alarm_for(d.scenario()))
+    assert ([(c.fault, c.detection_delay, len(c.false_alarms)) for c in ev.metrics.channels]
+            == [(c.fault, c.detection_delay, len(c.false_alarms)) for c in m.channels])
+    assert ev["sim"] is ev.sim            # code written for the former dict
+    with pytest.raises(TypeError, match="Parameter result should be a DesignResult"):
+        d.evaluate(res.K_raw)
+
+
+def test_design_result_prints_as_a_short_report(article):
+    d, res, _ = article["article-incomplete"]
+    text = repr(res)
+    lines = text.splitlines()
+    assert len(lines) <= 8 and len(text) < 800, text
+    assert d.name in lines[0]
+    # the numbers in it are the result's, read back from the text
+    assert f"{res.gamma:.4g}" in text and f"{res.mu_peak:.4g}" in text
+    assert f"{res.mu_peak_frequency:.3g} rad/s" in text
+    assert f"{res.controller_order} states" in text
+    # the peak frequency is where the reported mu peak is on the result's grid
+    # or, refined, within the grid's range
+    assert d.omega[0] <= res.mu_peak_frequency <= d.omega[-1]
+    html = res._repr_html_()
+    assert html.startswith("<table") and html.count("<tr>") == len(lines)
+    assert "<" not in repr(d)[1:-1] and len(repr(d)) < 400

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from fourdof_edu import designs
-from fourdof_edu.__main__ import evaluate
 from fourdof_edu.dk import _lower_lft
 from fourdof_edu.implementation import (SAMPLING_RATIO, compare_alarms, implement,
                                         measurement_noise, reduce_controller,
@@ -18,7 +17,7 @@ from fourdof_edu.mu import mussv
 def pend():
     d = designs.build("pendulum-input")
     res = d.synthesize("dk")
-    ev = evaluate(d, res)
+    ev = d.evaluate(res)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         im = implement(d, res, ev)
@@ -35,7 +34,7 @@ def test_the_reduced_controller_is_the_lowest_order_that_keeps_mu_and_alarms(pen
     assert np.max(np.linalg.eigvals(CL.A).real) < 0
     mu = mussv(CL, d.blk, d.omega)
     assert np.max(mu.upper) <= 1.05 * res.mu_peak
-    assert compare_alarms(red.metrics, ev["metrics"]).within(0.10)
+    assert compare_alarms(red.metrics, ev.metrics).within(0.10)
     # every lower order failed a criterion
     for entry in red.tried:
         if entry["order"] < red.order:
@@ -94,4 +93,14 @@ def test_the_noise_is_the_stated_band_limited_seeded_noise(pend):
     noise = sim.y_m - sim.y
     rms = np.sqrt(np.mean(noise ** 2, axis=0))
     assert np.all(np.abs(rms / 3e-4 - 1) < 0.1)
-    assert np.all(np.abs(ev["sim"].y_m - ev["sim"].y) < 1e-12)   # the full run is noise-free
+    assert np.all(np.abs(ev.sim.y_m - ev.sim.y) < 1e-12)   # the full run is noise-free
+
+
+def test_implementation_does_not_go_through_the_command_line():
+    """The design layer evaluates designs; implementation.py uses it, not the CLI."""
+    import ast
+    import fourdof_edu.implementation as impl
+    tree = ast.parse(open(impl.__file__, encoding="utf-8").read())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert not any(m and m.endswith("__main__") for m in imported), imported

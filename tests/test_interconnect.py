@@ -8,6 +8,8 @@ itself is derived by hand from the block diagram.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import control
@@ -628,3 +630,18 @@ def test_repeated_output_channels_get_distinct_labels():
     P = sysic({"G": G}, "[r]", "[r; r; G]", {"G": "[r]"})
     assert P.noutputs == 3
     assert P.output_labels == ["r", "r#2", "G"]
+
+
+@pytest.mark.parametrize("coef", ["1e999", "-1e400", "2e308"])
+def test_an_overflowing_coefficient_is_not_finite_not_an_algebraic_loop(coef):
+    """float('1e999') is inf; sysic says so, naming the string and the number."""
+    G = control.tf([1], [1, 1])
+    with pytest.raises(SysicSyntaxError, match=rf"outputvar: the coefficient "
+                       rf"{re.escape(coef.lstrip('-'))} is not finite") as err:
+        sysic({"G": G}, "[r; u]", f"[{coef}*r - G; G]", {"G": "[u]"})
+    assert not isinstance(err.value, AlgebraicLoopError)
+    with pytest.raises(SysicSyntaxError, match="input_to\\['G'\\].*not finite"):
+        sysic({"G": G}, "[r; u]", "[G]", {"G": f"[u - {coef.lstrip('-')}*r]"})
+    # the largest finite double is still a coefficient (and 1.7e308 * r builds)
+    P = sysic({"G": G}, "[r; u]", "[1.7e308*r; G]", {"G": "[u]"})
+    assert P.D[0, 0] == 1.7e308

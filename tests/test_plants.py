@@ -340,3 +340,20 @@ def test_nonlinear_plant_for_the_simulator():
         plant.output(np.zeros(2))
     # The output map is linear with the C of the linear model.
     np.testing.assert_array_equal(plant.output(x), pendulum_linear(q).C @ x)
+
+
+def test_signal_units_have_one_unit_per_channel_of_each_model():
+    """One unit per input and output of the model the design files name; the
+    pendulum's input unit is the one data/pendulum.json states for u, its
+    outputs are the two angles."""
+    models = {"tyler_morari": plants.tyler_morari(), "pendulum": plants.pendulum_linear()}
+    for name, G in models.items():
+        u, y = plants.signal_units(name)
+        assert (len(u), len(y)) == (G.ninputs, G.noutputs)
+    text = json.loads(plants._DATA_FILE.read_text())["description"]
+    assert "u the pivot acceleration in m/s^2" in text
+    assert plants.signal_units("pendulum") == (("m/s^2",), ("rad", "rad"))
+    assert plants.pendulum_linear().output_labels == ["theta", "phi"]
+    assert plants.signal_units("pendulum-nd") == plants.signal_units("pendulum")
+    with pytest.raises(ValueError, match="Parameter plant should be .*'tyler_morari'"):
+        plants.signal_units("distillation")

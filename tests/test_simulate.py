@@ -723,7 +723,7 @@ def test_result_fields_table_and_csv(tmp_path):
     assert res.scenario is sc
     close(res.f[:, 1], ramp(0, 1)(res.t), 0)
     header, data = res.as_table()
-    assert header == ["t", "r1", "f1", "f2", "y1", "y2", "u1", "u2",
+    assert header == ["t_s", "r1", "f1", "f2", "y1", "y2", "u1", "u2",
                       "a1", "a2"]
     close(data, np.column_stack([res.t, res.r, res.f, res.y, res.u, res.a]),
           0)
@@ -935,3 +935,40 @@ def test_linearize_checks_the_operating_point():
     lin = P.linearize(x=(1.0, 2.0), u=(0.5, 0.5))
     close(lin.A, -np.eye(2), 1e-9)
     close(lin.B, np.eye(2), 1e-9)
+
+
+def test_a_discrete_controller_without_a_sampling_period_asks_for_one():
+    """dt=True means 'discrete, period unspecified': the message says that and
+    what to do, instead of asking for a continuous-time system."""
+    G, K = rand_loop(3)
+    Kd = control.sample_system(K.K, 0.1, method="zoh")
+    unspecified = control.ss(Kd.A, Kd.B, Kd.C, Kd.D, True)
+    sc = Scenario(1.0, 0.1, reference=(step(0.2),))
+    with pytest.raises(ValueError, match=r"discrete-time system without a sampling "
+                       r"period \(dt=True\).*numeric period") as err:
+        simulate(G, unspecified, sc, n_r=1, n_a=2)
+    assert "continuous-time" not in str(err.value)
+    # the same controller with its period runs
+    res = simulate(G, Kd, sc, n_r=1, n_a=2)
+    assert res.t[-1] == pytest.approx(1.0)
+
+
+def test_csv_header_carries_units_and_counts_from_one(tmp_path):
+    G, K = rand_loop(4)
+    sc = Scenario(0.5, 0.25, reference=(step(0.1),),
+                  faults=(Fault("actuator", 1, step(0.2)), Fault("sensor", 0, 0.5,
+                                                                  kind="multiplicative")))
+    res = simulate(G, K, sc)
+    units = {"r": ["rad"], "f": ["m/s^2", "1"], "y": ["rad", "V"],
+             "u": ["m/s^2", "N m"], "a": ["m/s^2", "1"]}
+    header, data = res.as_table(units)
+    assert header == ["t_s", "r1_rad", "f1_m_per_s2", "f2", "y1_rad", "y2_V",
+                      "u1_m_per_s2", "u2_N_m", "a1_m_per_s2", "a2"]
+    path = res.to_csv(tmp_path / "run.csv", units=units)
+    assert path.read_text().splitlines()[0] == ",".join(header)
+    np.testing.assert_allclose(np.loadtxt(path, delimiter=",", skiprows=1), data,
+                               rtol=1e-11)
+    with pytest.raises(ValueError, match=r"units\['y'\] should give 2 unit\(s\).*gives 1"):
+        res.as_table({"y": ["rad"]})
+    with pytest.raises(TypeError, match="Parameter units should be a dict"):
+        res.as_table(["rad"])
