@@ -7,7 +7,10 @@ is right or what is wrong and what to try. A notebook cell typically ends
 with ``check_...(answer)``, which displays the message, or
 ``assert fb.passed, fb.message``.
 
-A wrong *answer* gives ``Feedback(False, ...)``; a malformed *call* (an
+An answer that is still the placeholder ``None`` gives
+``Feedback(False, "not attempted yet: ...")`` (so that a fresh notebook runs
+without errors); a wrong *answer* gives ``Feedback(False, ...)`` that names
+the likely cause without giving the right value away; a malformed *call* (an
 argument of the wrong type or shape, an impossible tolerance) raises a
 ``TypeError`` or ``ValueError`` that names the argument, as everywhere in the
 library.
@@ -25,14 +28,18 @@ chapter  thesis                                 checker(s)
 05       3.4, 4.3.2 (H-infinity synthesis)      :func:`check_assumptions_fixed`
 06       4.4 (mu, DK-iteration)                 :func:`check_mu_bounds`
 07       5 (the article example)                :func:`check_alarm_isolation`,
-                                                :func:`check_no_reference_alarm`
-08       6.1, 6.2 (pendulum designs)            :func:`check_pendulum_upright`,
-                                                :func:`check_no_reference_alarm`
+                                                :func:`check_no_reference_alarm`,
+                                                :func:`check_mu_prediction`
+08       6.1, 6.2 (pendulum designs)            :func:`check_fault_scenario`,
+                                                :func:`check_pendulum_upright`,
+                                                :func:`check_no_reference_alarm`,
+                                                :func:`check_largest`
 09       6.3 (numerator-denominator)            :func:`check_low_frequency_tracking`
 10       6.4 (choosing weights)                 :func:`check_weight_design`,
                                                 :func:`check_tradeoff_choice`
 11       4.5, 6.5, 7 (beyond the thesis)        :func:`check_reduced_controller`,
-                                                :func:`check_sampling_period`
+                                                :func:`check_sampling_period`,
+                                                :func:`check_largest`
 =======  =====================================  ==================================
 """
 from __future__ import annotations
@@ -52,7 +59,8 @@ __all__ = ["Feedback", "check_alarm_isolation", "check_residual_generator",
            "check_assumptions_fixed", "check_mu_bounds",
            "check_pendulum_upright", "check_no_reference_alarm",
            "check_low_frequency_tracking", "check_tradeoff_choice",
-           "check_reduced_controller", "check_sampling_period"]
+           "check_reduced_controller", "check_sampling_period",
+           "check_fault_scenario", "check_largest", "check_mu_prediction"]
 
 #: A pole counts as stable when Re(p) < -_STAB_TOL max(1, |p|) (as in
 #: fourdof_edu.fourdof).
@@ -257,6 +265,8 @@ def check_alarm_isolation(sim, alarm: int, window, *, max_ratio: float = 0.1,
     >>> check_alarm_isolation(sim, 1, (0, 10)).passed
     False
     """
+    if sim is None:
+        return _not_attempted("your simulation")
     t, a = _alarms(sim)
     if not (isinstance(alarm, (int, np.integer)) and 0 <= alarm < a.shape[1]):
         raise ValueError(f"Parameter alarm should be an alarm index in 0..{a.shape[1] - 1}, "
@@ -345,6 +355,9 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
     False
     """
     from fourdof_edu.diagnosis import residual_response
+    if R is None:
+        return _not_attempted("your residual generator R (a control.StateSpace from "
+                              "[u; y] to the alarms)")
     R = as_statespace(R, "R")
     G = as_statespace(G, "G")
     m, p = G.ninputs, G.noutputs
@@ -566,6 +579,8 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
     False
     """
     from fourdof_edu.fourdof import FourDOF, c_from_k, k_from_c
+    if C is None:
+        return _not_attempted("your C-parameter, [[C11, C12], [C21, C22]]")
     G = as_statespace(G, "G")
     k = _as_4dof(K, "K", G=G)
     sizes = (k.n_r, k.n_y, k.n_a, k.n_u)
@@ -643,19 +658,57 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
 # chapter 03 (thesis 4.1, 4.3.1): the H-infinity norm
 # ----------------------------------------------------------------------------
 
+def _about(x):
+    """A relative size for a message, rounded to one significant digit.
+
+    Coarse on purpose: a checker says how far off an answer is, never the
+    exact value (``0.287`` -> ``'about 30 %'``).
+    """
+    x = abs(float(x))
+    if x >= 2:
+        return f"about {float(f'{x:.1g}'):g} times"
+    if x >= 1e-2:
+        return f"about {float(f'{100 * x:.1g}'):g} %"
+    if x >= 1e-3:
+        return "less than 1 %"
+    return f"only about {float(f'{x:.0e}'):g} (relative)"
+
+
+def _not_attempted(what):
+    """The feedback for an answer that is still the placeholder ``None``."""
+    return Feedback(False, f"not attempted yet: replace None by {what} and run the "
+                           "cell again.")
+
+
+def _close(a, b, rtol):
+    return np.isfinite(a) and np.isfinite(b) and abs(a - b) <= rtol * max(abs(b), 1e-300)
+
+
 def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
     """Is ``value`` the H-infinity norm of ``sys`` to a relative ``rtol``?
 
     The reference is :func:`fourdof_edu.norms.hinfnorm` (Bruinsma-Steinbuch,
-    verified). A value below the norm is what a frequency grid gives (a grid
-    only ever sees a lower bound); a value above it usually comes from a
-    different norm (Frobenius, H2, a sum over entries), which the message
-    names when it recognises it.
+    verified). A wrong value is compared with the numbers that the usual
+    mistakes produce, each computed here independently, and the message
+    names the one it matches, without giving the norm away (only a
+    direction and a rounded size):
+
+    * the H2 norm, or the peak of the Frobenius norm (a different measure);
+    * the largest norm of a single entry ``|G_ij|`` (SISO thinking: the
+      directions in which the channels add up are ignored);
+    * the sum of the entries' norms (an upper bound, not the norm);
+    * the gain at the natural frequency ``|p|`` of a lightly damped mode,
+      ``1/(2 zeta)`` for a second-order factor (the ``sqrt(1 - zeta^2)`` of
+      the true peak dropped);
+    * the DC gain;
+    * a value just above or just below the norm (a bisection stopped before
+      its bracket reached ``rtol``), or further below (a frequency grid).
 
     Parameters
     ----------
-    value : float
-        The student's norm (``inf`` for an unstable system).
+    value : float or None
+        The student's norm (``inf`` for an unstable system); ``None`` means
+        "not attempted yet".
     sys : control.StateSpace or control.TransferFunction or array_like
         The continuous-time system.
     rtol : float, optional
@@ -673,8 +726,12 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
     True
     >>> check_hinf_norm(4.9, g).passed            # what a coarse grid sees
     False
+    >>> print(check_hinf_norm(None, g))
+    NOT YET: not attempted yet: replace None by your value of the norm (a number) and run the cell again.
     """
     from fourdof_edu.norms import h2norm, hinfnorm
+    if value is None:
+        return _not_attempted("your value of the norm (a number)")
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         try:
             value = float(np.asarray(value).item())
@@ -695,54 +752,93 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
         pole = f" (pole at {_fmt_s(bad[0])})" if bad.size else ""
         return Feedback(False, (
             f"the system is unstable{pole}, so its H-infinity norm is infinite: "
-            f"its response to a finite-energy input can grow without bound. The "
-            f"finite peak of |G(jw)| you found ({value:.6g}) is the L-infinity norm "
-            "of the frequency response, which says nothing about the gain of an "
-            "unstable system."))
+            f"its response to a finite-energy input can grow without bound. A "
+            "finite peak of |G(jw)| is the L-infinity norm of the frequency "
+            "response, which says nothing about the gain of an unstable system."))
     if not np.isfinite(value):
         return Feedback(False, (
-            f"the system is stable and its norm is finite, {true:.6g} at "
-            f"{w0:.4g} rad/s: an infinite norm belongs to an unstable system or one "
-            "with a pole on the imaginary axis."))
+            "the system is stable, so its norm is finite: an infinite norm belongs "
+            "to an unstable system or one with a pole on the imaginary axis."))
     where = "at infinite frequency" if np.isinf(w0) else f"at w = {w0:.6g} rad/s"
     err = (value - true) / true if true > 0 else value
     if abs(err) <= rtol:
         return Feedback(True, f"||G||_inf = {true:.10g}, reached {where}; yours is "
                               f"within {abs(err):.1e} of it.")
-    if err < 0:
-        hints = []
-        dc = _sigma_max(_freqresp(sys, [0.0]))[0]
-        if np.isfinite(dc) and abs(value - dc) <= 1e-6 * max(dc, 1e-300):
-            hints.append("it is the DC gain sigma_max(G(0)); the peak is elsewhere")
-        hints.append(
-            "a value below the norm is what a frequency grid gives: sigma_max(G(jw)) "
-            "is only sampled, and a narrow peak (a lightly damped mode is about "
-            "2 zeta w0 wide) falls between the grid points. Refine the grid around "
-            "the peak, or use the Hamiltonian test: gamma is below the norm exactly "
-            "when H(gamma) has an eigenvalue on the imaginary axis (thesis 4.3.1)")
-        return Feedback(False, (
-            f"your value {value:.8g} is {_pct(-err)} below the norm {true:.8g} "
-            f"(reached {where}): " + "; ".join(hints) + "."))
-    hints = []
-    omega = _grid(sys, num=2000, extra=[w0])
+    if value < 0.5 * true:
+        head = f"your value is {_about(true / max(value, 1e-300))} smaller than the norm: "
+    elif value > 2 * true:
+        head = f"your value is {_about(value / true)} the norm: "
+    else:
+        head = f"your value is {_about(err)} {'below' if err < 0 else 'above'} the norm: "
+    # the numbers the usual mistakes give, each computed independently
+    match = 1e-6
+    h2 = h2norm(sys)
+    if _close(value, h2, match):
+        return Feedback(False, head + (
+            "it is the H2 norm, the energy (RMS) of the impulse response, summed over "
+            "all frequencies; the H-infinity norm is the worst-case gain, the peak "
+            "over frequency of the largest singular value."))
+    omega = _grid(sys, num=2000, extra=[w0] if np.isfinite(w0) else [])
     H = _freqresp(sys, omega)
     fin = np.all(np.isfinite(H), axis=(1, 2))
-    frob = np.linalg.norm(H[fin], axis=(1, 2)).max()
-    if abs(value - frob) <= 1e-3 * frob:
-        hints.append("it is the peak of the Frobenius norm, which adds up all "
-                     "singular values squared; the H-infinity norm takes only the "
-                     "largest singular value")
-    h2 = h2norm(sys)
-    if np.isfinite(h2) and abs(value - h2) <= 1e-6 * max(h2, 1e-300):
-        hints.append("it is the H2 norm (the energy of the impulse response), a "
-                     "different measure")
-    if not hints:
-        hints.append("no frequency reaches it, so it is not the peak of the largest "
-                     "singular value; for a MIMO system do not add the norms of the "
-                     "entries or use the largest entry-wise magnitude sum")
-    return Feedback(False, (
-        f"your value {value:.8g} is {_pct(err)} above the norm {true:.8g} "
-        f"(reached {where}): " + "; ".join(hints) + "."))
+    if sys.noutputs * sys.ninputs > 1:
+        frob = float(np.linalg.norm(H[fin], axis=(1, 2)).max())
+        if _close(value, frob, 1e-3):
+            return Feedback(False, head + (
+                "it is the peak of the Frobenius norm, which adds up the squares of "
+                "all singular values; the H-infinity norm takes only the largest "
+                "singular value at each frequency."))
+        entries = [hinfnorm(sys[i, j])[0] for i in range(sys.noutputs)
+                   for j in range(sys.ninputs)]
+        if _close(value, max(entries), match):
+            return Feedback(False, head + (
+                "it is the largest norm of a single entry |G_ij|, a SISO view. A MIMO "
+                "gain is the largest singular value of G(jw): an input direction that "
+                "drives several channels at once can add their effects, so the norm is "
+                "at least the largest entry and usually more."))
+        if _close(value, sum(entries), match) or _close(
+                value, float(np.abs(H[fin]).sum(axis=(1, 2)).max()), 1e-3):
+            return Feedback(False, head + (
+                "it is a sum over the entries of G (their norms or magnitudes added): "
+                "an upper bound that assumes every channel peaks together in the worst "
+                "phase. The norm is the largest singular value, which accounts for how "
+                "the entries actually combine."))
+    p = _poles(sys)
+    for pole in p[(p.imag > 0) & (np.abs(p.real) < 0.5 * np.abs(p))]:
+        wn = abs(pole)
+        at_wn = float(_sigma_max(_freqresp(sys, [wn]))[0])
+        if _close(value, at_wn, 1e-9):
+            return Feedback(False, head + (
+                "it is the gain at the natural frequency |p| of the lightly damped mode, "
+                "1/(2 zeta) for a second-order factor. The resonance peak sits slightly "
+                "below |p|, at w0 sqrt(1 - 2 zeta^2), and is higher by the factor "
+                "1/sqrt(1 - zeta^2): check the maximisation of |g(jw)| (the "
+                "sqrt(1 - zeta^2) must not be dropped)."))
+    dc = float(_sigma_max(_freqresp(sys, [0.0]))[0])
+    if _close(value, dc, 1e-6):
+        return Feedback(False, head + (
+            "it is the DC gain sigma_max(G(0)); the peak of the largest singular value "
+            "is at another frequency."))
+    if abs(err) < 1e-2:
+        return Feedback(False, head + (
+            f"close, but not to the required relative accuracy {rtol:.0e}. A value "
+            + ("just above the norm is what the upper end of a bisection bracket gives "
+               "when it is stopped too early" if err > 0 else
+               "just below the norm is what the lower end of a bisection bracket (or a "
+               "grid point near the peak) gives when it is stopped too early")
+            + ": keep halving the bracket until (hi - lo) < rtol hi, and make the test "
+            "for an imaginary-axis eigenvalue of H(gamma) use a relative tolerance."))
+    if err < 0:
+        return Feedback(False, head + (
+            "a value below the norm is what a frequency grid gives: sigma_max(G(jw)) is "
+            "only sampled, and a narrow peak (a lightly damped mode is about "
+            "2 zeta w0 wide) falls between the grid points. Refine the grid around the "
+            "peak, or use the Hamiltonian test: gamma is below the norm exactly when "
+            "H(gamma) has an eigenvalue on the imaginary axis (thesis 4.3.1)."))
+    return Feedback(False, head + (
+        "no frequency reaches it, so it is not the peak of the largest singular value; "
+        "check which quantity you computed (a matrix norm other than the 2-norm, a "
+        "bound, or a bisection that took the wrong half)."))
 
 
 # ----------------------------------------------------------------------------
@@ -785,6 +881,8 @@ def check_destabilising_delta(M, Delta, *, rtol: float = 1e-6) -> Feedback:
     """
     import scipy.optimize
     from fourdof_edu.norms import hinfnorm
+    if Delta is None:
+        return _not_attempted("your perturbation Delta (a matrix or a stable system)")
     M = as_statespace(M, "M")
     rtol = _rtol(rtol)
     gamma, w0 = hinfnorm(M)
@@ -856,16 +954,16 @@ def check_destabilising_delta(M, Delta, *, rtol: float = 1e-6) -> Feedback:
                 f"singular value is at least {s_best:.3g}, at {w_best:.3g} rad/s): "
                 "this Delta does not destabilise the loop.")
         if size < target * (1 - rtol):
-            text += (f" It is also smaller than 1/||M||_inf = {target:.6g} (yours "
-                     f"{size:.6g}), and by the small gain theorem no such Delta can.")
+            text += (f" It is also {_about(1 - size / target)} smaller than "
+                     "1/||M||_inf, and by the small gain theorem no such Delta can.")
         text += (f" Align Delta with the worst direction of M at its peak, {at}: "
                  "with the SVD M(j w0) = U S V^H, Delta = v1 u1^H / sigma1 sends the "
                  "output direction u1 back into the input direction v1.")
         return Feedback(False, text)
     if size > target * (1 + rtol):
         return Feedback(False, (
-            f"I - M Delta is singular at {w_best:.6g} rad/s, but your Delta has size "
-            f"{size:.6g}, {size / target - 1:.1%} more than 1/||M||_inf = {target:.6g}. "
+            f"I - M Delta is singular at {w_best:.6g} rad/s, but your Delta is "
+            f"{_about(size / target - 1)} larger than 1/||M||_inf. "
             "The question is the smallest destabilising perturbation: it is the "
             f"robustness margin. Scale along the peak direction of M ({at})."))
     if np.isinf(w_best):
@@ -956,6 +1054,8 @@ def check_weight_design(W, *, dc_gain=None, crossover=None, hf_gain=None,
     if role is not None and role not in _ROLES:
         raise ValueError(f"Parameter role should be one of {', '.join(_ROLES)} or "
                          f"None, but got {role!r}.")
+    if W is None:
+        return _not_attempted("your weight W (a SISO system)")
     rtol = _rtol(rtol)
     spec = {}
     for name, val in (("dc_gain", dc_gain), ("crossover", crossover), ("hf_gain", hf_gain)):
@@ -1111,6 +1211,8 @@ def check_assumptions_fixed(P, nmeas, ncon) -> Feedback:
     """
     from fourdof_edu.hinf import AssumptionError, SynthesisError, hinfsyn
     from fourdof_edu.norms import hinfnorm
+    if P is None:
+        return _not_attempted("your repaired generalized plant P")
     P = as_statespace(P, "P")
     try:
         res = hinfsyn(P, nmeas, ncon)
@@ -1172,6 +1274,8 @@ def check_mu_bounds(M, blk, lower, upper, *, rtol: float = 1e-3) -> Feedback:
     False
     """
     from fourdof_edu.mu import mussv
+    if lower is None or upper is None:
+        return _not_attempted("your two bounds, lower and upper (numbers)")
     try:
         Mc = np.asarray(M, dtype=complex)
     except (TypeError, ValueError):
@@ -1201,33 +1305,38 @@ def check_mu_bounds(M, blk, lower, upper, *, rtol: float = 1e-3) -> Feedback:
                                f"{upper:.6g}: at least one of them is wrong.")
     if ref.lower > 0 and upper < ref.lower * (1 - rtol):
         is_rho = np.isfinite(rho) and abs(upper - rho) <= 1e-6 * max(rho, 1e-300)
-        hint = (" rho(M), the spectral radius, is a lower bound for a repeated scalar "
-                "block, not an upper one." if is_rho else "")
+        hint = (" Your number is rho(M), the spectral radius: with Q = I it is a lower "
+                "bound for complex scalar blocks, not an upper one." if is_rho else "")
         return Feedback(False, (
-            f"{upper:.6g} is not an upper bound: there is a structured perturbation of "
-            f"size 1/{ref.lower:.6g} that makes I - M Delta singular, so "
-            f"mu >= {ref.lower:.6g}. An upper bound must be sigma_max(D M D^-1) for a D "
-            "that commutes with every structured Delta (one positive scalar per block, "
-            "times an identity of the block's size); a D that does not commute gives "
-            "a number below mu." + hint))
+            f"{upper:.6g} is not an upper bound: a structured perturbation smaller than "
+            f"1/{upper:.6g} makes I - M Delta singular, so mu is larger (by "
+            f"{_about(ref.lower / upper - 1)} at least). An upper bound must be "
+            "sigma_max(D M D^-1) for a D that commutes with every structured Delta (one "
+            "positive scalar per block, times an identity of the block's size); a D that "
+            "does not commute gives a number below mu." + hint))
     if lower > ref.upper * (1 + rtol):
         hint = (" It equals sigma_max(M), which is mu for one full block: the structure "
-                "(independent blocks) makes mu smaller."
+                "(independent blocks) allows fewer perturbations, so mu is smaller."
                 if abs(lower - smax) <= 1e-6 * max(smax, 1e-300) else "")
         return Feedback(False, (
-            f"{lower:.6g} is not a lower bound: D-scaling proves mu <= {ref.upper:.6g}, "
-            f"so no structured perturbation smaller than 1/{ref.upper:.6g} can make "
-            "I - M Delta singular. A lower bound needs such a perturbation (e.g. "
-            "rho(Q M) for a structured unitary Q)." + hint))
+            f"{lower:.6g} is not a lower bound: D-scaling proves mu is smaller (by "
+            f"{_about(1 - ref.upper / lower)} at least), so no structured perturbation "
+            f"of size 1/{lower:.6g} can make I - M Delta singular. A lower bound needs "
+            "such a perturbation (e.g. rho(Q M) for a structured unitary Q)." + hint))
     loose = []
     if upper > ref.upper * (1 + rtol):
-        loose.append(f"your upper bound {upper:.6g} is valid but loose: D-scales bring it "
-                     f"down to {ref.upper:.6g}; optimise the scaling further (e.g. "
-                     "minimise sigma_max(D M D^-1) over log d with scipy.optimize)")
+        loose.append(
+            f"your upper bound is valid but {_about(upper / ref.upper - 1)} too high: the "
+            "minimum of sigma_max(D M D^-1) over the scalings is lower. Optimise over "
+            "log d (so that d stays positive) and tighten the optimiser's tolerances; "
+            "the function is convex in log d, so one start is enough")
     if lower < ref.lower * (1 - rtol):
-        loose.append(f"your lower bound {lower:.6g} is valid but loose: a structured "
-                     f"perturbation of size 1/{ref.lower:.6g} exists; search the phases "
-                     "further (maximise rho(Q M) over structured unitary Q)")
+        loose.append(
+            f"your lower bound is valid but {_about(1 - lower / ref.lower)} too low: a "
+            "structured perturbation of smaller size exists. rho(Q M) over the phases "
+            "of Q has local maxima: a local optimiser from a single start stops at the "
+            "nearest one. Start from a grid of phases (or several starts) and refine "
+            "the best")
     if loose:
         return Feedback(False, "; ".join(loose) + f" (required accuracy {rtol:.1%}).")
     gap = "no gap" if ref.upper - ref.lower <= 1e-6 * ref.upper else \
@@ -1272,6 +1381,8 @@ def check_pendulum_upright(sim, *, bound: float = 0.1, angle: int = 0) -> Feedba
     >>> check_pendulum_upright(sim, bound=0.005).passed
     False
     """
+    if sim is None:
+        return _not_attempted("your simulation")
     t, y = _signal(sim, "y", finite=False)     # a blown-up run is a verdict, not an error
     bound = as_positive_float(bound, "bound")
     angle = _index(angle, "angle", y.shape[1], "an output")
@@ -1337,6 +1448,8 @@ def check_no_reference_alarm(sim, threshold, reference_time, window, *,
     >>> check_no_reference_alarm(sim, 0.3, 5.0, 2.0).passed
     False
     """
+    if sim is None:
+        return _not_attempted("your simulation")
     t, a = _signal(sim, "a")
     n_a = a.shape[1]
     try:
@@ -1432,6 +1545,8 @@ def check_low_frequency_tracking(sim, window, *, alarm: int = 0, fault: int = 0,
     >>> check_low_frequency_tracking(types.SimpleNamespace(t=t, f=f, a=0 * f), (25, 50)).passed
     False
     """
+    if sim is None:
+        return _not_attempted("your simulation")
     t, a = _signal(sim, "a")
     _, f = _signal(sim, "f")
     alarm = _index(alarm, "alarm", a.shape[1], "an alarm")
@@ -1559,6 +1674,8 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
     from fourdof_edu.designs import Design, DesignResult
     from fourdof_edu.diagnosis import alarm_metrics
     from fourdof_edu.hinf import AssumptionError, SynthesisError
+    if design is None:
+        return _not_attempted("your design, designs.build(name, **weights)")
     if isinstance(design, DesignResult):
         d, res = design.design, design
     elif isinstance(design, Design):
@@ -1705,6 +1822,8 @@ def check_reduced_controller(full, reduced, mu_full, mu_reduced, *,
     False
     """
     from fourdof_edu.fourdof import FourDOF
+    if reduced is None or mu_reduced is None:
+        return _not_attempted("your reduced controller")
     Kf = as_statespace(full.K if isinstance(full, FourDOF) else full, "full")
     Kr = as_statespace(reduced.K if isinstance(reduced, FourDOF) else reduced, "reduced")
     if (Kf.ninputs, Kf.noutputs) != (Kr.ninputs, Kr.noutputs):
@@ -1775,6 +1894,8 @@ def check_sampling_period(Ts, bandwidth, *, low: float = 0.05,
     >>> check_sampling_period(0.1, 10.0).passed        # omega_c Ts = 1
     False
     """
+    if Ts is None:
+        return _not_attempted("your sampling period Ts (seconds)")
     Ts = as_positive_float(Ts, "Ts")
     wc = as_positive_float(bandwidth, "bandwidth")
     low = as_positive_float(low, "low")
@@ -1784,20 +1905,361 @@ def check_sampling_period(Ts, bandwidth, *, low: float = 0.05,
                          "below high.")
     x = wc * Ts
     lag = np.degrees(x / 2)
-    rule = (f"the rule {low:g} <= omega_c Ts <= {high:g} asks for "
-            f"{low / wc:.3g} s <= Ts <= {high / wc:.3g} s at omega_c = {wc:.3g} rad/s")
+    rule = f"the rule is {low:g} <= omega_c Ts <= {high:g}"
     if x > high:
         return Feedback(False, (
             f"omega_c Ts = {x:.3g} is too large: the zero-order hold delays the control "
             f"by about Ts/2, a phase loss of {lag:.1f} degrees at crossover that eats "
             f"into the phase margin (an unstable plant like the pendulum can lose "
-            f"stability altogether); {rule}."))
+            f"stability altogether); {rule}, so sample {_about(x / high)} faster at "
+            "least."))
     if x < low:
         return Feedback(False, (
             f"omega_c Ts = {x:.3g} is smaller than needed: the phase loss is only "
-            f"{lag:.2f} degrees, but the computer does {low / x:.3g} times more work "
+            f"{lag:.2f} degrees, but the computer does {_about(low / x)} more work "
             "than necessary and the discrete poles crowd at z = 1, where the "
             f"controller's coefficients become ill-conditioned; {rule}."))
     return Feedback(True, (
         f"omega_c Ts = {x:.3g}: the zero-order hold costs about {lag:.1f} degrees of "
         f"phase at crossover; {rule}."))
+
+
+# ----------------------------------------------------------------------------
+# chapter 08 (thesis 6.2.1): the test scenario itself
+# ----------------------------------------------------------------------------
+
+def check_fault_scenario(scenario, *, location: str, channel: int, time: float,
+                         size: float, abrupt: bool = True, input_gain=None,
+                         reference=None, t_end=None, dt=None) -> Feedback:
+    """Is ``scenario`` the test that was asked for?
+
+    A simulation only answers the question its scenario asks. The fault is
+    judged by where it acts (``location``, ``channel``, additive), when it
+    starts (``time``), how large it ends (``size``) and, with ``abrupt``,
+    whether it jumps to its full size at once (a step) rather than rising
+    gradually (a ramp, the slow fault that the thesis tested). The plant
+    perturbation, the reference step and the length of the run are compared
+    when given. The message names each difference in terms of what the test
+    would then show; it gives directions and rounded sizes, not the
+    numbers of the task.
+
+    Parameters
+    ----------
+    scenario : fourdof_edu.simulate.Scenario or None
+        The student's scenario (``None``: not attempted yet).
+    location : {'actuator', 'sensor'}
+        Where the fault should act.
+    channel : int
+        The 0-based input or output of the fault.
+    time : float
+        When the fault should start (s).
+    size : float
+        Its final value.
+    abrupt : bool, optional
+        The fault should reach its final value at ``time`` (a step).
+    input_gain : float, optional
+        The required input gain perturbation of the plant.
+    reference : (float, float), optional
+        ``(time, size)`` of a step on reference channel 0.
+    t_end, dt : float, optional
+        Required length of the run and output sample period.
+
+    Returns
+    -------
+    Feedback
+
+    Examples
+    --------
+    >>> from fourdof_edu.simulate import Scenario, Fault, step, ramp
+    >>> ok = Scenario(t_end=50, dt=0.01, faults=(Fault('actuator', 0, step(5, 1.5)),))
+    >>> check_fault_scenario(ok, location='actuator', channel=0, time=5, size=1.5).passed
+    True
+    >>> slow = Scenario(t_end=50, dt=0.01, faults=(Fault('actuator', 0, ramp(5, 15, 1.5)),))
+    >>> fb = check_fault_scenario(slow, location='actuator', channel=0, time=5, size=1.5)
+    >>> fb.passed, 'ramp' in fb.message
+    (False, True)
+    """
+    from fourdof_edu.simulate import Scenario
+    if location not in ("actuator", "sensor"):
+        raise ValueError(f"Parameter location should be 'actuator' or 'sensor', but "
+                         f"got {location!r}.")
+    if scenario is None:
+        return _not_attempted("your Scenario(...)")
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"Parameter scenario should be a fourdof_edu.simulate.Scenario, "
+                        f"but got {describe(scenario)}.")
+    time = float(time)
+    size = float(size)
+    problems = []
+    faults = scenario.faults
+    if not faults:
+        problems.append("the scenario has no fault: the run would show how the loop "
+                        "tracks the reference, but not whether the alarm detects "
+                        "anything")
+    elif len(faults) > 1:
+        problems.append(f"the scenario has {len(faults)} faults: with several faults "
+                        "at once you cannot tell which one an alarm answers; the test "
+                        "asks for one")
+    else:
+        f = faults[0]
+        if f.location != location:
+            if location == "actuator":
+                problems.append(
+                    f"your fault acts on sensor {f.channel + 1}: it is added to the "
+                    "measurement, so it only corrupts what the controller sees, and the "
+                    "plant itself is never pushed. The test asks for an actuator fault, "
+                    "added to the control signal at the plant input: it moves the "
+                    "pendulum and the controller has to fight it. Use "
+                    "Fault('actuator', ...)")
+            else:
+                problems.append(
+                    f"your fault acts on actuator {f.channel + 1} (the plant input); "
+                    "the test asks for a sensor fault, added to a measurement")
+        elif f.channel != channel:
+            problems.append(f"your fault acts on {location} {f.channel + 1}; the test "
+                            f"asks for {location} {channel + 1}")
+        if f.kind != "additive":
+            problems.append("your fault is multiplicative (it scales the signal, so it "
+                            "vanishes whenever the signal is zero); the test asks for an "
+                            "additive fault")
+        t_stop = float(scenario.t_end)
+        tt = np.linspace(0.0, t_stop, 20001)
+        sig = np.asarray(f.signal(tt), float) if callable(f.signal) else \
+            np.full_like(tt, float(f.signal))
+        final = float(sig[-1])
+        moving = np.flatnonzero(np.abs(sig) > 1e-12 * max(abs(size), 1.0))
+        if moving.size == 0:
+            problems.append("your fault signal is zero during the whole run")
+        else:
+            onset = float(tt[moving[0]])
+            tol_t = max(1e-9, 2 * (tt[1] - tt[0]))
+            if abs(onset - time) > tol_t:
+                problems.append(
+                    f"your fault starts {'later' if onset > time else 'earlier'} than "
+                    "the test asks (" + ("the loop gets no time to settle on the "
+                                         "reference before it" if onset < time else
+                                         "part of the run is wasted") + ")")
+            if abs(final - size) > 1e-9 * max(abs(size), 1.0):
+                rel = (final - size) / size if size else final
+                problems.append(
+                    f"your fault ends {_about(rel)} "
+                    f"{'larger' if abs(final) > abs(size) else 'smaller'} than the test "
+                    "asks" + (" (and with the opposite sign)" if final * size < 0 else ""))
+            if abrupt:
+                # time from the onset until 90 % of the final value
+                reach = np.flatnonzero(np.abs(sig) >= 0.9 * abs(final)) if final else []
+                rise = float(tt[reach[0]]) - onset if len(reach) else np.inf
+                if rise > max(float(scenario.dt), tol_t):
+                    problems.append(
+                        f"your fault rises gradually, taking {rise:.2g} s to reach 90 % "
+                        "of its size: that is a ramp, the slow fault the thesis already "
+                        "tested. An abrupt fault jumps to its full size at one instant "
+                        "(a step); that is the harder test, because the jump kicks the "
+                        "pendulum before the controller can react")
+    if input_gain is not None:
+        g = np.asarray(scenario.input_gain, float)
+        if not np.allclose(g, float(input_gain), rtol=1e-9, atol=0):
+            if np.allclose(g, 1.0):
+                problems.append(
+                    "the plant is nominal (input gain 1): the controller would face "
+                    "exactly the model it was designed for. The test asks for the "
+                    "thesis' model error, an extra gain on the plant input "
+                    "(input_gain), which is what makes a reference change look like "
+                    "a fault")
+            else:
+                problems.append("the input gain differs from the thesis' model error "
+                                f"({'more' if g.max() > input_gain else 'less'} than "
+                                "asked)")
+    if reference is not None:
+        r_time, r_size = (float(x) for x in reference)
+        refs = scenario.reference
+        if not refs:
+            problems.append("the scenario has no reference change, so it cannot show "
+                            "whether the alarm stays quiet when the operator moves the "
+                            "set point")
+        else:
+            r = refs[0]
+            tt = np.array([0.0, r_time - 1e-6, r_time, float(scenario.t_end)])
+            rv = np.asarray(r(tt), float) if callable(r) else np.full(4, float(r))
+            if not (abs(rv[0]) < 1e-12 and abs(rv[1]) < 1e-9
+                    and abs(rv[2] - r_size) < 1e-9 and abs(rv[3] - r_size) < 1e-9):
+                problems.append("the reference is not the step the test asks for "
+                                "(check its time and size: step(time, size))")
+    if t_end is not None and abs(float(scenario.t_end) - float(t_end)) > 1e-9:
+        problems.append(f"the run is {'shorter' if scenario.t_end < t_end else 'longer'} "
+                        "than asked" + (": it ends before everything the test looks at "
+                                        "has happened" if scenario.t_end < t_end else ""))
+    if dt is not None and abs(float(scenario.dt) - float(dt)) > 1e-12:
+        problems.append(f"the output sample period is {'coarser' if scenario.dt > dt else 'finer'} "
+                        "than asked" + (": a detection delay is measured in these "
+                                        "samples" if scenario.dt > dt else ""))
+    if problems:
+        return Feedback(False, "; ".join(problems) + ".")
+    return Feedback(True, (
+        f"the scenario is the test asked for: an {'abrupt ' if abrupt else ''}additive "
+        f"{location} fault on channel {channel + 1} of size {size:g} from t = {time:g} s"
+        + (f", an input gain of {float(input_gain):g}" if input_gain is not None else "")
+        + (f", a reference step at t = {reference[0]:g} s" if reference is not None else "")
+        + "."))
+
+
+# ----------------------------------------------------------------------------
+# "the largest value that still works" (chapters 08, 11)
+# ----------------------------------------------------------------------------
+
+def _verdict(result):
+    """``(ok, message)`` from a Feedback, a DetectionCheck or a bool."""
+    if isinstance(result, (bool, np.bool_)):
+        return bool(result), ""
+    for field in ("passed", "ok"):
+        if hasattr(result, field):
+            return bool(getattr(result, field)), str(getattr(result, "message", ""))
+    raise TypeError(f"The function given as works should return a Feedback, a "
+                    f"DetectionCheck or a bool, but it returned {describe(result)}.")
+
+
+def check_largest(value, works, *, step: float, name: str = "value",
+                  unit: str = "") -> Feedback:
+    """Is ``value`` the largest value (to ``step``) for which ``works`` holds?
+
+    A question of the form "find the largest noise level / fault / gain that
+    still meets the requirement" has two halves, and both are checked:
+    ``works(value)`` must hold (the requirement is met), and
+    ``works(value + step)`` must fail (a value one step larger is too
+    much). Each is one run of the experiment that ``works`` performs.
+
+    Parameters
+    ----------
+    value : float or None
+        The student's value (``None``: not attempted yet).
+    works : callable
+        ``works(x)`` runs the experiment at ``x`` and returns a Feedback, a
+        DetectionCheck (``.ok``) or a bool.
+    step : float
+        The resolution asked for (> 0).
+    name, unit : str, optional
+        What the value is, for the message (e.g. ``'noise level'``, ``'rad'``).
+
+    Returns
+    -------
+    Feedback
+
+    Examples
+    --------
+    >>> check_largest(2.0, lambda x: x <= 2.05, step=0.1).passed
+    True
+    >>> fb = check_largest(1.5, lambda x: x <= 2.05, step=0.1)
+    >>> fb.passed, 'not yet the largest' in fb.message
+    (False, True)
+    """
+    if value is None:
+        return _not_attempted(f"your {name}")
+    if not callable(works):
+        raise TypeError(f"Parameter works should be a function of the value, but got "
+                        f"{describe(works)}.")
+    step = as_positive_float(step, "step")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"Parameter value should be a number (your {name}), but got "
+                        f"{describe(value)}.") from None
+    if not np.isfinite(x):
+        raise ValueError(f"Parameter value is {x!r}; give a finite {name}.")
+    u = f" {unit}" if unit else ""
+    ok, msg = _verdict(works(x))
+    if not ok:
+        return Feedback(False, (
+            f"at your {name} of {x:g}{u} the requirement already fails: {msg} "
+            f"The largest {name} that works is smaller: go down."))
+    ok_up, _ = _verdict(works(x + step))
+    if ok_up:
+        return Feedback(False, (
+            f"your {name} of {x:g}{u} works, but so does {x + step:g}{u}: yours is "
+            f"not yet the largest (to {step:g}{u}). Go up until the requirement fails, "
+            "then step back."))
+    return Feedback(True, (
+        f"{x:g}{u} works and {x + step:g}{u} does not: the largest {name} to "
+        f"{step:g}{u}. {msg}"))
+
+
+# ----------------------------------------------------------------------------
+# chapter 07 (thesis 5.1): predicting mu from the weights
+# ----------------------------------------------------------------------------
+
+def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
+                        rtol: float = 0.03) -> Feedback:
+    """Does the predicted mu peak agree with the computed one, and for the right reason?
+
+    In the incomplete article setup (thesis 5.1) the unweighted noise hides
+    the fault, the best alarm is no alarm, and mu settles on the peak of
+    ``|W_d|``: the cost of ``W_d (a - f)`` with ``a = 0``. A prediction is
+    compared with the computed ``mu_peak`` (from the DK-iteration of the
+    scaled design) and, when it is off, with the numbers the usual slips
+    give: the mu of the design before ``W_d`` was scaled, a scale applied
+    twice, or a value below the peak of ``|W_d|`` (impossible: no controller
+    does better than not diagnosing there).
+
+    Parameters
+    ----------
+    predicted : float or None
+        The student's prediction (``None``: not attempted yet).
+    mu_peak : float, MuResult or DesignResult
+        The computed peak of mu of the design with the scaled ``W_d``.
+    Wd : control.StateSpace or control.TransferFunction
+        The (scaled) diagnosis weight of that design.
+    scale : float, optional
+        The factor by which ``W_d`` was scaled.
+    rtol : float, optional
+        Allowed relative difference.
+
+    Returns
+    -------
+    Feedback
+
+    Examples
+    --------
+    >>> import fourdof_edu as fd
+    >>> Wd = fd.nd2sys([2.0, 0], [1, 1, 1])           # peak 2 at 1 rad/s
+    >>> check_mu_prediction(2.0, 2.01, Wd).passed
+    True
+    >>> check_mu_prediction(0.8, 2.01, Wd, scale=2.5).passed
+    False
+    """
+    from fourdof_edu.mu import MuResult
+    if predicted is None:
+        return _not_attempted("your predicted mu peak (a number)")
+    x = as_positive_float(predicted, "predicted")
+    if isinstance(mu_peak, MuResult):
+        mu = float(np.max(mu_peak.upper))
+    elif hasattr(mu_peak, "mu_peak"):
+        mu = float(mu_peak.mu_peak)
+    else:
+        mu = as_positive_float(mu_peak, "mu_peak")
+    W = as_statespace(Wd, "Wd")
+    w = _grid(W, num=2000)
+    peak = float(np.nanmax(_sigma_max(_freqresp(W, w))))
+    if abs(x - mu) <= rtol * mu:
+        return Feedback(True, (
+            f"predicted {x:.4g}, computed {mu:.4g}: mu sits on the peak of |W_d| "
+            f"({peak:.4g}), the cost of not diagnosing where the unweighted noise hides "
+            "the fault."))
+    head = f"your prediction is {_about((x - mu) / mu)} {'above' if x > mu else 'below'} the computed mu: "
+    if scale is not None:
+        k = as_positive_float(scale, "scale")
+        if abs(x * k - mu) <= rtol * mu:
+            return Feedback(False, head + (
+                "it is the mu of the design before W_d was scaled. mu is not fixed by "
+                "the plant here: it is set by the diagnosis weight (the alarm cannot do "
+                "better than a = 0, whose cost is |W_d|), so scaling W_d scales mu."))
+        if abs(x - k * mu) <= rtol * mu or abs(x * k - mu * k * k) <= rtol * mu * k:
+            return Feedback(False, head + (
+                "the scale has been applied twice: W_d(a - f) is linear in W_d, so its "
+                "cost grows by the factor once."))
+    if x < peak * (1 - rtol):
+        return Feedback(False, head + (
+            "it is below the peak of |W_d|, which no controller can beat here: with "
+            "the fault hidden by the noise the best alarm is a = 0, and W_d(a - f) then "
+            "costs |W_d| at every frequency."))
+    return Feedback(False, head + (
+        "look at what limits the design: where |W_d| peaks, can the alarm see the "
+        "fault at all through the unweighted noise? What does W_d(a - f) cost then?"))

@@ -1,0 +1,53 @@
+"""nbgrader configuration of the course's exercises (nbgrader 0.9.x, standalone).
+
+The source notebooks are ``course/exercises/*.ipynb``: they are one
+nbgrader assignment called ``exercises`` (one notebook per chapter). They
+hold the solutions between ``### BEGIN SOLUTION`` / ``### END SOLUTION``
+and the hidden tests between ``### BEGIN HIDDEN TESTS`` / ``### END HIDDEN
+TESTS``; nbgrader removes both from the student release.
+
+Everything nbgrader writes (``release/``, ``submitted/``, ``autograded/``,
+``feedback/``, ``gradebook.db``) goes to the course root, by default
+``build/nbgrader`` at the top of the repository (ignored by git and outside
+the folders that the tests collect). Another root:
+``--CourseDirectory.root=/path/to/course``.
+
+The lecturer's command, from the top of the repository, that writes the
+student release to ``build/nbgrader/release/exercises``::
+
+    .venv/bin/nbgrader generate_assignment exercises --config course/nbgrader/nbgrader_config.py --force
+
+nbgrader runs ``alembic`` (its gradebook migrations) through PATH: with the
+course's venv not activated, put its ``bin/`` first on PATH
+(``PATH=.venv/bin:$PATH``). See ``course/exercises/README.md`` for
+collecting and autograding submissions.
+"""
+import os
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.normpath(os.path.join(HERE, os.pardir, os.pardir))
+ROOT = os.path.join(REPO, "build", "nbgrader")
+
+try:
+    c = get_config()  # noqa: F821  (injected by traitlets when nbgrader loads this file)
+    os.makedirs(ROOT, exist_ok=True)      # nbgrader changes into the root first
+except NameError:     # imported as a plain module (pytest --doctest-modules): nothing to do
+    from traitlets.config import Config
+    c = Config()
+
+c.CourseDirectory.course_id = "fourdof_edu"
+c.CourseDirectory.root = ROOT
+# <source_directory>/exercises/*.ipynb are the source notebooks: course/exercises
+c.CourseDirectory.source_directory = os.path.join(REPO, "course")
+c.CourseDirectory.db_assignments = [dict(name="exercises")]
+# the README and the notebooks go to the students; nothing else in the folder
+c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback",
+                            "solutions", "*.py"]
+
+# a solution region becomes this stub: the answer stays None, which every
+# checker reports as "not attempted yet" instead of raising
+c.ClearSolutions.code_stub = {"python": "# YOUR CODE HERE: replace the None above by your answer"}
+c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
+
+# the exercises synthesise and simulate designs: allow a few minutes per cell
+c.Execute.timeout = 600
