@@ -110,6 +110,17 @@ _CHEB_PENALTY = 10.0
 _START_BUDGET = 60
 # A complex number counts as real when |imag| <= _REAL_TOL * |value|.
 _REAL_TOL = 1e-9
+# Largest span of the fitted magnitudes, in decades (max/min <= 1e12): a
+# realisation of D(s) loses about eps * max|D| / min|D| of relative accuracy
+# (see _realise), 1e-4 at this span, and no D-scale of a DK-iteration needs
+# more (dkiter clips its scales to _DK_CLIP_DECADES around their median).
+_MAG_DECADES = 12.0
+# Relative error of the realisation against the factored magnitude formula
+# beyond which _realise reports a bug, on top of the unavoidable
+# _REALISE_SLACK * eps * (max|D| / min|D|) over the checked band.
+_REALISE_TOL = 1e-6
+_REALISE_SLACK = 1e3
+_REALISE_TOL_MAX = 1e-3     # ... but never more than this
 
 
 @dataclass(frozen=True)
@@ -217,6 +228,18 @@ def _check_data(omega, magnitude, order, weights, method):
             f"magnitude[{k}] = {float(magnitude[k])!r}. A D-scale is a positive "
             "gain; its logarithm is fitted, so zero is not allowed either: "
             "drop those frequencies or pass np.abs(values).")
+    span = np.log10(magnitude.max()) - np.log10(magnitude.min())
+    if span > _MAG_DECADES:
+        raise ValueError(
+            f"Parameter magnitude spans {span:.3g} decades (from "
+            f"{float(magnitude.min()):.3g} to {float(magnitude.max()):.3g}), but "
+            f"fit_dscale accepts at most {_MAG_DECADES:g} decades "
+            f"(max/min <= 1e{_MAG_DECADES:g}): a state-space D(s) in double "
+            "precision loses about eps * max/min of its relative accuracy. "
+            "Clip the magnitudes first, e.g. m = np.exp(np.median(np.log(mag))); "
+            "np.clip(mag, m / 1e5, m * 1e5) (mussv returns extreme D-scales "
+            "where the infimum of its bound is approached only as a scale "
+            "goes to 0; there the scale does not matter).")
     n = _check_order(order)
     if weights is None:
         weights = np.ones_like(omega)
@@ -836,12 +859,16 @@ def _realise(theta, n, x, w0, level) -> control.StateSpace:
     cascade = _series(sections)
     # A dense grid reaching past every root, and including every root
     # frequency (lightly damped peaks).
+    # The check covers the data's band and a decade beyond (where a D-scale
+    # is used); roots far outside it shape |D| only where nothing uses it.
     zeros, poles = _theta_to_roots(theta, n)
+    lo, hi = x[0] - np.log(10.0), x[-1] + np.log(10.0)
     corners = np.log(np.abs(np.concatenate([zeros, poles])))
-    xd = np.sort(np.concatenate([x, corners,
-                                 np.linspace(min(x[0], corners.min()) - 2.0,
-                                             max(x[-1], corners.max()) + 2.0, 400)]))
+    corners = corners[(corners > lo) & (corners < hi)]
+    xd = np.sort(np.concatenate([x, corners, np.linspace(lo, hi, 400)]))
     exact = np.exp(_model(theta, xd, n))
+    tol = min(max(_REALISE_TOL, _REALISE_SLACK * np.finfo(float).eps
+                  * exact.max() / exact.min()), _REALISE_TOL_MAX)
 
     def rel_error(abcd):
         A, B, C, D = abcd
@@ -861,7 +888,21 @@ def _realise(theta, n, x, w0, level) -> control.StateSpace:
         error_bal = rel_error(balanced)
         if stable and error_bal <= max(10.0 * error, 1e-12):
             best, error = balanced, error_bal
-    if not error < 1e-6:
+    if not error < tol:
+        # y = C x + D u cancels where |D(jw)| is far below |D(inf)|: an
+        # error of that size is the data's (too steep for the order: the fit
+        # put its roots far out), not a bug
+        cancel = _REALISE_SLACK * np.finfo(float).eps * max(
+            exact.max(), abs(np.prod([sec[3][0, 0] for sec in sections]))) / exact.min()
+        if error <= cancel:
+            raise ValueError(
+                f"Parameter magnitude changes too fast for a D-scale of order "
+                f"{n}: the best fit has |D(j w)| varying by a factor "
+                f"{cancel / (_REALISE_SLACK * np.finfo(float).eps):.2g} near the "
+                "data, and no state-space realisation in double precision "
+                f"reproduces it (relative error {error:.2g}). Clip the "
+                "magnitudes to a narrower range (e.g. 6 decades) or raise the "
+                "order.")
         raise RuntimeError(
             "fit_dscale: the state-space realisation does not reproduce the "
             f"fitted magnitude (largest relative difference {error:.2e}); this "
@@ -1070,6 +1111,9 @@ def fit_dscale(omega, magnitude, order, *, weights=None,
 
 #: Relative decrease of the mu peak below which the iteration stops.
 DK_RTOL = 1e-3
+# The D-scale data of every block are clipped to this many decades either
+# side of their median before the fit (see _block_scales).
+_DK_CLIP_DECADES = 5.0
 
 
 @dataclass(frozen=True)
@@ -1334,7 +1378,13 @@ def _block_scales(res, blocks, omega):
             # geometric mean of its eigenvalues, |det D|^(1/k).
             scales[i] = np.abs(np.linalg.det(sub)) ** (1.0 / b.c)
         row += b.c
-    return scales / scales[-1]
+    scales = np.log(scales / scales[-1])
+    # mussv's scales are extreme where its bound's infimum is approached only
+    # as a scale goes to 0 or infinity; there the scale does not matter, and
+    # fit_dscale accepts at most _MAG_DECADES decades: clip around the median
+    mid = np.median(scales, axis=1, keepdims=True)
+    room = _DK_CLIP_DECADES * np.log(10.0)
+    return np.exp(np.clip(scales, mid - room, mid + room))
 
 
 class _Progress:
