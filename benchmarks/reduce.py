@@ -124,7 +124,7 @@ def compare(systems, r, repeats):
         big = ref_s > 1e-10 * ref_s[0]
         hsv_rel_s.append(np.max(np.abs(ours - ref_s)[big] / ref_s[big]))
         scale = np.abs(response(G, w)).max()
-        resp.append(np.abs(response(res.system, w)
+        resp.append(np.abs(response(res, w)
                            - response(Gr_ref, w)).max() / scale)
     med_ref, med_ours = np.median(t_ref, axis=1), np.median(t_ours, axis=1)
     return dict(

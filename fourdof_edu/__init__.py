@@ -16,7 +16,7 @@ returns python-control systems or numpy arrays. One module per idea:
 ``simulate``      Scenario, Fault, Noise, step, ramp, simulate
 ``diagnosis``     alarm_metrics, thresholds, decision logic, observer residuals
 ``designs``       every design of the thesis as data: designs.build(name)
-``reduce``        balanced truncation: hankel_singular_values, balred
+``reduce``        balanced truncation: hankel_singular_values, balred, balred_info
 ``implementation`` reduced and sampled controllers, measurement noise
 ``robustness``    real-parameter mu, checked by a direct search
 ``widgets``       weight_explorer and its plain function explore
@@ -59,7 +59,7 @@ from .diagnosis import (AlarmEpisode, ChannelMetrics, AlarmMetrics,
 from .designs import Design, DesignResult
 from . import designs
 from .reduce import (hankel_singular_values, stable_unstable_split, balred,
-                     ReductionResult, reduction_error)
+                     balred_info, ReductionResult, reduction_error)
 from .robustness import real_mu, RealMuResult, direct_search_mu
 from .implementation import (reduce_controller, sampling_period,
                              sample_controller, implement)
@@ -97,7 +97,7 @@ __all__ = [
     "observer_gain", "observer_residual", "residual_response",
     "Design", "DesignResult", "designs",
     "hankel_singular_values", "stable_unstable_split", "balred",
-    "ReductionResult", "reduction_error",
+    "balred_info", "ReductionResult", "reduction_error",
     "real_mu", "RealMuResult", "direct_search_mu",
     "reduce_controller", "sampling_period", "sample_controller", "implement",
     "explore", "weight_explorer", "tradeoff_map", "plot_tradeoff",

@@ -62,6 +62,7 @@ from fourdof_edu._validate import as_real_vector, as_statespace, describe
 from fourdof_edu.norms import hinfnorm, sigma
 
 __all__ = ["hankel_singular_values", "stable_unstable_split", "balred",
+           "balred_info",
            "reduction_error", "ReductionResult", "ReductionWarning"]
 
 _EPS = np.finfo(float).eps
@@ -118,6 +119,51 @@ class ReductionResult:
     n_unstable: int
     error_bound: float
     discarded: np.ndarray
+
+    @property
+    def original_order(self) -> int:
+        """Number of states of the original system."""
+        return self.n_unstable + int(self.hsv.size)
+
+    def __repr__(self) -> str:
+        # a few lines, not the matrices: print(result) in a notebook or a log
+        kept = self.order - self.n_unstable
+        lines = [
+            f"ReductionResult: {self.original_order} -> {self.order} states "
+            f"({self.n_unstable} unstable or integrating kept whole, "
+            f"{kept} balanced)",
+            f"  error bound ||G - G_r||_inf <= {self.error_bound:.4g} "
+            f"(2 x the sum of {self.discarded.size} discarded Hankel "
+            "singular values)",
+        ]
+        if self.hsv.size:
+            lines.append(f"  Hankel singular values kept {_few(self.hsv[:kept])}, "
+                         f"discarded {_few(self.discarded)}")
+        lines.append("  .system: the reduced StateSpace")
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        kept = self.order - self.n_unstable
+        rows = [("original states", self.original_order),
+                ("reduced states", self.order),
+                ("unstable or integrating, kept whole", self.n_unstable),
+                ("balanced states kept", kept),
+                ("error bound ||G - G_r||_inf", f"{self.error_bound:.4g}"),
+                ("largest discarded Hankel singular value",
+                 f"{self.discarded[0]:.4g}" if self.discarded.size else "-"),
+                ("smallest kept Hankel singular value",
+                 f"{self.hsv[kept - 1]:.4g}" if kept else "-")]
+        body = "".join(f"<tr><td>{k}</td><td>{v}</td></tr>" for k, v in rows)
+        return ("<table><caption>ReductionResult (balanced truncation)"
+                f"</caption>{body}</table>")
+
+
+def _few(values: np.ndarray, edge: int = 3) -> str:
+    """``'0.297, 0.0468'``, or the first and last few of a long array."""
+    parts = [f"{v:.3g}" for v in values]
+    if len(parts) > 2 * edge + 1:
+        parts = parts[:edge] + ["..."] + parts[-edge:]
+    return "[" + ", ".join(parts) + f"] ({len(values)})"
 
 
 # --------------------------------------------------------------------------
@@ -441,7 +487,61 @@ def _check_order(order, n):
 
 
 def balred(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
-    """Balanced truncation to ``order`` states, unstable part kept whole.
+    """Balanced truncation to ``order`` states: the reduced system.
+
+    Like :func:`control.balred`, this returns the reduced system itself;
+    :func:`balred_info` returns it with the Hankel singular values, the
+    discarded ones and the error bound. The unstable and integrating part is
+    kept whole (see :func:`balred_info` for the method).
+
+    Parameters
+    ----------
+    sys : StateSpace, TransferFunction or array_like
+        Continuous-time system, for instance a DK-iteration controller.
+    order : int
+        Number of states of the result, *including* the unstable or
+        integrating states, which are kept.
+    method : {'sqrt'}, optional
+        Square-root balanced truncation (the only method).
+    rtol : float, optional
+        Tolerance of the stable/unstable split (see
+        :func:`stable_unstable_split`).
+
+    Returns
+    -------
+    control.StateSpace
+        The reduced system, ``balred_info(sys, order).system``.
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is outside ``[n_unstable, sys.nstates]``.
+
+    Warns
+    -----
+    ReductionWarning
+        If fewer states are numerically controllable and observable than
+        asked for (the result then has fewer states).
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.tf([1], [1, 3, 2])                 # 1/((s+1)(s+2))
+    >>> Gr = balred(G, 1)
+    >>> Gr.nstates
+    1
+    >>> round(reduction_error(G, Gr), 6)               # 2 sigma_2, see balred_info
+    0.093592
+    """
+    return _balred(sys, order, method, rtol).system
+
+
+def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
+    """Balanced truncation to ``order`` states, with its numbers.
+
+    The same reduction as :func:`balred`, which returns only the system;
+    this returns a :class:`ReductionResult` with the Hankel singular values,
+    the discarded ones and the error bound.
 
     The system is split into ``G = Gs + Gu`` (:func:`stable_unstable_split`);
     ``Gu`` (unstable poles and integrators) is kept unchanged and ``Gs`` is
@@ -475,7 +575,8 @@ def balred(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     Returns
     -------
     ReductionResult
-        ``system`` (StateSpace), ``hsv``, ``order``, ``n_unstable``,
+        ``system`` (StateSpace, what :func:`balred` returns), ``hsv``,
+        ``order``, ``n_unstable``,
         ``error_bound`` (``2 * sum(discarded)``, which bounds
         ``||G - G_r||_inf``) and ``discarded``.
 
@@ -504,24 +605,34 @@ def balred(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     --------
     >>> import control
     >>> G = control.tf([1], [1, 3, 2])                 # 1/((s+1)(s+2))
-    >>> res = balred(G, 1)
+    >>> res = balred_info(G, 1)
     >>> res.order, res.n_unstable, res.hsv.round(6)
     (1, 0, array([0.296796, 0.046796]))
     >>> round(res.error_bound, 6)                      # 2 sigma_2
     0.093592
     >>> round(reduction_error(G, res.system), 6)       # dropping one state attains it
     0.093592
+    >>> print(res)
+    ReductionResult: 2 -> 1 states (0 unstable or integrating kept whole, 1 balanced)
+      error bound ||G - G_r||_inf <= 0.09359 (2 x the sum of 1 discarded Hankel singular values)
+      Hankel singular values kept [0.297] (1), discarded [0.0468] (1)
+      .system: the reduced StateSpace
 
     With an integrator, the order counts it: it is kept, not reduced.
 
     >>> K = control.tf([1], [1, 0]) + control.tf([1], [1, 3, 2])
-    >>> balred(K, 2).n_unstable
+    >>> balred_info(K, 2).n_unstable
     1
     >>> balred(K, 0)
     Traceback (most recent call last):
     ...
     ValueError: Parameter order is 0 but the controller has 1 unstable or integrating poles that truncation must keep; ask for order >= 1.
     """
+    return _balred(sys, order, method, rtol)
+
+
+def _balred(sys, order, method, rtol):
+    """The reduction behind :func:`balred` and :func:`balred_info`."""
     ss = as_statespace(sys, "sys")
     order = _check_order(order, ss.nstates)
     if method not in _METHODS:
@@ -546,7 +657,7 @@ def balred(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
             f"The stable part of sys has only {nmin} states that are "
             f"numerically controllable and observable (of {ns}); the result "
             f"has order {nu + nmin} instead of {order}.",
-            ReductionWarning, stacklevel=2)
+            ReductionWarning, stacklevel=3)     # the caller of balred(_info)
         r = nmin
     if r:
         # the square-root formulas: Tl Tr = I, and (Tl A Tr, Tl B, C Tr) is

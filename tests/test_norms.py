@@ -612,7 +612,7 @@ def test_a_flat_peak_next_to_the_climbs_point_is_not_skipped():
     from fourdof_edu import reduce as R
     G = random_stable(108, 40, 2, 3)
     a = R._split(G, R.DEFAULT_RTOL)
-    b = R._split(R.balred(G, 32).system, R.DEFAULT_RTOL)
+    b = R._split(R.balred(G, 32), R.DEFAULT_RTOL)
     diff = R._difference(a.As, a.Bs, a.Cs, a.D, b.As, b.Bs, b.Cs, b.D)
     value, w = hinfnorm(diff)
     grid = np.linspace(0.45, 0.47, 4001)

@@ -38,10 +38,12 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
 import control
 import slycot
 
 from fourdof_edu.reduce import (ReductionResult, ReductionWarning, balred,
+                                balred_info,
                                 hankel_singular_values, reduction_error,
                                 stable_unstable_split)
 
@@ -174,7 +176,7 @@ def perturbed(G, rng, size=2 * EPS):
     return control.ss(p(G.A), p(G.B), p(G.C), G.D)
 
 
-def assert_hsv_close(ours, G, reference, perturbations=3):
+def assert_hsv_close(ours, G, reference, perturbations=3, spread=None):
     """Our Hankel singular values equal SLICOT's on every value above
     1e-10 sigma_1, to 1e-8 relative or to 10 times the spread of SLICOT's
     own answers when the data are perturbed at rounding level (whichever
@@ -187,8 +189,11 @@ def assert_hsv_close(ours, G, reference, perturbations=3):
     ref = reference(G)
     assert ours.shape == ref.shape
     rng = np.random.default_rng(0)
-    spread = np.max([np.abs(reference(perturbed(G, rng)) - ref)
-                     for _ in range(perturbations)], axis=0)
+    measured = np.max([np.abs(reference(perturbed(G, rng)) - ref)
+                       for _ in range(perturbations)], axis=0)
+    # ``spread``: a further, caller-measured disagreement of the reference
+    # with itself (e.g. SLICOT with and without its own equilibration)
+    spread = measured if spread is None else np.maximum(measured, spread)
     big = ref > 1e-10 * ref[0]
     tol = np.maximum(1e-8 * ref, np.maximum(10 * spread,
                                             G.nstates * EPS * ref[0]))
@@ -379,7 +384,7 @@ def test_integrator_chain_is_kept_whole(chain):
         w = np.logspace(-1, 2, 50)
         np.testing.assert_allclose(response(Gu, w), response(exact, w),
                                    rtol=1e-5)
-        assert balred(G, chain + 2).n_unstable == chain
+        assert balred_info(G, chain + 2).n_unstable == chain
     # on some seeds the first rule alone would have put a piece in Gs
     assert found_torn
 
@@ -397,9 +402,9 @@ def test_near_zero_pole_counts_as_integrating():
     assert Gu.nstates == 1 and abs(Gu.poles()[0]) < 1e-6
     Gs0, Gu0 = stable_unstable_split(G, rtol=0.0)
     assert Gu0.nstates == 0 and Gs0.nstates == 6
-    assert balred(G, 3).n_unstable == 1
+    assert balred_info(G, 3).n_unstable == 1
     with pytest.raises(ValueError, match="1 unstable or integrating poles"):
-        balred(G, 0)
+        balred_info(G, 0)
 
 
 def test_split_of_stable_and_of_unstable_systems():
@@ -436,7 +441,7 @@ def test_reduced_response_matches_slicot_ab09ad(case):
     orders = orders_with_a_gap(hsv)
     assert orders
     for r in orders[:: max(1, len(orders) // 4)]:
-        ours = balred(G, r)
+        ours = balred_info(G, r)
         assert ours.order == r and ours.system.nstates == r
         ref = slicot_balred(G, r)
         diff = np.abs(response(ours.system, w) - response(ref, w)).max()
@@ -459,7 +464,7 @@ def test_stiff_cascade_matches_slicot(seed):
     w = np.logspace(-8, 7, 2000)
     scale = np.abs(response(G, w)).max()
     for r in orders_with_a_gap(hsv)[::4]:
-        ours = balred(G, r).system
+        ours = balred_info(G, r).system
         ref = slicot_balred(G, r, "S")
         diff = np.abs(response(ours, w) - response(ref, w)).max()
         assert diff <= 1e-8 * scale, (r, diff / scale)
@@ -496,7 +501,7 @@ def test_error_bound_holds(case):
     G = random_stable(**case)
     n = case["n"]
     for r in range(n):
-        res = balred(G, r)
+        res = balred_info(G, r)
         err = float(control.linfnorm(G - res.system)[0])
         assert err <= res.error_bound * (1 + 1e-8) + 10 * n * EPS * res.hsv[0]
         assert res.error_bound == pytest.approx(2 * res.hsv[r:].sum(), rel=1e-14)
@@ -511,7 +516,7 @@ def test_reduction_error_matches_slicot_ab13dd(case):
     G = random_stable(**case)
     n = case["n"]
     for r in range(n):
-        res = balred(G, r)
+        res = balred_info(G, r)
         # ab13dd at its default tol=1e-10 was seen 2e-8 below the norm (n40,
         # r = 34: 6.691266795e-4 against 6.691266942e-4 at tol=1e-13, the
         # value sigma_max reaches on a dense grid), so ask it for more
@@ -525,7 +530,7 @@ def test_error_bound_is_attained_when_one_state_is_removed(seed, n):
     """A known property of continuous-time balanced truncation: removing a
     single state (sigma_n simple) gives ||G - G_{n-1}||_inf = 2 sigma_n."""
     G = random_stable(seed, n, 2, 2)
-    res = balred(G, n - 1)
+    res = balred_info(G, n - 1)
     err = float(control.linfnorm(G - res.system)[0])
     assert err == pytest.approx(2 * res.hsv[-1], rel=1e-8,
                                 abs=10 * n * EPS * res.hsv[0])
@@ -539,7 +544,7 @@ def test_full_order_gives_an_equivalent_balanced_system(case):
     n = case["n"]
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReductionWarning)    # G is minimal
-        res = balred(G, n)
+        res = balred_info(G, n)
     assert res.order == n and res.error_bound == 0.0 and res.discarded.size == 0
     w = np.logspace(-3, 4, 600)
     full = response(G, w)
@@ -567,7 +572,7 @@ def test_truncating_a_balanced_system_keeps_its_leading_states(seed):
     scale = np.abs(response(G, w)).max()
     for r in orders_with_a_gap(hankel_singular_values(Gb)):
         lead = control.ss(Gb.A[:r, :r], Gb.B[:r], Gb.C[:, :r], Gb.D)
-        diff = np.abs(response(balred(Gb, r).system, w) - response(lead, w)).max()
+        diff = np.abs(response(balred_info(Gb, r).system, w) - response(lead, w)).max()
         assert diff <= 1e-10 * scale
 
 
@@ -578,7 +583,7 @@ def test_non_minimal_system_gives_its_minimal_order_with_a_warning():
     C = np.hstack([G.C, np.ones((2, 1))])
     Gn = control.ss(A, B, C, G.D)
     with pytest.warns(ReductionWarning, match="only 6 states"):
-        res = balred(Gn, 7)
+        res = balred_info(Gn, 7)
     assert res.order == 6 and res.system.nstates == 6
     w = np.logspace(-3, 4, 300)
     np.testing.assert_allclose(response(res.system, w), response(G, w),
@@ -588,8 +593,8 @@ def test_non_minimal_system_gives_its_minimal_order_with_a_warning():
 def test_reduced_system_is_stable_and_order_zero_is_the_feedthrough():
     G = random_stable(9, 12, 2, 3)
     for r in range(13):
-        assert np.all(balred(G, r).system.poles().real < 0)
-    res = balred(G, 0)
+        assert np.all(balred_info(G, r).system.poles().real < 0)
+    res = balred_info(G, 0)
     assert res.system.nstates == 0
     np.testing.assert_array_equal(res.system.D, G.D)
     assert res.error_bound == pytest.approx(2 * hankel_singular_values(G).sum())
@@ -604,7 +609,7 @@ def test_integrator_and_unstable_pole_are_kept():
     n = G.nstates
     w = np.logspace(-3, 3, 500)
     for order in (2, 4, 6, 10):
-        res = balred(G, order)
+        res = balred_info(G, order)
         assert res.n_unstable == 2 and res.order == order
         poles = res.system.poles()
         assert np.min(np.abs(poles)) < 1e-10                    # the integrator
@@ -633,7 +638,7 @@ def test_unstable_system_matches_slicot_ab09md_like_with_like():
         ref, ns, _ = slicot_md(G, order, alpha=-1e-8)
         assert ns == 8
         assert_hsv_close(hsv, G, lambda g: slicot_md(g, order, -1e-8)[2])
-        ours = balred(G, order).system
+        ours = balred_info(G, order).system
         full = response(G, w)
         diff = np.abs(response(ours, w) - response(ref, w)).max()
         assert diff <= 1e-9 * np.abs(full).max()
@@ -663,7 +668,7 @@ def test_control_balred_mishandles_integrators_and_ours_does_not():
                     outcomes.add("hsv ~1e14" if big else "stable branch, ok")
         except slycot.exceptions.SlycotArithmeticError:
             outcomes.add("error")
-        res = balred(G, 4)
+        res = balred_info(G, 4)
         assert res.n_unstable == 1 and res.hsv.size == 6
         # like with like: SLICOT with the boundary moved off the integrator
         assert_hsv_close(res.hsv, G, lambda g: slicot_md(g, 7, -1e-8)[2])
@@ -700,20 +705,37 @@ def test_dk_controller_reduction(dk_controller):
     hsv = hankel_singular_values(K)
     _, ns, _ = slicot_md(K, n, alpha=0.0, equil="S")
     assert ns == 21 and hsv.shape == (21,)
+    # On this controller SLICOT's largest value moves by ~3e-6 relative
+    # between its scaled and unscaled runs, more than under rounding-level
+    # perturbations (~2e-7; measured after the DK-iteration changed in
+    # e73a23f). The largest value is well conditioned for the explicit
+    # Gramians of the stable part, an independent method, which ours
+    # matches to 1e-8 (SLICOT 'S' is 2.7e-6 off, 'N' 4e-5).
+    P = scipy.linalg.solve_continuous_lyapunov(Gs.A, -Gs.B @ Gs.B.T)
+    Q = scipy.linalg.solve_continuous_lyapunov(Gs.A.T, -Gs.C.T @ Gs.C)
+    top = np.sqrt(np.max(np.linalg.eigvals(P @ Q).real))
+    assert hsv[0] == pytest.approx(top, rel=1e-7)
+    between = np.abs(slicot_md(K, n, 0.0, "N")[2] - slicot_md(K, n, 0.0, "S")[2])
     assert_hsv_close(hsv, K, lambda g: slicot_md(g, n, 0.0, "S")[2],
-                     perturbations=4)
+                     perturbations=4, spread=between)
 
     w = np.logspace(-7, 7, 1500)
     full = response(K, w)
     peak = np.abs(full).max()
     floor = np.abs(response(slicot_md(K, n, 0.0, "S")[0], w) - full).max()
     assert floor < 1e-6 * peak
+    # SLICOT's truncations carry the error of its largest Hankel singular
+    # value (relative to the explicit Gramians, above): measured, its reduced
+    # responses all sit ~142 (2.7e-6 of the peak gain) from ours, at every
+    # order, and at orders 16 and 19 its error exceeds the bound 2 sum(
+    # discarded) by that much while ours keeps it.
+    slicot_rel = abs(slicot_md(K, n, 0.0, "S")[2][0] - top) / top
     for order in (4, 8, 12, 16, 19):
-        res = balred(K, order)
+        res = balred_info(K, order)
         assert res.order == order and res.n_unstable == 1
         ref_sys = slicot_md(K, order, 0.0, "S")[0]
         diff = np.abs(response(res.system, w) - response(ref_sys, w)).max()
-        assert diff <= 10 * floor
+        assert diff <= 10 * floor + 5 * slicot_rel * peak, (order, diff)
         # the bound, up to the accuracy of the realisation
         assert reduction_error(K, res) <= res.error_bound + 10 * floor
 
@@ -724,7 +746,7 @@ def test_dk_controller_reduction(dk_controller):
 
 def test_reduction_error_on_a_grid_is_a_lower_bound_close_to_the_norm():
     G = random_stable(11, 10, 2, 2)
-    res = balred(G, 4)
+    res = balred_info(G, 4)
     norm = reduction_error(G, res)
     # the grid holds the peak frequency found by ab13dd
     w_peak = float(control.linfnorm(G - res.system)[1])
@@ -744,7 +766,7 @@ def test_reduction_error_cancels_the_integrator_exactly():
     directly, G - G_r would lose six digits there. On the stable parts it
     does not."""
     G, _ = integrator_and_unstable(4)
-    res = balred(G, 6)
+    res = balred_info(G, 6)
     w = np.logspace(-6, 3, 500)
     on_grid = reduction_error(G, res, omega=w)
     Gs, _ = stable_unstable_split(G)
@@ -778,7 +800,7 @@ def test_reduction_error_of_identical_systems_is_zero():
 # ---------------------------------------------------------------------------
 
 def test_result_is_a_frozen_dataclass():
-    res = balred(random_stable(1, 4, 1, 1), 2)
+    res = balred_info(random_stable(1, 4, 1, 1), 2)
     assert isinstance(res, ReductionResult)
     assert isinstance(res.system, control.StateSpace)
     with pytest.raises(AttributeError):
@@ -787,7 +809,7 @@ def test_result_is_a_frozen_dataclass():
 
 def test_transfer_function_input():
     G = control.tf([1, 2], [1, 3, 3, 1])
-    res = balred(G, 2)
+    res = balred_info(G, 2)
     assert res.system.nstates == 2
     np.testing.assert_allclose(res.hsv, slicot_hsv(control.ss(G)), rtol=1e-9)
 
@@ -803,22 +825,22 @@ def test_transfer_function_input():
 ])
 def test_bad_order_is_rejected(order, kind, text):
     with pytest.raises(kind, match=text):
-        balred(random_stable(1, 4, 1, 1), order)
+        balred_info(random_stable(1, 4, 1, 1), order)
 
 
 def test_numpy_integer_order_is_accepted():
-    assert balred(random_stable(1, 4, 1, 1), np.int64(2)).order == 2
+    assert balred_info(random_stable(1, 4, 1, 1), np.int64(2)).order == 2
 
 
 def test_order_below_the_unstable_part_is_rejected():
     G, _ = integrator_and_unstable(1)
     with pytest.raises(ValueError, match=r"has 2 unstable or integrating "
                        r"poles that truncation must keep; ask for order >= 2"):
-        balred(G, 1)
+        balred_info(G, 1)
 
 
 @pytest.mark.parametrize("func", [
-    hankel_singular_values, stable_unstable_split, lambda s: balred(s, 1),
+    hankel_singular_values, stable_unstable_split, lambda s: balred_info(s, 1),
     lambda s: reduction_error(s, s)])
 @pytest.mark.parametrize("bad", ["abc", None, {"A": 1}])
 def test_non_system_is_rejected(func, bad):
@@ -829,7 +851,7 @@ def test_non_system_is_rejected(func, bad):
 def test_discrete_time_system_is_rejected():
     Gd = control.ss([[0.5]], [[1.0]], [[1.0]], 0.0, 0.1)
     with pytest.raises(ValueError, match="discrete-time"):
-        balred(Gd, 1)
+        balred_info(Gd, 1)
 
 
 @pytest.mark.parametrize("kwargs, kind, text", [
@@ -840,7 +862,7 @@ def test_discrete_time_system_is_rejected():
 ])
 def test_bad_keywords_are_rejected(kwargs, kind, text):
     with pytest.raises(kind, match=text):
-        balred(random_stable(1, 4, 1, 1), 2, **kwargs)
+        balred_info(random_stable(1, 4, 1, 1), 2, **kwargs)
 
 
 def test_reduction_error_checks_shapes_and_grid():
@@ -851,3 +873,53 @@ def test_reduction_error_checks_shapes_and_grid():
         reduction_error(G, "x")
     with pytest.raises(ValueError, match="Parameter omega is empty"):
         reduction_error(G, G, omega=[])
+
+
+# ---------------------------------------------------------------------------
+# balred returns a system, as control.balred does; balred_info the numbers
+# ---------------------------------------------------------------------------
+
+def test_balred_returns_the_system_of_balred_info():
+    G = random_stable(3, 8, 2, 2)
+    Gr = balred(G, 4)
+    assert isinstance(Gr, control.StateSpace)
+    info = balred_info(G, 4)
+    for name in "ABCD":
+        np.testing.assert_array_equal(getattr(Gr, name), getattr(info.system, name))
+    # the same kind of answer as python-control's (SLICOT ab09ad): a system
+    # of the asked order whose response agrees to rounding for a stable G
+    ref = slicot_balred(G, 4)
+    assert type(Gr) is type(ref) and Gr.nstates == ref.nstates == 4
+    w = np.logspace(-3, 4, 400)
+    scale = np.abs(response(G, w)).max()
+    assert np.abs(response(Gr, w) - response(ref, w)).max() <= 1e-10 * scale
+
+
+@pytest.mark.parametrize("func", [balred, balred_info])
+def test_reduction_warning_points_at_the_callers_line(func):
+    G = random_stable(5, 6, 2, 2)
+    A = np.block([[G.A, np.zeros((6, 1))], [np.zeros((1, 6)), -3.0]])
+    Gn = control.ss(A, np.vstack([G.B, np.zeros((1, 2))]),
+                    np.hstack([G.C, np.ones((2, 1))]), G.D)
+    with pytest.warns(ReductionWarning) as caught:
+        func(Gn, 7)
+    assert caught[0].filename == __file__
+
+
+def test_reduction_result_prints_in_a_few_lines():
+    G = random_stable(4, 30, 2, 2)
+    res = balred_info(G, 10)
+    text = repr(res)
+    assert len(text.splitlines()) <= 5 and len(text) < 600, text
+    assert "30 -> 10 states" in text
+    # the numbers in it are the result's own
+    assert f"{res.error_bound:.4g}" in text
+    assert f"{res.discarded[0]:.3g}" in text and f"{res.hsv[0]:.3g}" in text
+    html = res._repr_html_()
+    assert html.startswith("<table>") and html.count("<tr>") == 7
+    assert f"<td>{res.error_bound:.4g}</td>" in html
+    assert f"<td>{res.discarded[0]:.4g}</td>" in html
+    assert f"<td>{res.hsv[9]:.4g}</td>" in html       # the smallest kept
+    # with an integrator it says how many states were kept whole
+    K = control.tf([1], [1, 0]) + control.tf([1], [1, 3, 2])
+    assert "(1 unstable or integrating kept whole, 0 balanced)" in repr(balred_info(K, 1))
