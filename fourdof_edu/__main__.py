@@ -452,7 +452,7 @@ def main(argv=None) -> int:
         return fail(e)
     import matplotlib
     matplotlib.use("Agg")   # files only: the command line never opens windows
-    command = " ".join(["fourdof-edu", *map(shlex.quote, argv)])
+    command = " ".join([prog, *map(shlex.quote, argv)])
     t0 = time.perf_counter()
     try:
         for n in chosen:

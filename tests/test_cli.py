@@ -1,0 +1,196 @@
+"""The command line: checks before work, one-line errors, conventional files.
+
+The error paths run without any design computation (a synthesis fails the
+test); one real ``reproduce`` of article-incomplete checks the files.
+"""
+import datetime
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fourdof_edu
+from fourdof_edu import designs
+from fourdof_edu.__main__ import main
+from fourdof_edu.designs import Design
+
+ROOT = Path(__file__).resolve().parents[1]
+NAME = "article-incomplete"
+
+
+@pytest.fixture
+def no_synthesis(monkeypatch):
+    def refuse(self, *args, **kwargs):
+        raise AssertionError("a synthesis ran before the checks")
+    monkeypatch.setattr(Design, "synthesize", refuse)
+
+
+def run_module(*args, cwd):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    return subprocess.run([sys.executable, "-m", "fourdof_edu", *args], cwd=cwd,
+                          env=env, capture_output=True, text=True, timeout=300)
+
+
+def one_line_error(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert re.match(r"(fourdof-edu|python -m fourdof_edu): error: ", lines[0]), err
+    return lines[0]
+
+
+# ------------------------------------------------------------- help, version
+def test_help_reads_no_design_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(designs, "DESIGN_DIR", tmp_path / "nothing-here")
+    for args in (["--help"], ["reproduce", "--help"], ["list", "--help"]):
+        assert main(args) == 0
+        assert "usage:" in capsys.readouterr().out
+    # what does need the files says where it looked
+    with pytest.raises(FileNotFoundError, match="nothing-here"):
+        designs.names()
+
+
+def test_version(capsys, tmp_path):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.split()[-1] == fourdof_edu.__version__
+    res = run_module("--version", cwd=tmp_path)
+    assert res.returncode == 0 and res.stdout.split()[-1] == fourdof_edu.__version__
+
+
+# ------------------------------------------------------------- bad arguments
+def test_bad_output_folders_are_refused_before_any_work(tmp_path, capsys, no_synthesis):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    cases = [
+        ([NAME, "--out", str(afile)], "is a file, not a folder"),
+        ([NAME, "--out", str(afile / "sub")], "cannot write into the output folder"),
+    ]
+    if Path("/proc/self").is_dir():     # a folder nobody, not even root, can create in
+        cases.append(([NAME, "--out", "/proc/fourdof-x"], "cannot write into"))
+    for args, message in cases:
+        assert main(["reproduce", *args]) == 2, args
+        assert message in one_line_error(capsys.readouterr().err)
+    assert afile.read_text() == "x"
+
+
+def test_bad_names_are_refused_before_any_work(tmp_path, capsys, no_synthesis):
+    out = tmp_path / "out"
+    cases = [
+        ([NAME, NAME], "given more than once"),
+        (["nope"], "Unknown design 'nope'. Known designs: article-complete"),
+        (["../designs/article-complete"], "not a path.*Known designs"),
+        ([], "give design names or --all"),
+        ([NAME, "--all"], "not both"),
+    ]
+    for args, message in cases:
+        assert main(["reproduce", *args, "--out", str(out)]) == 2, args
+        assert re.search(message, one_line_error(capsys.readouterr().err)), args
+    # nothing was created for a command that was refused
+    assert not out.exists()
+    # argparse's own errors come back as the exit status too
+    assert main(["reproduce", NAME]) == 2            # --out is required
+    assert "--out" in capsys.readouterr().err
+    assert main(["frobnicate"]) == 2
+
+
+def test_a_folder_that_holds_files_needs_force(tmp_path, capsys, no_synthesis):
+    out = tmp_path / "out"
+    (out / NAME).mkdir(parents=True)
+    (out / NAME / "summary.json").write_text("{}")
+    assert main(["reproduce", NAME, "--out", str(out)]) == 2
+    assert "--force" in one_line_error(capsys.readouterr().err)
+    assert (out / NAME / "summary.json").read_text() == "{}"
+    # with --force the checks pass and the work starts (here: the refusal)
+    with pytest.raises(AssertionError, match="a synthesis ran"):
+        main(["reproduce", NAME, "--out", str(out), "--force"])
+
+
+def test_the_module_prints_one_line_and_exits_2(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    res = run_module("reproduce", NAME, "--out", "afile", cwd=tmp_path)
+    assert res.returncode == 2
+    assert "is a file" in one_line_error(res.stderr)
+    assert res.stdout == ""
+
+
+# ------------------------------------------------------------- a real run
+def floats(x):
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from floats(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from floats(v)
+    elif isinstance(x, float):
+        yield x
+
+
+def test_reproduce_writes_conventional_files(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["reproduce", NAME, "--out", str(out)]) == 0
+    log = capsys.readouterr().out
+    folder = out / NAME
+    on_disk = sorted(p.name for p in folder.iterdir())
+    assert on_disk == sorted(["weights.png", "mu.png", "scenario.png", "simulation.png",
+                              "implementation.png", "summary.json", "simulation.csv",
+                              "simulation_reduced.csv", "simulation_sampled.csv"])
+    for f in on_disk:
+        assert (folder / f).stat().st_size > 0, f
+    # the "wrote" line lists every file written, and only those
+    wrote = [line for line in log.splitlines() if " wrote " in line]
+    assert len(wrote) == 1
+    assert sorted(wrote[0].split(": ", 1)[1].split(", ")) == on_disk
+    assert "iteration 1" in log and "done: 1 design(s)" in log
+
+    s = json.loads((folder / "summary.json").read_text())
+    # provenance: versions read independently of the code under test
+    prov = s["provenance"]
+    assert prov["version"] == fourdof_edu.__version__
+    assert prov["dependencies"]["numpy"] == np.__version__
+    import control
+    import scipy
+    assert prov["dependencies"]["scipy"] == scipy.__version__
+    assert prov["dependencies"]["control"] == control.__version__
+    assert datetime.datetime.fromisoformat(prov["date"]).tzinfo is not None
+    assert prov["command"] == f"fourdof-edu reproduce {NAME} --out {out}"
+    # units: every CSV column, every physical quantity
+    header = (folder / "simulation.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t_s", "r1", "r2", "f1", "y1", "y2", "u1", "u2", "a1", "a2"]
+    assert s["units"]["simulation.csv"] == dict(zip(header, ["s"] + ["1"] * 9))
+    assert s["units"]["mu_peak_frequency"] == "rad/s"
+    assert s["units"]["alarm_metrics"]["detection_delay"] == "s"
+    # no float noise: every number is exactly its 8-digit rounding
+    for x in floats(s):
+        assert x == float(f"{x:.8g}"), x
+    # channels from 1: alarm k is column a_k, the fault is column f1
+    ch = s["alarm_metrics"]["channels"]
+    assert [c["channel"] for c in ch] == [1, 2]
+    assert ch[0]["fault"] == 1 and ch[1]["fault"] is None
+    assert s["alarm_metrics"]["fault_locations"] == [["actuator", 1]]
+    data = np.loadtxt(folder / "simulation.csv", delimiter=",", skiprows=1)
+    col = {h: data[:, i] for i, h in enumerate(header)}
+    thr = s["threshold"]
+    for c in ch:
+        a = np.abs(col[f"a{c['channel']}"])
+        for e in c["detections"] + c["false_alarms"] + c["reference_alarms"]:
+            assert e["channel"] == c["channel"]
+            k = int(np.argmin(np.abs(col["t_s"] - e["start"])))
+            assert a[k] > thr and (k == 0 or a[k - 1] <= thr)
+    assert ch[0]["detections"], "alarm 1 detects the actuator-1 fault (Figure 24)"
+    # the peak reported for alarm 1 is the CSV's
+    assert ch[0]["peak"] == pytest.approx(np.abs(col["a1"]).max(), rel=1e-7)
+    impl = s["implementation"]
+    assert [c["channel"] for c in impl["sampled_alarm_metrics"]["channels"]] == [1, 2]
+    assert impl["reduced_order"] <= s["controller_order"]
+    best = s["dk"]["history"][s["dk"]["best_iteration"] - 1]
+    assert s["controller_order"] == best["controller_order"]
+    assert math.isfinite(s["mu_peak"]) and s["mu_peak"] == best["mu_peak"]
+    # a second run into the same folder is refused without --force
+    assert main(["reproduce", NAME, "--out", str(out)]) == 2
+    assert "--force" in one_line_error(capsys.readouterr().err)
