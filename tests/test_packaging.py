@@ -173,6 +173,9 @@ def test_console_script_lists_and_reproduces(installed):
     listed = _run([str(exe), "list"], cwd=work, env=env).split()
     expected = sorted(p.stem for p in (ROOT / "data" / "designs").glob("*.json"))
     assert sorted(listed) == expected
+    version = _run([str(exe), "--version"], cwd=work, env=env)
+    import fourdof_edu
+    assert fourdof_edu.__version__ in version, version
     _run([str(exe), "reproduce", "article-incomplete", "--out", "out"],
          cwd=work, env=env)
     folder = work / "out" / "article-incomplete"
