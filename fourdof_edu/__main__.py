@@ -407,6 +407,15 @@ def _chosen(args) -> list[str]:
     return list(args.names)
 
 
+def _prog() -> str:
+    """How the user called us: ``python -m fourdof_edu`` runs this very file."""
+    try:
+        as_module = Path(sys.argv[0]).resolve() == Path(__file__).resolve()
+    except (IndexError, OSError):
+        as_module = False
+    return "python -m fourdof_edu" if as_module else "fourdof-edu"
+
+
 def main(argv=None) -> int:
     """Entry point of ``fourdof-edu`` and ``python -m fourdof_edu``.
 
@@ -422,8 +431,7 @@ def main(argv=None) -> int:
         (nothing computed), 130 when interrupted.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
-    prog = ("python -m fourdof_edu" if Path(sys.argv[0]).name == "__main__.py"
-            else "fourdof-edu")
+    prog = _prog()
     try:
         args = _parser(prog).parse_args(argv)
     except SystemExit as e:          # --help, --version, or argparse's own error
