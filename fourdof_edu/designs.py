@@ -60,7 +60,6 @@ import math
 import numbers
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import control
 import numpy as np
