@@ -1128,8 +1128,10 @@ class DKIteration:
     gamma : float
         The gamma that ``hinfsyn`` reached on the (scaled) plant.
     mu_peak, mu_peak_frequency : float
-        Peak over ``omega`` of the mu upper bound of the UNSCALED closed loop
-        ``F_l(P, K)`` and the frequency (rad/s) where it is reached.
+        Peak of the mu upper bound of the UNSCALED closed loop ``F_l(P, K)``
+        over the range of ``omega``, refined between grid points
+        (:func:`fourdof_edu.mu.mu_peak`), and the frequency (rad/s) where it
+        is reached.
     mu_lower_peak : float
         Peak of the mu lower bound over ``omega``.
     fit_orders : tuple of int
@@ -1145,6 +1147,9 @@ class DKIteration:
         The mu upper bound at every frequency of ``omega``.
     dscale_fits : tuple of DScaleFitResult
         The fits (data and fitted magnitude), empty if no fit followed.
+    peak : fourdof_edu.mu.MuPeak
+        The refined peak: ``upper`` (= ``mu_peak``), ``frequency``, the lower
+        bound there, and the grid's maximum ``grid_upper``.
     """
 
     iteration: int
@@ -1158,16 +1163,25 @@ class DKIteration:
     seconds: float
     mu_upper: np.ndarray
     dscale_fits: tuple
+    peak: object = None
+
+    def __repr__(self):
+        grid = "" if self.peak is None else f", grid maximum {self.peak.grid_upper:.6g}"
+        return (f"DKIteration({self.iteration}: gamma {self.gamma:.6g}, mu peak "
+                f"{self.mu_peak:.6g} at {self.mu_peak_frequency:.4g} rad/s{grid}, "
+                f"controller order {self.controller_order}, D-scale orders "
+                f"{list(self.fit_orders)}, {self.seconds:.2f} s)")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class DKResult:
     """Result of :func:`dkiter`.
 
     Attributes
     ----------
     K : control.StateSpace
-        The controller of the best iteration (lowest mu peak), from y to u.
+        The controller of the best iteration (lowest refined mu peak), from
+        y to u.
     CL : control.StateSpace
         The closed loop ``F_l(P, K)`` from w to z of the ORIGINAL plant.
     mu : fourdof_edu.mu.MuResult
@@ -1178,7 +1192,10 @@ class DKResult:
     best_iteration : int
         The ``iteration`` number whose controller is returned.
     stop_reason : str
-        ``'mu below 1'``, ``'no improvement'`` or ``'iteration limit'``.
+        ``'target reached'``, ``'no improvement'``, ``'iteration limit'`` or
+        ``'nothing to scale'`` (a single block).
+    peak : fourdof_edu.mu.MuPeak
+        The refined mu peak of ``CL`` (see :func:`fourdof_edu.mu.mu_peak`).
     """
 
     K: control.StateSpace
@@ -1187,11 +1204,53 @@ class DKResult:
     history: tuple
     best_iteration: int = 0
     stop_reason: str = ""
+    peak: object = None
 
     @property
     def mu_peak(self) -> float:
-        """Peak over frequency of ``mu.upper``."""
+        """Peak of the mu upper bound of ``CL``, refined between the grid
+        points (``peak.upper``; the grid maximum if ``peak`` is None)."""
+        if self.peak is not None:
+            return float(self.peak.upper)
         return float(np.max(self.mu.upper))
+
+    @property
+    def mu_peak_frequency(self) -> float:
+        """Frequency (rad/s) of :attr:`mu_peak`."""
+        if self.peak is not None:
+            return float(self.peak.frequency)
+        return float(np.asarray(self.mu.omega)[int(np.argmax(self.mu.upper))])
+
+    def _rows(self):
+        rows = [(h.iteration, h.gamma, h.mu_peak, h.mu_peak_frequency,
+                 h.controller_order) for h in self.history]
+        return rows
+
+    def __repr__(self):
+        lines = [f"DKResult: mu peak {self.mu_peak:.6g} at "
+                 f"{self.mu_peak_frequency:.4g} rad/s (iteration "
+                 f"{self.best_iteration} of {len(self.history)}, "
+                 f"{self.stop_reason}); controller order {self.K.nstates}"]
+        lines.append("  iteration      gamma    mu peak   at rad/s  K order")
+        for it, g, m, w, k in self._rows():
+            mark = " *" if it == self.best_iteration else ""
+            lines.append(f"  {it:9d} {g:10.6g} {m:10.6g} {w:10.4g} {k:8d}{mark}")
+        return "\n".join(lines)
+
+    def _repr_html_(self):
+        import html
+        head = html.escape(
+            f"DKResult: mu peak {self.mu_peak:.6g} at {self.mu_peak_frequency:.4g} "
+            f"rad/s (iteration {self.best_iteration} of {len(self.history)}, "
+            f"{self.stop_reason}); controller order {self.K.nstates}")
+        bold = ' style="font-weight:bold"'
+        body = "".join(
+            f"<tr{bold if it == self.best_iteration else ''}>"
+            f"<td>{it}</td><td>{g:.6g}</td><td>{m:.6g}</td><td>{w:.4g}</td><td>{k}</td></tr>"
+            for it, g, m, w, k in self._rows())
+        return (f"<p>{head}</p><table><thead><tr><th>iteration</th><th>gamma</th>"
+                "<th>mu peak</th><th>at rad/s</th><th>K order</th></tr></thead>"
+                f"<tbody>{body}</tbody></table>")
 
 
 @dataclass(frozen=True)
@@ -1387,60 +1446,37 @@ def _block_scales(res, blocks, omega):
     return np.exp(np.clip(scales, mid - room, mid + room))
 
 
-class _Progress:
-    """A progress bar: ipywidgets in a Jupyter kernel, '\\r' text elsewhere."""
-
-    def __init__(self, total, enabled):
-        self.total, self.enabled, self.widget = total, enabled, None
-        if not enabled:
-            return
-        try:
-            from IPython import get_ipython
-            shell = get_ipython()
-            in_kernel = shell is not None and shell.__class__.__name__ == "ZMQInteractiveShell"
-        except ImportError:
-            in_kernel = False
-        if in_kernel:
-            try:
-                import ipywidgets
-                from IPython.display import display
-                self.bar = ipywidgets.IntProgress(value=0, min=0, max=total,
-                                                  description="DK-iteration")
-                self.label = ipywidgets.Label("starting")
-                self.widget = ipywidgets.HBox([self.bar, self.label])
-                display(self.widget)
-            except Exception:                       # no widgets: plain text
-                self.widget = None
-
-    def update(self, done, text):
-        if not self.enabled:
-            return
-        if self.widget is not None:
-            self.bar.value, self.label.value = done, text
-        else:
-            width = 20
-            filled = int(round(width * done / max(self.total, 1)))
-            line = f"DK-iteration [{'#' * filled}{'.' * (width - filled)}] {text}"
-            print("\r" + line.ljust(78), end="", flush=True)
-
-    def close(self, text):
-        if not self.enabled:
-            return
-        self.update(self.total, text)
-        if self.widget is None:
-            print(flush=True)
+def _progress_line(rec):
+    """The plain text line ``progress=True`` prints for one iteration."""
+    return (f"DK-iteration {rec.iteration}: gamma {rec.gamma:.4g}, mu peak "
+            f"{rec.mu_peak:.4f} at {rec.mu_peak_frequency:.3g} rad/s, controller "
+            f"order {rec.controller_order} ({rec.seconds:.1f} s)")
 
 
-def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
-           progress=True) -> DKResult:
+def _check_target(target):
+    if target is None:
+        return None
+    if isinstance(target, bool) or not isinstance(target, (int, float, np.integer, np.floating)):
+        raise TypeError(f"Parameter target should be a positive number (stop once "
+                        f"the mu peak is below it) or None, but got {describe(target)}.")
+    t = float(target)
+    if not (np.isfinite(t) and t > 0):
+        raise ValueError(f"Parameter target should be a positive, finite number or "
+                         f"None, but got {t!r}.")
+    return t
+
+
+def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
+           target=1.0, progress=False) -> DKResult:
     """mu-synthesis by DK-iteration (thesis 4.4.2).
 
     Repeats the four steps of thesis 4.4.2: (1) an H-infinity controller for
     the D-scaled plant (:func:`fourdof_edu.hinf.hinfsyn`); (2) the mu bounds
     of the closed loop of the ORIGINAL plant over ``omega``
-    (:func:`fourdof_edu.mu.mussv`); (3) a fit of each block's optimal D-scale
-    by a stable, minimum-phase D(s) (:func:`fit_dscale_info`); (4) the scaled
-    plant ``diag(D_L, I) P diag(D_R^-1, I)`` (:func:`scaled_plant`).
+    (:func:`fourdof_edu.mu.mussv`), with the peak refined between grid points
+    (:func:`fourdof_edu.mu.mu_peak`); (3) a fit of each block's optimal
+    D-scale by a stable, minimum-phase D(s) (:func:`fit_dscale_info`); (4)
+    the scaled plant ``diag(D_L, I) P diag(D_R^-1, I)`` (:func:`scaled_plant`).
 
     Parameters
     ----------
@@ -1458,23 +1494,32 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
         full performance block. ``sum(c) = len(z)`` and ``sum(r) = len(w)``.
     omega : array_like
         Frequencies (rad/s, positive, increasing) where mu is computed and
-        the D-scales are fitted.
+        the D-scales are fitted; every mu peak is refined between them,
+        within ``[omega[0], omega[-1]]``.
     iterations : int, optional
         Largest number of controller designs (the first one is the plain
         H-infinity design). Default 4.
     order : int or sequence of int, optional
         Order (0 to 8) of every fitted D-scale, or one order per block except
         the last. Default 4.
+    callback : callable, optional
+        Called once per iteration, right after it, with its
+        :class:`DKIteration` record (e.g. to print or draw progress). Default
+        None: nothing is reported.
+    target : float or None, optional
+        Stop as soon as the refined mu peak is below ``target`` (default 1:
+        robust performance reached). ``None``: go on while the peak improves
+        (see Notes), which can lower mu below 1 further.
     progress : bool, optional
-        Show a progress bar (an ipywidgets bar in Jupyter, a text line in a
-        terminal). Default True.
+        Print one plain text line per iteration (default False: silent).
 
     Returns
     -------
     DKResult
         ``K`` and ``CL`` of the best iteration, ``mu = mussv(CL, blk,
-        omega)`` recomputed on that closed loop, the ``history`` of
-        :class:`DKIteration` records, ``best_iteration`` and ``stop_reason``.
+        omega)`` recomputed on that closed loop, its refined ``peak``, the
+        ``history`` of :class:`DKIteration` records, ``best_iteration`` and
+        ``stop_reason``.
 
     Raises
     ------
@@ -1486,11 +1531,13 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
 
     Notes
     -----
-    The iteration stops after ``iterations`` designs, when the mu peak is
-    below 1 (robust performance achieved), or when it did not decrease by
-    at least ``DK_RTOL = 1e-3`` relative to the best so far; then the best
-    iteration's controller is returned (DK-iteration is not guaranteed to
-    decrease mu: the fitted D-scales are approximations).
+    The stopping rule: the iteration stops after ``iterations`` designs, when
+    the refined mu peak is below ``target`` (``stop_reason`` ``'mu below
+    1'`` for the default target), or when it did not decrease by at least
+    ``DK_RTOL = 1e-3`` relative to the best so far (``'no improvement'``);
+    then the best iteration's controller, by refined peak, is returned
+    (DK-iteration is not guaranteed to decrease mu: the fitted D-scales are
+    approximations).
 
     If the synthesis fails on a scaled plant (a fitted D-scale with roots
     far outside ``omega`` can make it too stiff), the D-scales are fitted
@@ -1500,10 +1547,12 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
     Only D-scales are used. For full blocks a scalar ``d_i`` is fitted; a
     repeated scalar block (complex or real) is scaled by a scalar ``d_i I``
     (the geometric mean of the eigenvalues of its optimal Hermitian D), a
-    restriction of the optimal scaling. Real blocks get no G-scales in the
-    iteration: DK-iteration with real blocks here is complex D-K iteration
-    (the real blocks are treated as complex while designing), while
-    ``mu`` and every ``mu_peak`` are computed with the real structure
+    restriction of the optimal scaling. The D-scale data are clipped to
+    five decades around their median before the fit (mussv's scales are
+    extreme only where they do not matter). Real blocks get no G-scales in
+    the iteration: DK-iteration with real blocks here is complex D-K
+    iteration (the real blocks are treated as complex while designing),
+    while ``mu`` and every ``mu_peak`` are computed with the real structure
     (mussv's mixed-mu bound with G-scales), so they are honest but the
     design may be conservative (D,G-K iteration is not implemented).
 
@@ -1518,14 +1567,16 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
     >>> P = control.ss([[-1.0]], [[0.5, 1.0, 1.0]], [[0.5], [1.0], [1.0]],
     ...                [[0.0, 0.0, 0.5], [0.0, 0.0, 0.1], [0.0, 0.1, 0.0]])
     >>> res = dkiter(P, 1, 1, [[1, 1], [1, 1]], np.logspace(-2, 2, 30),
-    ...              iterations=2, order=1, progress=False)
+    ...              iterations=2, order=1)
     >>> len(res.history) <= 2, bool(res.mu_peak <= res.history[0].mu_peak + 1e-9)
     (True, True)
+    >>> bool(res.mu_peak >= np.max(res.mu.upper))    # refined: never below the grid's
+    True
     """
     import dataclasses
     import time
-    from fourdof_edu.hinf import AssumptionError, hinfsyn
-    from fourdof_edu.mu import mussv
+    from fourdof_edu.hinf import hinfsyn
+    from fourdof_edu.mu import mussv, mu_peak
 
     P = as_statespace(P, "P", allow_static=False)
     nmeas = _check_count(nmeas, "nmeas", "the number of measurements, the last outputs of P")
@@ -1558,18 +1609,21 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
             f"Parameter omega has {omega.size} frequencies, but a D-scale fit "
             f"of order {max(orders)} needs at least {2 * max(orders) + 2}; use "
             "more frequencies (e.g. np.logspace(-3, 3, 61)) or a lower order.")
+    if callback is not None and not callable(callback):
+        raise TypeError("Parameter callback should be callable (it is called "
+                        "with each iteration's DKIteration record) or None, but "
+                        f"got {describe(callback)}.")
+    target = _check_target(target)
 
-    bar = _Progress(iterations, bool(progress))
     history, best, scales = [], None, None
     Ps, reason = P, "iteration limit"
     for it in range(1, iterations + 1):
         t0 = time.perf_counter()
-        bar.update(it - 1, f"iteration {it}: H-infinity synthesis")
         while True:
             try:
                 hres = hinfsyn(Ps, nmeas, ncon)
                 break
-            except (ValueError, RuntimeError) as err:
+            except (ValueError, RuntimeError):
                 # A fitted D-scale can put roots far outside the data's range
                 # and make the scaled plant too stiff for the synthesis, or put
                 # a root of D(s) so close to s = 0 that the scaled plant fails
@@ -1591,41 +1645,45 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4,
             raise RuntimeError(         # cannot happen: D(s) is outside the loop
                 f"Iteration {it}: the controller does not stabilise the "
                 "original plant although it stabilises the scaled one.")
-        bar.update(it - 1, f"iteration {it}: mu over {omega.size} frequencies")
         mres = mussv(CL, blk, omega)
         upper = np.asarray(mres.upper, dtype=float)
-        k = int(np.argmax(upper))
-        peak = float(upper[k])
+        # the peak between grid points too: the grid's maximum can be far
+        # below the closed loop's mu (a resonance between two points)
+        pk = mu_peak(CL, blk, omega, result=mres)
+        peak = float(pk.upper)
         improved = best is None or peak < best[0] * (1 - DK_RTOL)
         if best is None or peak < best[0]:
-            best = (peak, it, hres.K, CL, mres)
-        if peak < 1:
-            reason = "mu below 1"
+            best = (peak, it, hres.K, CL, mres, pk)
+        reached = target is not None and peak < target
+        if reached:
+            reason = f"mu below {target:g}"
         elif not improved:
             reason = "no improvement"
-        more = it < iterations and improved and peak >= 1 and len(blocks) > 1
+        more = it < iterations and improved and not reached and len(blocks) > 1
         fits = ()
         if more:
-            bar.update(it - 1, f"iteration {it}: fitting D-scales")
             scales = _block_scales(mres, blocks, omega)
             fits = tuple(fit_dscale_info(omega, scales[i], n)
                          for i, n in enumerate(orders))
             Ps = scaled_plant(P, nmeas, ncon, blk, [f.system for f in fits])
-        history.append(DKIteration(
+        rec = DKIteration(
             iteration=it, gamma=float(hres.gamma), mu_peak=peak,
-            mu_peak_frequency=float(omega[k]),
+            mu_peak_frequency=float(pk.frequency),
             mu_lower_peak=float(np.max(mres.lower)),
             fit_orders=tuple(f.order for f in fits),
             fit_errors_db=tuple(f.error_db_max for f in fits),
             controller_order=int(hres.K.nstates),
             seconds=time.perf_counter() - t0,
-            mu_upper=upper, dscale_fits=fits))
-        bar.update(it, f"iteration {it}: mu = {peak:.4f}")
+            mu_upper=upper, dscale_fits=fits, peak=pk)
+        history.append(rec)
+        if progress:
+            print(_progress_line(rec), flush=True)
+        if callback is not None:
+            callback(rec)
         if not more:
-            if len(blocks) == 1 and peak >= 1 and it < iterations:
+            if len(blocks) == 1 and not reached and it < iterations:
                 reason = "no improvement"     # one block: nothing to scale
             break
-    peak, it_best, K, CL, mres = best
-    bar.close(f"done: mu = {peak:.4f} (iteration {it_best}, {reason})")
+    peak, it_best, K, CL, mres, pk = best
     return DKResult(K=K, CL=CL, mu=mres, history=tuple(history),
-                    best_iteration=it_best, stop_reason=reason)
+                    best_iteration=it_best, stop_reason=reason, peak=pk)

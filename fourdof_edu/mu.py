@@ -111,7 +111,7 @@ import control
 
 from fourdof_edu._validate import as_real_vector, as_statespace, describe
 
-__all__ = ["mussv", "MuResult"]
+__all__ = ["mussv", "MuResult", "mu_peak", "MuPeak"]
 
 _TINY = np.finfo(float).tiny
 
@@ -2045,3 +2045,221 @@ def _check_structure(delta, st, k):
     if np.any(off != 0):
         raise RuntimeError(
             f"internal error in mussv: delta is not block diagonal at index {k}")
+
+
+# --------------------------------------------------------------------------
+# The peak over frequency, refined between grid points
+
+# Local maxima of the grid's upper bound that are refined: the highest
+# _PEAK_CANDIDATES of those above _PEAK_FRACTION times the grid's maximum
+# (a smooth peak far below the maximum cannot overtake it between two grid
+# points; a sharp one is found from the pole frequencies).
+_PEAK_CANDIDATES = 8
+_PEAK_FRACTION = 0.5
+# Closed-loop poles with damping below _LIGHT_DAMPING (the least damped
+# _PEAK_POLES of them) make resonance peaks narrower than a grid spacing:
+# their frequencies are evaluated, and a bracket of _PEAK_WIDTHS
+# half-widths |Re p| around each is searched.
+_LIGHT_DAMPING = 0.3
+_PEAK_POLES = 16
+_PEAK_WIDTHS = 4.0
+# Bounded scalar search (Brent) on log(omega): xatol 1e-9 puts the frequency
+# within 1e-9 relative; the peak value then is within about 1e-9 relative
+# of the maximum even for a resonance of damping 1e-4.
+_PEAK_XATOL = 1e-9
+_PEAK_MAXITER = 60
+
+
+@dataclass(frozen=True)
+class MuPeak:
+    """The peak over frequency of the mu upper bound, refined between grid
+    points (see :func:`mu_peak`).
+
+    Attributes
+    ----------
+    upper : float
+        Largest mu upper bound found: the grid's maximum or higher, the value
+        of the upper bound at ``frequency`` (a certified bound there).
+    frequency : float
+        Where it is reached (rad/s).
+    lower : float
+        mu lower bound at ``frequency`` (so ``lower <= mu <= upper`` there:
+        the peak of mu itself is at least ``lower``).
+    grid_upper, grid_frequency : float
+        The maximum over the grid and its frequency, for comparison.
+    evaluations : int
+        Number of frequencies evaluated beyond the grid.
+    """
+
+    upper: float
+    frequency: float
+    lower: float
+    grid_upper: float
+    grid_frequency: float
+    evaluations: int
+
+    def __repr__(self):
+        return (f"MuPeak(upper={self.upper:.6g} at {self.frequency:.6g} rad/s, "
+                f"lower={self.lower:.6g}; grid maximum {self.grid_upper:.6g} "
+                f"at {self.grid_frequency:.6g} rad/s)")
+
+
+def _pole_frequencies(sys, lo, hi):
+    """``(omega_p, half_width)`` of the lightly damped poles of ``sys``
+    with ``lo <= omega_p <= hi``, least damped first."""
+    if isinstance(sys, control.TransferFunction):
+        poles = np.asarray(sys.poles(), dtype=complex)
+    else:
+        A = np.asarray(sys.A, dtype=float)
+        poles = np.linalg.eigvals(A) if A.size else np.zeros(0, complex)
+    if sys.isdtime(strict=True):
+        dt = 1.0 if sys.dt is True else float(sys.dt)
+        nz = poles[poles != 0]
+        poles = np.log(nz.astype(complex)) / dt       # s = log(z) / dt
+    out = []
+    for p in poles:
+        mag = abs(p)
+        if p.imag <= 0 or mag == 0:
+            continue
+        zeta = -p.real / mag
+        if zeta < _LIGHT_DAMPING and lo <= p.imag <= hi:
+            out.append((zeta, p.imag, max(abs(p.real), 1e-12 * mag)))
+    out.sort()
+    return [(w, h) for _, w, h in out[:_PEAK_POLES]]
+
+
+def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
+    """Peak over frequency of the mu upper bound of a system, refined
+    between the points of a grid.
+
+    The maximum of ``mussv(sys, blk, omega).upper`` over the grid can be far
+    below the peak between grid points (a resonance narrower than the grid
+    spacing). As :func:`fourdof_edu.norms.hinfnorm` does for
+    ``sigma_max``, this function
+
+    1. takes the upper bound on the grid (``result``, or computes it);
+    2. locates its local maxima and searches between their neighbours
+       (bounded Brent search on ``log omega``) for the highest ones;
+    3. adds the frequencies of the lightly damped poles of ``sys`` inside
+       the grid's range and searches a few half-widths around each;
+    4. returns the highest upper bound found, its frequency, and the lower
+       bound there.
+
+    Every value is the upper bound at a frequency (certified by its
+    D-scales), so ``upper`` is at least the grid's maximum; it is a local
+    search, so a peak between grid points that is neither near a local
+    maximum of the grid nor at a lightly damped pole can still be missed.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        The system (e.g. a closed loop ``F_l(P, K)``).
+    blk : array_like (nblocks, 2) of int
+        Block structure, as for :func:`mussv`.
+    omega : array_like (N,)
+        The grid (rad/s), nonnegative and strictly increasing; the search
+        stays inside ``[omega[0], omega[-1]]``.
+    result : MuResult, optional
+        ``mussv(sys, blk, omega)`` if already computed (it is not
+        recomputed; it must be for this grid).
+
+    Returns
+    -------
+    MuPeak
+        ``upper``, ``frequency``, ``lower``, and the grid's maximum.
+
+    Examples
+    --------
+    A resonance between two grid points:
+
+    >>> import control, numpy as np
+    >>> G = control.tf([1], [1, 0.02, 1])            # damping 0.01 at 1 rad/s
+    >>> w = np.logspace(-1, 1, 10)                    # no point near 1 rad/s
+    >>> pk = mu_peak(G, [[1, 1]], w)
+    >>> round(pk.upper, 4), round(pk.frequency, 4), pk.grid_upper < 5
+    (50.0025, 0.9999, True)
+    """
+    if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
+        raise TypeError(
+            "Parameter sys should be a control.StateSpace or "
+            f"control.TransferFunction (the peak is searched between grid "
+            f"points), but got {describe(sys)}; for sampled data use "
+            "np.max(mussv(M, blk).upper).")
+    st = _Structure(blk)
+    w = as_real_vector(omega, "omega", allow_empty=False)
+    if np.any(w < 0) or np.any(np.diff(w) <= 0):
+        raise ValueError(
+            "Parameter omega should be nonnegative and strictly increasing "
+            f"(rad/s), but got {w.size} values from {w.min()!r} to {w.max()!r} "
+            "that are not; sort them (np.sort) and drop repeats.")
+    if result is None:
+        result = mussv(sys, blk, w)
+    elif not isinstance(result, MuResult) or np.ndim(result.upper) != 1 or \
+            np.size(result.upper) != w.size:
+        raise ValueError(
+            "Parameter result should be the MuResult of mussv(sys, blk, "
+            f"omega) for these {w.size} frequencies, but got "
+            f"{describe(result)}.")
+    up = np.asarray(result.upper, dtype=float)
+    sys_checked = _as_stack(sys, w[:1])          # validates sys (finite, ...)
+    del sys_checked
+    cache = {}
+
+    def upper_at(x):                             # x = log(omega), or -inf
+        if x in cache:
+            return cache[x]
+        wx = np.array([np.exp(x)])
+        stack = _frequency_response(sys, wx)
+        if not np.all(np.isfinite(stack)):
+            val = np.inf                         # a pole on the axis
+        else:
+            _check_shape(stack, st, blk)
+            val = float(_upper_bounds(stack, st).upper[0])
+        cache[x] = val
+        return val
+
+    k0 = int(np.argmax(up))
+    best_u, best_w = float(up[k0]), float(w[k0])
+    lo_w, hi_w = w[0], w[-1]
+    brackets = []
+    N = w.size
+    if N >= 2:
+        peaks = [k for k in range(N)
+                 if (k == 0 or up[k] >= up[k - 1]) and (k == N - 1 or up[k] >= up[k + 1])
+                 and up[k] >= _PEAK_FRACTION * best_u]
+        peaks.sort(key=lambda k: -up[k])
+        for k in peaks[:_PEAK_CANDIDATES]:
+            brackets.append((w[max(k - 1, 0)], w[min(k + 1, N - 1)]))
+    for wp, h in _pole_frequencies(sys, lo_w, hi_w):
+        brackets.append((max(wp - _PEAK_WIDTHS * h, lo_w, wp / 2),
+                         min(wp + _PEAK_WIDTHS * h, hi_w, 2 * wp)))
+    import scipy.optimize
+    for a, b in brackets:
+        if a <= 0:
+            a = b * 1e-6 if a == 0 and b > 0 else a  # log axis: start above 0
+        if not 0 < a < b:
+            continue
+        xa, xb = np.log(a), np.log(b)
+        res = scipy.optimize.minimize_scalar(
+            lambda x: -upper_at(x), bounds=(xa, xb), method="bounded",
+            options=dict(xatol=_PEAK_XATOL, maxiter=_PEAK_MAXITER))
+        for x, val in ((res.x, upper_at(res.x)),):
+            if val > best_u:
+                best_u, best_w = val, float(np.exp(x))
+    for x, val in cache.items():                 # every evaluated point counts
+        if val > best_u:
+            best_u, best_w = val, float(np.exp(x))
+    if not np.isfinite(best_u):
+        raise ValueError(
+            f"Parameter sys has a pole on the imaginary axis at about "
+            f"{best_w!r} rad/s inside the grid's range: mu is infinite there.")
+    if best_w == float(w[k0]):
+        lower = float(np.asarray(result.lower)[k0])
+        best_u = float(up[k0])
+    else:
+        at = mussv(sys, blk, np.array([best_w]))
+        best_u = float(at.upper[0])             # the same bound, with its check
+        lower = float(at.lower[0])
+    return MuPeak(upper=best_u, frequency=best_w, lower=lower,
+                  grid_upper=float(up[k0]), grid_frequency=float(w[k0]),
+                  evaluations=len(cache))

@@ -623,8 +623,11 @@ def test_dkiter_mu_decreases_and_history_is_consistent(sp_run):
     assert res.best_iteration == h[int(np.argmin(peaks))].iteration
     assert res.stop_reason in ("iteration limit", "no improvement", "mu below 1")
     for r in h:
-        assert r.mu_peak == pytest.approx(r.mu_upper.max(), rel=0, abs=0)
-        assert r.mu_peak_frequency == SP_OMEGA[np.argmax(r.mu_upper)]
+        # the refined peak: never below the grid's maximum, inside its range
+        assert r.mu_peak == r.peak.upper and r.mu_peak_frequency == r.peak.frequency
+        assert r.mu_peak >= r.mu_upper.max()
+        assert r.peak.grid_upper == r.mu_upper.max()
+        assert SP_OMEGA[0] <= r.mu_peak_frequency <= SP_OMEGA[-1]
         assert r.mu_lower_peak <= r.mu_peak * (1 + 1e-8)
         assert r.seconds > 0
     # a fit follows every design but the last; 4th order on the two
@@ -685,7 +688,8 @@ def test_dkiter_stops_when_mu_is_below_one():
 
 def test_dkiter_single_full_block_is_one_hinf_design(capsys):
     # one full block over all of w -> z: no D-scale to fit, mu = sigma_max,
-    # the iteration stops after the H-infinity design; progress prints text
+    # the iteration stops after the H-infinity design; progress prints a
+    # plain line per iteration
     P = skogestad_distillation()
     res = dkiter(P, 2, 2, [[4, 4]], SP_OMEGA, iterations=3, progress=True)
     assert len(res.history) == 1 and res.stop_reason == "no improvement"
@@ -693,7 +697,8 @@ def test_dkiter_single_full_block_is_one_hinf_design(capsys):
     np.testing.assert_allclose(res.mu.upper, sig, rtol=1e-6)
     assert res.mu_peak <= res.history[0].gamma * (1 + 2e-3)
     out = capsys.readouterr().out
-    assert "\r" in out and "DK-iteration" in out and "mu =" in out
+    assert out.count("\n") == 1 and "DK-iteration 1" in out and "mu peak" in out
+    assert "\r" not in out
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
