@@ -28,6 +28,7 @@ from fourdof_edu.diagnosis import alarm_metrics, threshold_from_fault_free
 from fourdof_edu.mu import mussv
 from fourdof_edu.reduce import balred, hankel_singular_values
 from fourdof_edu.simulate import Noise, simulate
+from fourdof_edu.uncertainty import lft
 
 __all__ = ["AlarmComparison", "compare_alarms", "ReducedController",
            "reduce_controller", "sampling_period", "sample_controller",
@@ -122,8 +123,8 @@ class ReducedController:
 
 
 def _closed_loop(design, K_raw):
-    from fourdof_edu.dk import _lower_lft
-    return _lower_lft(design.P, K_raw, design.nmeas, design.ncon)
+    """``F_l(P, K_raw)``: the design's generalized plant closed by a controller."""
+    return lft(design.P, K_raw, nu=design.ncon, ny=design.nmeas, upper=False)
 
 
 def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,

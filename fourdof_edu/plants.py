@@ -18,6 +18,7 @@ import control
 import numpy as np
 
 from ._validate import as_positive_float, describe
+from .simulate import NonlinearPlant
 
 __all__ = ["tyler_morari", "PendulumParameters", "pendulum_linear",
            "pendulum_rhs", "pendulum_jacobian", "pendulum_nonlinear"]
@@ -563,9 +564,6 @@ def pendulum_nonlinear(p=None):
     >>> plant.output(np.array([0.1, 2.0, 0.3, 4.0]))
     array([0.1, 0.3])
     """
-    # Imported here so that plants.py does not depend on the simulator.
-    from fourdof_edu.simulate import NonlinearPlant
-
     p = _parameters(p)
 
     def rhs(t, x, u):
