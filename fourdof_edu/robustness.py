@@ -25,7 +25,8 @@ import numpy as np
 from fourdof_edu._validate import describe
 
 __all__ = ["real_blk", "RealMuResult", "real_mu", "direct_search_mu",
-           "worst_case_parameters"]
+           "worst_case_parameters", "RealMargin", "RealMarginMismatch",
+           "real_stability_margin", "pole_sweep_margin"]
 
 
 def real_blk(blk) -> np.ndarray:
@@ -174,27 +175,563 @@ def worst_case_parameters(mu_result, blk) -> np.ndarray:
     return d / scale if scale > 0 else d
 
 
+# --------------------------------------------------------------------------
+# Robust stability against real parameters, without grid artefacts
+
+class RealMarginMismatch(RuntimeError):
+    """The frequency-domain real margin and the closed-loop pole sweep disagree.
+
+    Raised by :func:`real_stability_margin` (and so by :func:`real_mu`) when
+    the two independent answers differ by more than the tolerance: one of
+    them has missed a destabilising parameter, and no margin can be trusted.
+    """
+
+
+@dataclass(frozen=True)
+class RealMargin:
+    """Robust stability against real parameters, computed two ways.
+
+    Attributes
+    ----------
+    mu : float
+        Real mu of the uncertainty channels: the supremum over all
+        frequencies, ``omega = 0`` and ``omega = inf`` included, evaluated
+        where it can jump (see :func:`real_stability_margin`).
+    frequency : float
+        Where ``mu`` is attained (rad/s; ``0.0`` or ``numpy.inf`` possible).
+    margin : float
+        ``1 / mu``: the factor by which the box of real parameters can grow
+        before the loop can lose stability (``inf`` if ``mu`` is 0).
+    delta : numpy.ndarray
+        Real parameters (one per scalar) on the boundary of the box scaled by
+        ``margin`` that make ``I - M11 Delta`` singular at ``frequency``.
+    sweep_margin : float or None
+        The smallest scale of the box at which a closed-loop pole reaches the
+        imaginary axis, found by a sweep of the real parameters with the
+        closed-loop poles (``None`` if not swept).
+    sweep_delta : numpy.ndarray or None
+        The destabilising parameters of the sweep.
+    grid_mu : float
+        What :func:`fourdof_edu.mu.mussv` says on the frequency grid alone:
+        the number a plain grid evaluation reports (often ``|M11(0)|`` or an
+        artefact), kept for comparison.
+    frequencies : numpy.ndarray
+        The frequencies evaluated besides the grid (0, infinity, the roots
+        found).
+    method : str
+        ``'crossings'`` (one real scalar), ``'two-scalars'`` (two real
+        scalars) or ``'mussv'`` (any other structure: upper bound only at the
+        frequencies above, not certified by a sweep).
+    certified : bool
+        True if the pole sweep confirmed ``mu`` within the tolerance.
+    """
+
+    mu: float
+    frequency: float
+    margin: float
+    delta: np.ndarray
+    sweep_margin: object
+    sweep_delta: object
+    grid_mu: float
+    frequencies: np.ndarray
+    method: str
+    certified: bool
+
+
+def _real_scalar_sizes(blk):
+    """Sizes ``r`` of the blocks if every block is a real scalar ``[-r, 0]``, else None."""
+    b = np.asarray(blk, int).reshape(-1, 2)
+    if np.all((b[:, 0] < 0) & (b[:, 1] == 0)):
+        return [int(-r) for r in b[:, 0]]
+    return None
+
+
+def _freqresp(A, B, C, D, w):
+    """``C (jw I - A)^-1 B + D`` for one frequency (``w = inf`` gives ``D``)."""
+    if not np.isfinite(w):
+        return D.astype(complex)
+    if A.shape[0] == 0:
+        return D.astype(complex)
+    return C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
+
+
+def _scan_grid(A, omega):
+    """A dense log grid that covers the loop's dynamics and the given grid."""
+    ev = np.abs(np.linalg.eigvals(A)) if A.shape[0] else np.array([1.0])
+    ev = ev[ev > 0]
+    lo = min(np.min(ev) if ev.size else 1.0, np.min(omega[omega > 0], initial=1.0))
+    hi = max(np.max(ev) if ev.size else 1.0, np.max(omega, initial=1.0))
+    grid = np.logspace(np.log10(lo) - 2, np.log10(hi) + 2, 2000)
+    return np.unique(np.r_[grid, omega[omega > 0]])
+
+
+def _siso_crossings(A, b, c, d, scan):
+    """Frequencies ``w >= 0`` where ``m(jw) = c (jwI - A)^-1 b + d`` is real.
+
+    Two independent root finders, united: (1) the invariant zeros on the
+    imaginary axis of ``h(s) = m(s) - m(-s)``, which is ``2j Im m(jw)`` on the
+    axis (a real system has ``m(-jw) = conj m(jw)``); they are generalized
+    eigenvalues of its Rosenbrock pencil, so no grid is involved and a
+    touching zero (a double root) is found as well; (2) sign changes of
+    ``Im m(jw)`` on the dense scan grid, refined by Brent's method.
+    """
+    from scipy.linalg import eig, block_diag
+    from scipy.optimize import brentq
+    n = A.shape[0]
+    found = [0.0]
+    if n == 0:
+        return np.array(found)
+    AH = block_diag(A, -A)
+    S = np.block([[AH, np.r_[b, b]], [np.c_[c, c], np.zeros((1, 1))]])
+    E = block_diag(np.eye(2 * n), np.zeros((1, 1)))
+    z = eig(S, E, right=False)
+    z = z[np.isfinite(z)]
+    size = 1.0 + np.linalg.norm(A, 1)
+    axis = z[np.abs(z.real) <= 1e-5 * np.abs(z) + 1e-9 * size]
+    found += [float(abs(v.imag)) for v in axis]
+
+    def im(w):
+        return float(np.imag(_freqresp(A, b, c, d, w)[0, 0]))
+
+    vals = np.array([im(w) for w in scan])
+    for i in np.flatnonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0):
+        found.append(brentq(im, scan[i], scan[i + 1], xtol=1e-14, rtol=1e-13))
+    out = []
+    for w in found:
+        if w > 0:      # sharpen a pencil root where Im changes sign around it
+            a, bb = w * (1 - 1e-6), w * (1 + 1e-6)
+            ia, ib = im(a), im(bb)
+            if ia * ib < 0:
+                w = brentq(im, a, bb, xtol=1e-15, rtol=1e-14)
+        out.append(w)
+    return np.unique(np.array(out))
+
+
+def _one_scalar(M, r):
+    """Real mu of a real scalar repeated ``r`` times: the largest real eigenvalue.
+
+    ``det(I - delta M) = 0`` with real ``delta`` needs ``1 / delta`` to be a
+    real eigenvalue of ``M``. An eigenvalue counts as real if its imaginary
+    part is below ``1e-7`` of its size (the crossings are found to rounding
+    level, so a true crossing passes and a near miss errs on the safe side).
+    """
+    lam = np.linalg.eigvals(np.atleast_2d(M)) if r > 1 else np.atleast_1d(M[0, 0])
+    real = lam[np.abs(lam.imag) <= 1e-7 * np.abs(lam)]
+    if real.size == 0:
+        return 0.0, np.zeros(1)
+    i = int(np.argmax(np.abs(real.real)))
+    v = float(real.real[i])
+    return abs(v), np.array([1.0 / v]) if v else np.zeros(1)
+
+
+def _real_quadratic_roots(a, b, c):
+    """Real roots of ``a x^2 + b x + c`` (a double root once), stably."""
+    if a == 0:
+        return [-c / b] if b else []
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return []
+    q = -0.5 * (b + np.copysign(np.sqrt(disc), b))
+    if q == 0:
+        return [0.0]
+    return [q / a, c / q]
+
+
+def _two_scalars(M):
+    """Exact real mu of a 2x2 ``M`` with two real scalars ``diag(d1, d2)``.
+
+    ``det(I - M diag(d)) = 1 - a d1 - b d2 + c d1 d2`` (``a = M11``, ``b = M22``,
+    ``c = det M``). For complex data, ``d2 = (1 - a d1) / (b - c d1)`` is real
+    exactly where ``q(d1) = Im((1 - a d1) conj(b - c d1))`` vanishes, a real
+    quadratic: at most two solutions. Where the data are real (``omega = 0``,
+    infinity) the solutions form a hyperbola, and the square
+    ``max |d_i| <= rho`` first touches it at a corner ``d2 = +-d1`` (along the
+    hyperbola ``d1`` is monotone in ``d2``, so it cannot touch a side
+    tangentially) or where it crosses an axis; these candidates are solved
+    for directly. Returns ``(mu, d)`` with ``max |d| = 1 / mu``.
+    """
+    a, b, c = M[0, 0], M[1, 1], M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    scale = max(abs(a), abs(b), abs(c), 1e-300)
+    cands = []
+    alpha, beta, gamma = np.imag(a * np.conj(c)), -np.imag(a * np.conj(b) + np.conj(c)), -np.imag(b)
+    degenerate = max(abs(alpha) / scale ** 2, abs(beta) / scale ** 2 + abs(beta) / scale,
+                     abs(gamma) / scale) < 1e-11
+    if not degenerate:
+        for d1 in _real_quadratic_roots(alpha, beta, gamma):
+            den = b - c * d1
+            if abs(den) > 1e-14 * scale * (1 + abs(d1)):
+                cands.append((d1, float(np.real((1 - a * d1) / den))))
+        # d1 free when 1 - a d1 = 0 = b - c d1 is a line d1 = 1/a (then d2 = 0 is nearest)
+    else:
+        for s in (1.0, -1.0):                      # corners d2 = s d1
+            for x in np.roots([s * c, -(a + s * b), 1.0]) if abs(c) > 0 else (
+                    [1.0 / (a + s * b)] if abs(a + s * b) > 0 else []):
+                if abs(np.imag(x)) <= 1e-9 * (1 + abs(x)):
+                    cands.append((float(np.real(x)), s * float(np.real(x))))
+        if abs(a) > 0:
+            cands.append((float(np.real(1 / a)), 0.0))
+        if abs(b) > 0:
+            cands.append((0.0, float(np.real(1 / b))))
+    best, dbest = 0.0, np.zeros(2)
+    for d in cands:
+        d = np.array(d)
+        rho = np.max(np.abs(d))
+        if not np.isfinite(rho) or rho == 0:
+            continue
+        res = abs(1 - a * d[0] - b * d[1] + c * d[0] * d[1])
+        if res > 1e-7 * (1 + abs(a * d[0]) + abs(b * d[1]) + abs(c * d[0] * d[1])):
+            continue                                # not singular: a spurious root
+        if 1 / rho > best:
+            best, dbest = 1 / rho, d
+    return best, dbest
+
+
+def _closed_loop_abscissa(A, B1, C1, D11, delta):
+    """How far the closed loop with the real parameters ``delta`` is from instability.
+
+    The largest real part of the poles of ``A + B1 Delta (I - D11 Delta)^-1 C1``
+    (``inf`` if the loop is not well posed), where a pole in the right half
+    plane counts only by what exceeds its rounding uncertainty
+    ``10 kappa eps ||A_cl||`` (``kappa`` its eigenvalue condition number).
+    DK loops carry nearly cancelled, nearly defective pole clusters left by
+    the D-scale fits and the weights (``kappa`` of 1e10 is common): their
+    computed eigenvalues jitter across the imaginary axis although the
+    parameters cannot move them (their residues in ``M11`` nearly cancel),
+    and a plain eigenvalue test would report instability for parameters of
+    1e-5. A crossing pole of the loop is well conditioned, so it is found
+    to full accuracy.
+    """
+    from scipy.linalg import eig
+    if A.shape[0] == 0:
+        return -np.inf
+    if np.any(D11):
+        Dl = np.diag(delta)
+        L = np.eye(len(delta)) - D11 @ Dl
+        if np.linalg.cond(L) > 1e12:
+            return np.inf
+        Acl = A + B1 @ Dl @ np.linalg.solve(L, C1)
+    else:
+        Acl = A + (B1 * delta) @ C1
+    lam = np.linalg.eigvals(Acl)
+    top = float(np.max(lam.real))
+    if top < 0:
+        return top
+    lam, vl, vr = eig(Acl, left=True, right=True)
+    kappa = (np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+             / np.maximum(np.abs(np.sum(vl.conj() * vr, axis=0)), 1e-300))
+    slack = 10 * kappa * np.finfo(float).eps * np.linalg.norm(Acl, 1)
+    return float(np.max(np.where(lam.real > 0, lam.real - slack, lam.real)))
+
+
+def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
+    """Smallest scale of the real parameter box at which the closed loop goes unstable.
+
+    The direct check of a real robust-stability margin: close the
+    uncertainty channels with the actual real parameters and look at the
+    closed-loop poles. Along each ray ``t c`` (``c`` on the boundary of the
+    unit box, its corners included; for one parameter the two directions
+    +1 and -1) the largest real part of the poles is scanned on ``steps``
+    points of ``(0, t_max]`` and the first sign change is bisected. The
+    minimum over the rays is refined by a bounded search over the direction.
+
+    Parameters
+    ----------
+    A, B1, C1, D11 : numpy.ndarray
+        State space of the closed loop from the uncertainty inputs to the
+        uncertainty outputs (the other channels do not matter for stability);
+        stable. A pole counts as unstable only if its real part exceeds
+        its own rounding uncertainty (see ``_closed_loop_abscissa``).
+    sizes : list of int
+        Repetitions ``r`` of the real scalars ``[-r, 0]``.
+    t_max : float
+        Largest scale swept.
+    steps, rays : int, optional
+        Scan points per ray (default 400 for one parameter, 150 for more)
+        and rays on the box boundary (two parameters or more).
+
+    Returns
+    -------
+    margin : float
+        ``inf`` if the loop stays stable up to ``t_max``.
+    delta : numpy.ndarray
+        The destabilising parameters (one per scalar).
+    """
+    from scipy.optimize import minimize_scalar
+    k = len(sizes)
+    rep = np.repeat(np.arange(k), sizes)
+    if _closed_loop_abscissa(A, B1, C1, D11, np.zeros(rep.size)) > 0:
+        raise ValueError("The nominal closed loop is not stable: a robust-stability "
+                         "margin is only defined around a stable loop.")
+
+    def alpha(t, c):
+        return _closed_loop_abscissa(A, B1, C1, D11, t * c[rep])
+
+    if steps is None:
+        steps = 400 if k == 1 else 150
+    ts = np.linspace(0, t_max, steps + 1)[1:]
+    ts = np.unique(np.r_[np.geomspace(t_max * 1e-6, t_max, 60), ts])
+
+    def first(c, t_stop=np.inf):
+        # the first scale along the ray t c at which a pole crosses; inf if
+        # none up to t_stop (a ray beyond the best one found cannot win)
+        lo = 0.0
+        for t in ts:
+            if t > t_stop * (1 + 1e-9):
+                return np.inf
+            if alpha(t, c) > 0:
+                hi = t
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if alpha(mid, c) > 0:
+                        hi = mid
+                    else:
+                        lo = mid
+                    if hi - lo <= 1e-12 * hi:
+                        break
+                return hi
+            lo = t
+        return np.inf
+
+    if k == 1:
+        dirs = [np.array([1.0]), np.array([-1.0])]
+        tt = [first(c) for c in dirs]
+        i = int(np.argmin(tt))
+        return float(tt[i]), tt[i] * dirs[i]
+
+    if k == 2:
+        ds = [np.array([1.0, u]) for u in np.linspace(-1, 1, rays // 4 + 1)] \
+            + [np.array([-1.0, u]) for u in np.linspace(-1, 1, rays // 4 + 1)] \
+            + [np.array([u, 1.0]) for u in np.linspace(-1, 1, rays // 4 + 1)] \
+            + [np.array([u, -1.0]) for u in np.linspace(-1, 1, rays // 4 + 1)]
+    else:   # every vertex plus random points of the faces (seeded)
+        rng = np.random.default_rng(0)
+        verts = np.array(np.meshgrid(*([[-1.0, 1.0]] * k))).reshape(k, -1).T
+        faces = rng.uniform(-1, 1, size=(rays, k))
+        faces[np.arange(rays), rng.integers(0, k, rays)] = rng.choice([-1.0, 1.0], rays)
+        ds = list(verts) + list(faces)
+    tt = np.full(len(ds), np.inf)
+    for j, c in enumerate(ds):
+        tt[j] = first(c, np.min(tt))
+    i = int(np.argmin(tt))
+    best_t, best_c = tt[i], ds[i]
+    if k == 2 and np.isfinite(best_t):
+        # refine over the direction on the face of the best ray
+        c0 = ds[i]
+        face = int(np.argmax(np.abs(c0)))
+        other = 1 - face
+        step = 2.0 / (rays // 4)
+
+        def along(u):
+            c = c0.copy()
+            c[other] = np.clip(u, -1, 1)
+            return min(first(c, best_t), 2 * best_t)
+        u0 = c0[other]
+        r = minimize_scalar(along, bounds=(max(-1, u0 - step), min(1, u0 + step)),
+                            method="bounded", options={"xatol": 1e-6})
+        if r.fun < best_t:
+            best_c = c0.copy()
+            best_c[other] = np.clip(r.x, -1, 1)
+            best_t = float(r.fun)
+    return float(best_t), best_t * best_c
+
+
+def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
+                          check="raise") -> RealMargin:
+    """Real mu of the uncertainty channels, evaluated where it lives, and confirmed by poles.
+
+    Real mu is discontinuous in frequency: for one real scalar it is
+    ``|M11(jw)|`` where ``M11(jw)`` is real and 0 elsewhere, so a log grid
+    usually sees nothing but the neighbourhood of ``omega = 0`` (which it
+    does not contain either). This function evaluates it
+
+    * at ``omega = 0`` and at ``omega = inf`` (``M11(inf) = D11``);
+    * for one real scalar, at every frequency where ``M11(jw)`` has a real
+      eigenvalue: for a 1x1 block the imaginary-axis zeros of
+      ``M11(s) - M11(-s)`` (a generalized eigenvalue problem, no grid) united
+      with the sign changes of ``Im M11`` on a dense grid (Brent's method);
+    * for two real scalars, exactly at every frequency of a dense grid
+      (a real quadratic, see ``_two_scalars``); between its jumps, which
+      happen only where the quadratic's discriminant changes sign (found by
+      Brent's method and evaluated), real mu is continuous, and each local
+      maximum of the grid is refined by a bounded search;
+    * for any other structure, by the upper bound of
+      :func:`fourdof_edu.mu.mussv` at the same frequencies (not certified).
+
+    The margin is then confirmed by :func:`pole_sweep_margin`: the real
+    parameters themselves are closed around the loop, the box is scaled,
+    and the first scale where a pole reaches the imaginary axis is found by
+    bisection on the poles' real parts.
+
+    Parameters
+    ----------
+    M11 : control.StateSpace
+        The closed loop from the uncertainty inputs to the uncertainty
+        outputs (stable).
+    blk : array_like
+        Block structure of the uncertainty alone, e.g. ``[[-1, 0]]``.
+    omega : array_like, optional
+        The design's grid: evaluated too, and used for ``grid_mu``.
+    sweep : bool, optional
+        Confirm by the pole sweep (only for real scalar structures).
+    rtol : float, optional
+        Largest relative disagreement between the two margins.
+    check : {'raise', 'flag'}
+        On disagreement raise :class:`RealMarginMismatch` (default) or
+        return with ``certified=False`` and a warning.
+
+    Returns
+    -------
+    RealMargin
+
+    Examples
+    --------
+    A loop ``L = 2/(s+1)^3`` with a real gain error ``(1 + delta)``: the
+    closed loop ``(s+1)^3 + 2 (1 + delta)`` is stable for
+    ``-1.5 < delta < 3`` (Routh), so the margin is 1.5 and real mu 2/3,
+    attained at ``omega = 0``:
+
+    >>> import control
+    >>> s = control.tf('s')
+    >>> L = 2 / (s + 1) ** 3
+    >>> m = real_stability_margin(control.ss(-L / (1 + L)), [[-1, 0]], [0.1, 1, 10])
+    >>> round(m.mu, 6), m.frequency, round(m.margin, 6), round(m.sweep_margin, 6)
+    (0.666667, 0.0, 1.5, 1.5)
+    """
+    import warnings
+    from fourdof_edu._validate import as_statespace
+    from fourdof_edu.mu import mussv
+    sys = as_statespace(M11, "M11")
+    b = np.asarray(blk, int).reshape(-1, 2)
+    nw = int(sum(abs(r) for r, c in b))
+    nz = int(sum(c if c else abs(r) for r, c in b))
+    if (sys.noutputs, sys.ninputs) != (nz, nw):
+        raise ValueError(f"Parameter M11 has {sys.noutputs} outputs and {sys.ninputs} "
+                         f"inputs but blk describes a ({nz}, {nw}) uncertainty channel; "
+                         "pass the uncertainty channels of the closed loop only.")
+    if check not in ("raise", "flag"):
+        raise ValueError(f"Parameter check should be 'raise' or 'flag', but got {check!r}.")
+    w = np.zeros(0) if omega is None else np.asarray(omega, float).ravel()
+    if np.any(~np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"Parameter omega should hold finite frequencies >= 0, "
+                         f"but got {describe(omega)}.")
+    A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
+    if A.shape[0] and np.max(np.linalg.eigvals(A).real) >= 0:
+        raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
+                         "only defined around a stable closed loop.")
+    grid_mu = float(np.max(mussv(sys, b, w).upper)) if w.size else 0.0
+    sizes = _real_scalar_sizes(b)
+    scan = _scan_grid(A, w)
+    extra = [0.0] + ([np.inf] if np.any(D) else [])
+
+    def fr(x):
+        return _freqresp(A, B, C, D, x)
+
+    if sizes is not None and len(sizes) == 1:
+        method = "crossings"
+        if sizes[0] == 1:
+            extra += list(_siso_crossings(A, B, C, D, scan))
+        else:   # a repeated scalar: sign changes of Im of every eigenvalue on the scan
+            from scipy.optimize import brentq
+            # eigenvalues are tracked by sorting on the real part, which can
+            # swap them; the dense scan and the sweep below guard against it
+            ev = np.array([np.sort_complex(np.linalg.eigvals(fr(x))) for x in scan])
+            for j in range(ev.shape[1]):
+                im = ev[:, j].imag
+                for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
+                    extra.append(brentq(lambda x: np.sort_complex(np.linalg.eigvals(fr(x)))[j].imag,
+                                        scan[i], scan[i + 1], xtol=1e-14))
+        freqs = np.unique(np.r_[extra])
+        vals = [_one_scalar(fr(x), sizes[0]) for x in freqs]
+    elif sizes is not None and sizes == [1, 1]:
+        from scipy.optimize import brentq, minimize_scalar
+        method = "two-scalars"
+
+        def disc(x):
+            M = fr(x)
+            a, bb, c = M[0, 0], M[1, 1], M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+            al, be, ga = np.imag(a * np.conj(c)), -np.imag(a * np.conj(bb) + np.conj(c)), -np.imag(bb)
+            return float(be * be - 4 * al * ga)
+        dv = np.array([disc(x) for x in scan])
+        for i in np.flatnonzero(np.sign(dv[:-1]) * np.sign(dv[1:]) < 0):
+            r = brentq(disc, scan[i], scan[i + 1], xtol=1e-15, rtol=1e-14)
+            extra += [r, r * (1 - 1e-9), r * (1 + 1e-9)]
+        mus = np.array([_two_scalars(fr(x))[0] for x in scan])
+        for i in range(1, len(scan) - 1):       # refine each local maximum of the grid
+            if mus[i] > 0 and mus[i] >= mus[i - 1] and mus[i] >= mus[i + 1]:
+                r = minimize_scalar(lambda lx: -_two_scalars(fr(10 ** lx))[0],
+                                    bounds=(np.log10(scan[i - 1]), np.log10(scan[i + 1])),
+                                    method="bounded", options={"xatol": 1e-10})
+                extra.append(10 ** r.x)
+        freqs = np.unique(np.r_[extra, scan])
+        vals = [_two_scalars(fr(x)) for x in freqs]
+    else:
+        method = "mussv"
+        freqs = np.unique(np.r_[extra, scan])
+        stack = np.array([fr(x) for x in freqs])
+        res = mussv(stack, b)
+        vals = [(float(u), np.zeros(len(b))) for u in np.atleast_1d(res.upper)]
+    i = int(np.argmax([v[0] for v in vals]))
+    mu_val, dvec = float(vals[i][0]), np.asarray(vals[i][1], float)
+    if method == "mussv":      # an upper bound: the grid's value is one too
+        mu_val = max(mu_val, grid_mu)
+    freq = float(freqs[i])
+    margin = 1 / mu_val if mu_val > 0 else np.inf
+    sweep_margin = sweep_delta = None
+    certified = False
+    if sweep and sizes is not None:
+        t_max = 1.5 * margin if np.isfinite(margin) else 1e4
+        sweep_margin, sweep_delta = pole_sweep_margin(A, B, C, D, sizes, t_max)
+        mu_sweep = 1 / sweep_margin if np.isfinite(sweep_margin) else 0.0
+        certified = abs(mu_sweep - mu_val) <= rtol * max(mu_val, mu_sweep)
+        if not certified:
+            msg = (f"Real robust-stability margins disagree: real mu {mu_val:.6g} at "
+                   f"{freq:.6g} rad/s (margin {margin:.6g}) but the closed-loop poles "
+                   f"reach the imaginary axis at a box scale of {sweep_margin:.6g} "
+                   f"(mu {mu_sweep:.6g}, parameters {np.round(sweep_delta, 6).tolist()}). "
+                   f"One of the two missed a destabilising parameter; do not use either.")
+            if check == "raise":
+                raise RealMarginMismatch(msg)
+            warnings.warn(msg, RuntimeWarning, stacklevel=2)
+    return RealMargin(mu=mu_val, frequency=freq, margin=margin,
+                      delta=dvec, sweep_margin=sweep_margin, sweep_delta=sweep_delta,
+                      grid_mu=grid_mu, frequencies=np.unique(np.r_[extra]),
+                      method=method, certified=bool(certified))
+
+
 @dataclass(frozen=True)
 class RealMuResult:
-    """Robust performance of a design with real and with complex blocks.
+    """Robust performance and stability of a design with real and with complex blocks.
 
     Attributes
     ----------
     real, complex : fourdof_edu.mu.MuResult
-        Bounds with the uncertainty blocks as real scalars and as complex
-        blocks (as the thesis could compute them).
+        Bounds on the frequency grid with the uncertainty blocks as real
+        scalars and as complex blocks (as the thesis could compute them).
     blk_real, blk_complex : numpy.ndarray
     peak_real, peak_complex : float
-        Peaks of the upper bounds.
+        Peaks of the upper bounds over the grid, ``omega = 0``, infinity
+        (where the loop has a direct feedthrough) and the frequency where
+        the real robust-stability mu peaks.
+    peak_real_frequency : float
+        Where ``peak_real`` is attained.
     conservatism : float
         ``peak_complex / peak_real``: how much the complex model overstates
         the real uncertainty.
     worst : numpy.ndarray
         Worst-case real parameters (see :func:`worst_case_parameters`).
-    stability_real, stability_complex : float
-        Peaks of mu of the uncertainty channels alone (robust stability,
-        without the performance block), real and complex: the real model's
-        advantage is usually larger here than for robust performance.
+    stability_real : float
+        Real mu of the uncertainty channels alone (robust stability), from
+        :func:`real_stability_margin`: evaluated at 0, infinity and where it
+        jumps, and confirmed by a sweep of the closed-loop poles.
+    stability_complex : float
+        The same with complex blocks, over the grid and the frequencies of
+        ``peak_real_frequency`` and ``stability.frequency``.
+    stability_real_grid : float
+        What a grid evaluation of the real robust-stability mu reports (the
+        artefact this module used to return), for comparison.
+    stability : RealMargin
+        The full robust-stability result: frequency, margin, destabilising
+        parameters, the pole sweep's margin.
     """
 
     real: object
@@ -207,10 +744,21 @@ class RealMuResult:
     worst: np.ndarray
     stability_real: float
     stability_complex: float
+    peak_real_frequency: float = np.nan
+    stability_real_grid: float = np.nan
+    stability: object = None
 
 
-def real_mu(design, result, omega=None) -> RealMuResult:
+def real_mu(design, result, omega=None, *, check="raise", rtol=2e-3) -> RealMuResult:
     """Analyse a synthesised design with real and with complex uncertainty.
+
+    Robust performance: mixed mu (:func:`fourdof_edu.mu.mussv`) on the grid
+    and at ``omega = 0`` (and infinity where the closed loop has a direct
+    feedthrough). Robust stability: :func:`real_stability_margin` on the
+    uncertainty channels, confirmed by a sweep of the closed-loop poles
+    over the box of real parameters; a disagreement raises
+    :class:`RealMarginMismatch` (``check='raise'``) or is flagged
+    (``check='flag'``: ``stability.certified`` is False, with a warning).
 
     Parameters
     ----------
@@ -218,6 +766,9 @@ def real_mu(design, result, omega=None) -> RealMuResult:
     result : fourdof_edu.designs.DesignResult
     omega : array_like, optional
         Frequencies; default the design's grid.
+    check : {'raise', 'flag'}, optional
+    rtol : float, optional
+        Tolerance of the agreement between the margin and the pole sweep.
 
     Returns
     -------
@@ -228,25 +779,46 @@ def real_mu(design, result, omega=None) -> RealMuResult:
     >>> from fourdof_edu import designs
     >>> d = designs.build('pendulum-input')
     >>> r = real_mu(d, d.synthesize('hinf'))
-    >>> bool(r.peak_real <= r.peak_complex * (1 + 1e-9))
-    True
+    >>> bool(r.peak_real <= r.peak_complex * (1 + 1e-9)), r.stability.certified
+    (True, True)
     """
+    import control
     from fourdof_edu.mu import mussv
     w = design.omega if omega is None else np.asarray(omega, float)
     bc = np.asarray(design.blk, int)
     br = real_blk(bc)
-    H = np.moveaxis(np.atleast_3d(result.CL(1j * w)), -1, 0)     # (N, z, w)
+    CL = result.CL
+    H = np.moveaxis(np.atleast_3d(CL(1j * w)), -1, 0)     # (N, z, w)
     mc = mussv(H, bc, w)
     mr = mussv(H, br, w)
-    pc, pr = float(np.max(mc.upper)), float(np.max(mr.upper))
     # robust stability: the uncertainty channels only
     nw = int(sum(abs(r) for r, c in bc[:-1]))
     nz = int(sum(c if c else abs(r) for r, c in bc[:-1]))
-    H11 = H[:, :nz, :nw]
-    sc = float(np.max(mussv(H11, bc[:-1], w).upper))
-    sr = float(np.max(mussv(H11, br[:-1], w).upper))
+    M11 = control.ss(CL.A, CL.B[:, :nw], CL.C[:nz, :], CL.D[:nz, :nw])
+    rs = real_stability_margin(M11, br[:-1], w, rtol=rtol, check=check)
+    # off the grid: omega = 0, infinity (if D is not 0) and the frequency of
+    # the real robust-stability peak, for robust performance (the
+    # performance block smooths mixed mu, but a grid misses these points)
+    # and for the complex robust-stability mu (never below the real one at
+    # the same frequency)
+    extra = np.unique([0.0, rs.frequency if np.isfinite(rs.frequency) else 0.0])
+    He = np.array([_freqresp(CL.A, CL.B, CL.C, CL.D, x) for x in extra])
+    if np.any(CL.D):
+        He = np.concatenate([He, CL.D[None].astype(complex)])
+        extra = np.r_[extra, np.inf]
+    ue_r = np.atleast_1d(mussv(He, br).upper)
+    ue_c = np.atleast_1d(mussv(He, bc).upper)
+    H11 = np.concatenate([H[:, :nz, :nw], He[:, :nz, :nw]])
+    sc = float(np.max(mussv(H11, bc[:-1]).upper))
+    allr = np.r_[mr.upper, ue_r]
+    allw = np.r_[w, extra]
+    j = int(np.argmax(allr))
+    pr = float(allr[j])
+    pc = float(max(np.max(mc.upper), np.max(ue_c)))
     return RealMuResult(real=mr, complex=mc, blk_real=br, blk_complex=bc,
                         peak_real=pr, peak_complex=pc,
                         conservatism=pc / pr if pr > 0 else np.inf,
                         worst=worst_case_parameters(mr, br),
-                        stability_real=sr, stability_complex=sc)
+                        stability_real=rs.mu, stability_complex=sc,
+                        peak_real_frequency=float(allw[j]),
+                        stability_real_grid=rs.grid_mu, stability=rs)
