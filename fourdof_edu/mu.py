@@ -164,9 +164,14 @@ _EXTRAP_MAX = 3.0
 class MuResult:
     """Bounds on mu with their certificates (see :func:`mussv`).
 
-    For a single matrix the fields have no frequency axis; for a stack or an
-    LTI system they have a leading axis of length ``N`` (one per matrix or
-    frequency). ``n = sum c`` (rows of ``M``) and ``m = sum r`` (columns).
+    Shapes follow ONE rule: the result has a frequency (or stack) axis
+    exactly when the input has one. For a single matrix (a 2-D array)
+    ``upper`` and ``lower`` are Python floats and ``dl``, ``dr``, ``delta``,
+    ``g`` have no leading axis; for a stack (3-D array, even of one matrix),
+    an LTI system on a grid or a FrequencyResponseData they are arrays with
+    a leading axis of length ``N`` (one per matrix or frequency), also for
+    ``N = 1``. ``np.atleast_1d(res.upper)`` treats both alike. ``n = sum
+    c`` (rows of ``M``) and ``m = sum r`` (columns).
 
     Attributes
     ----------
@@ -202,6 +207,44 @@ class MuResult:
     delta: np.ndarray
     omega: object
     g: np.ndarray
+
+    def _summary(self):
+        """(headline, rows) for the reprs: rows of (label, lower, upper)."""
+        if np.ndim(self.upper) == 0:
+            return (f"MuResult: {self.lower:.6g} <= mu <= {self.upper:.6g} "
+                    f"(one matrix)", [])
+        up, lo = np.asarray(self.upper), np.asarray(self.lower)
+        k = int(np.argmax(up))
+        where = (f"at {float(self.omega[k]):.6g} rad/s" if self.omega is not None
+                 else f"at matrix {k}")
+        gap = np.max((up - lo) / np.where(up > 0, up, 1.0))
+        head = (f"MuResult: {up.size} points, peak upper bound {up[k]:.6g} {where} "
+                f"(lower {lo[k]:.6g} there), largest relative gap {gap:.2g}")
+        rows = []
+        show = range(up.size) if up.size <= 6 else sorted({0, k, up.size - 1})
+        for i in show:
+            label = (f"{float(self.omega[i]):.6g} rad/s" if self.omega is not None
+                     else f"matrix {i}")
+            rows.append((label, float(lo[i]), float(up[i])))
+        return head, rows
+
+    def __repr__(self):
+        head, rows = self._summary()
+        lines = [head]
+        if rows:
+            lines.append("  point                 lower       upper")
+            lines += [f"  {a:<18} {b:10.6g}  {c:10.6g}" for a, b, c in rows]
+            lines.append("  (the grid's maximum; mu_peak() refines it between grid points)")
+        return "\n".join(lines)
+
+    def _repr_html_(self):
+        import html
+        head, rows = self._summary()
+        body = "".join(f"<tr><td>{html.escape(a)}</td><td>{b:.6g}</td><td>{c:.6g}</td></tr>"
+                       for a, b, c in rows)
+        table = ("<table><thead><tr><th>point</th><th>lower</th><th>upper</th>"
+                 f"</tr></thead><tbody>{body}</tbody></table>") if rows else ""
+        return f"<p>{html.escape(head)}</p>{table}"
 
 
 # --------------------------------------------------------------------------
@@ -1776,6 +1819,9 @@ def mussv(M, blk, omega=None) -> MuResult:
     Returns
     -------
     MuResult
+        Floats and arrays without a frequency axis for a single matrix
+        (2-D ``M``), arrays with a leading axis of length ``N`` for a stack,
+        a system or a FrequencyResponseData (see :class:`MuResult`):
         ``upper``, ``lower``, the D-scales ``dl`` and ``dr``
         (``upper = sigma_max(dl M dr^-1)`` for complex structures), the
         destabilising ``delta`` (``det(I - M delta) = 0``,
@@ -1801,8 +1847,34 @@ def mussv(M, blk, omega=None) -> MuResult:
     complex blocks, but only for real ``alpha`` with real blocks (a complex
     factor turns ``M`` against the real perturbations).
 
+    How ``mussv`` works, step by step (each step is one function below):
+
+    1. check ``blk`` (``_parse_blk`` -> ``_Structure``, which pads
+       non-square full blocks to square ones) and ``M``, evaluating a system
+       on the grid (``_as_stack``, ``_frequency_response``, ``_check_shape``);
+    2. upper bound, matrix by matrix along the grid (``_upper_bounds``):
+       balanced starts (``_balanced_starts``, ``_osborne``), warm starts
+       from the previous matrix and their guarded extrapolation
+       (``_extrapolated``), the smoothed trust-region Newton minimisation of
+       the bound (``_upper_one`` with ``_DiagonalScales`` or
+       ``_GeneralScales`` and ``_trust_region_step``), every evaluation
+       guarded (``_try_evaluate``: a non-finite start or step is discarded),
+       a cold restart where a warm one fails (``_cold_starts``), and the
+       scales normalised at every matrix (``_normalised``) and returned
+       Hermitian (``_final_scales``, ``_hermitian_scales``);
+    3. lower bound (``_lower_bounds``): the power iteration
+       (``_PowerIteration``) on all matrices and starts at once, then
+       ``_complex_candidates`` for complex structures, or
+       ``_mixed_candidate`` (``_MixedLower``, ``_real_candidates``) with real
+       blocks;
+    4. check every certificate and raise if one fails (``_verify``,
+       ``_check_structure``).
+
+    The peak over frequency between grid points is :func:`mu_peak`'s job.
+
     Stacks and frequency grids are processed in order, each matrix warm
-    started from the previous one. When the infimum of the upper bound is
+    started from the previous one (never at the cost of failing: a matrix
+    whose warm start fails is started again cold, as if it were alone). When the infimum of the upper bound is
     only approached as a D-scale goes to zero or infinity (e.g. a block
     triangular ``M``), the returned scales are extreme (the bound is still
     valid); clip them before fitting D-scales in a DK-iteration. With real
