@@ -442,7 +442,10 @@ def main(argv=None) -> int:
         return 2
 
     if args.command == "list":
-        good, bad = designs.scan()
+        try:
+            good, bad = designs.scan()
+        except FileNotFoundError as e:      # no design folder at all
+            return fail(e)
         for n in good:
             print(n)
         for e in bad:
@@ -454,9 +457,7 @@ def main(argv=None) -> int:
         for n in chosen:
             built[n] = designs.build(n)   # cheap; a bad interconnection fails now
         _check_folder(args.out, chosen, args.force)
-    except UsageError as e:
-        return fail(e)
-    except (ValueError, TypeError) as e:
+    except (UsageError, ValueError, TypeError, FileNotFoundError) as e:
         return fail(e)
     import matplotlib
     matplotlib.use("Agg")   # files only: the command line never opens windows

@@ -51,9 +51,12 @@ def test_help_reads_no_design_file(tmp_path, monkeypatch, capsys):
     for args in (["--help"], ["reproduce", "--help"], ["list", "--help"]):
         assert main(args) == 0
         assert "usage:" in capsys.readouterr().out
-    # what does need the files says where it looked
+    # what does need the files says where it looked, in one line
     with pytest.raises(FileNotFoundError, match="nothing-here"):
         designs.names()
+    for args in (["list"], ["reproduce", NAME, "--out", str(tmp_path / "o")]):
+        assert main(args) == 2
+        assert "nothing-here" in one_line_error(capsys.readouterr().err)
 
 
 def test_version(capsys, tmp_path):
