@@ -60,7 +60,8 @@ __all__ = ["Feedback", "check_alarm_isolation", "check_residual_generator",
            "check_pendulum_upright", "check_no_reference_alarm",
            "check_low_frequency_tracking", "check_tradeoff_choice",
            "check_reduced_controller", "check_sampling_period",
-           "check_fault_scenario", "check_largest", "check_mu_prediction"]
+           "check_fault_scenario", "check_largest", "check_mu_prediction",
+           "check_attempt"]
 
 #: A pole counts as stable when Re(p) < -_STAB_TOL max(1, |p|) (as in
 #: fourdof_edu.fourdof).
@@ -288,6 +289,13 @@ def check_alarm_isolation(sim, alarm: int, window, *, max_ratio: float = 0.1,
     if worst is None:
         return Feedback(True, f"alarm {alarm + 1} reacts (peak {own:.3g}); there is no other alarm.")
     ratio = peaks[worst] / own
+    if ratio > 1:
+        return Feedback(False, (
+            f"alarm {worst + 1} reacts {_about(ratio)} more strongly than alarm "
+            f"{alarm + 1} to this fault: the fault shows on the wrong alarm. Check "
+            "which alarm is meant to track which fault (the order of the alarm "
+            "outputs a and of the diagnosis outputs W_d (a - W_f f)), and that the "
+            "fault enters where the exercise says."))
     if ratio > max_ratio:
         return Feedback(False, (
             f"alarm {worst + 1} reaches {ratio:.0%} of alarm {alarm + 1}'s peak during "
@@ -2263,3 +2271,46 @@ def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
     return Feedback(False, head + (
         "look at what limits the design: where |W_d| peaks, can the alarm see the "
         "fault at all through the unweighted noise? What does W_d(a - f) cost then?"))
+
+
+# ----------------------------------------------------------------------------
+# the inline exercises of the chapters
+# ----------------------------------------------------------------------------
+
+def check_attempt(answer, judge, *, what: str = "your answer") -> Feedback:
+    """Judge ``answer`` with ``judge`` once it is no longer the placeholder ``None``.
+
+    The inline exercises of the chapters start with ``my_answer = None``;
+    their check cell calls ``check_attempt(my_answer, judge)``, which reports
+    "not attempted yet" (without running the experiment, and without an
+    error, so that the chapter runs from top to bottom) until the student
+    has answered, and then returns ``judge(answer)`` as a Feedback.
+
+    Parameters
+    ----------
+    answer : object or None
+        The student's answer.
+    judge : callable
+        ``judge(answer)`` returns a Feedback, a DetectionCheck (``.ok``) or a bool.
+    what : str, optional
+        What the answer is, for the "not attempted yet" message.
+
+    Returns
+    -------
+    Feedback
+
+    Examples
+    --------
+    >>> print(check_attempt(None, lambda x: x > 0, what="a positive number"))
+    NOT YET: not attempted yet: replace None by a positive number and run the cell again.
+    >>> check_attempt(3, lambda x: x > 0).passed
+    True
+    """
+    if not callable(judge):
+        raise TypeError(f"Parameter judge should be a function of the answer, but got "
+                        f"{describe(judge)}.")
+    if answer is None:
+        return _not_attempted(what)
+    ok, msg = _verdict(judge(answer))
+    return Feedback(ok, msg or ("the requirement holds." if ok else
+                                "the requirement does not hold."))

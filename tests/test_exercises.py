@@ -21,7 +21,10 @@ from fourdof_edu.exercises import (
     check_c_parametrisation, check_destabilising_delta, check_hinf_norm,
     check_low_frequency_tracking, check_mu_bounds, check_no_reference_alarm,
     check_pendulum_upright, check_reduced_controller, check_residual_generator,
-    check_sampling_period, check_tradeoff_choice, check_weight_design)
+    check_sampling_period, check_tradeoff_choice, check_weight_design,
+    check_fault_scenario, check_largest, check_mu_prediction)
+from fourdof_edu.norms import h2norm
+from fourdof_edu.simulate import Scenario, Fault, step, ramp
 
 
 def run(a1, a2, t=np.linspace(0, 300, 3001)):
@@ -53,6 +56,12 @@ def test_isolation_checker_names_the_false_alarm_and_the_fix():
 def test_isolation_checker_notices_an_alarm_that_does_not_react():
     fb = check_alarm_isolation(run(lambda t: 0 * t, bump(150)), 0, (100, 300))
     assert not fb.passed and "hardly reacts" in fb.message
+
+
+def test_isolation_checker_notices_the_wrong_alarm_tracking_the_fault():
+    # the answer's alarms are swapped: alarm 2 follows the fault of alarm 1
+    fb = check_alarm_isolation(run(lambda t: 0.02 * bump(150)(t), bump(150)), 0, (100, 300))
+    assert not fb.passed and "the wrong alarm" in fb.message and "which fault" in fb.message
 
 
 def test_isolation_checker_ignores_what_happens_outside_the_window():
@@ -225,6 +234,39 @@ def test_norm_checker_recognises_the_frobenius_norm():
     assert not fb.passed and "above the norm" in fb.message and "Frobenius" in fb.message
 
 
+ENTRY3 = 1 / (2 * ZETA * np.sqrt(1 - ZETA**2))        # the largest entry, |g| alone
+
+
+@pytest.mark.parametrize("label, value, cause", [
+    # 1/(2 zeta): the gain at the natural frequency, sqrt(1 - zeta^2) dropped
+    ("no sqrt(1 - zeta^2)", np.linalg.norm([[1.0, 0.5], [0.3, 1.0]], 2) / (2 * ZETA),
+     "natural frequency"),
+    ("SISO thinking", ENTRY3, "single entry"),
+    ("sum of the entries", 2.8 * ENTRY3, "sum over the entries"),
+    ("bisection stopped early, upper end", NORM3 * (1 + 2e-4), "upper end of a bisection"),
+    ("bisection stopped early, lower end", NORM3 * (1 - 2e-4), "lower end of a bisection"),
+    ("DC gain", np.linalg.norm([[1.0, 0.5], [0.3, 1.0]], 2), "DC gain"),
+])
+def test_norm_checker_names_the_cause_of_each_typical_mistake(label, value, cause):
+    fb = check_hinf_norm(value, G3)
+    assert not fb.passed and cause in fb.message, (label, fb.message)
+    # and it does not give the norm away
+    assert f"{NORM3:.4g}" not in fb.message and f"{NORM3:.3g}" not in fb.message
+
+
+def test_norm_checker_recognises_the_h2_norm():
+    h2 = h2norm(G3)
+    # independent: ||g M0||_2^2 = ||M0||_F^2 / (4 zeta) for g = 1/(s^2 + 2 zeta s + 1)
+    assert abs(h2 - np.linalg.norm([[1.0, 0.5], [0.3, 1.0]]) / np.sqrt(4 * ZETA)) < 1e-8 * h2
+    fb = check_hinf_norm(h2, G3)
+    assert not fb.passed and "H2 norm" in fb.message and "frequency grid" not in fb.message
+
+
+def test_norm_checker_says_the_size_coarsely():
+    fb = check_hinf_norm(ENTRY3, G3)                 # 29 % low
+    assert "about 30 % below" in fb.message
+
+
 def test_norm_checker_on_an_unstable_system():
     unstable = fd.nd2sys([1], [1, -1])
     assert check_hinf_norm(np.inf, unstable).passed
@@ -277,7 +319,7 @@ def test_delta_checker_rejects_wrong_direction_too_small_and_too_large():
     small = check_destabilising_delta(M4, svd_delta(0.5)[0])
     assert not small.passed and "smaller than 1/||M||_inf" in small.message
     large = check_destabilising_delta(M4, svd_delta(1.0, extra=2.0 / s1)[0])
-    assert not large.passed and "more than 1/||M||_inf" in large.message
+    assert not large.passed and "larger than 1/||M||_inf" in large.message
 
 
 def test_delta_checker_rejects_an_unstable_perturbation():
@@ -379,6 +421,13 @@ def test_assumption_checker_passes_on_the_synthesis_message():
     assert "1/s -> 1/(s + 1e-4)" in integrator.message
 
 
+def test_assumption_checker_names_an_unpenalised_control():
+    P = control.ss([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]],
+                   [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    fb = check_assumptions_fixed(P[[0, 2], :], 1, 1)     # the control output removed
+    assert not fb.passed and "A2" in fb.message
+
+
 def test_assumption_checker_validates_its_arguments():
     with pytest.raises(TypeError, match="Parameter P should be"):
         check_assumptions_fixed("P", 1, 1)
@@ -418,9 +467,41 @@ def test_mu_checker_names_the_spectral_radius():
     assert not fb.passed and "spectral radius" in fb.message
 
 
+def _mu_seed25():
+    rng = np.random.default_rng(25)
+    M0 = rng.standard_normal((3, 3)) + 1j * rng.standard_normal((3, 3))
+    D0 = np.diag([1.0, 10.0, 0.1])
+    return D0 @ M0 @ np.linalg.inv(D0)
+
+
+def test_mu_checker_teaches_local_maxima_where_a_single_start_fails():
+    # the data of exercise 06: rho(Q M) has a local maximum that a single start
+    # of Nelder-Mead from Q = I stops at, far below mu
+    import scipy.optimize
+    M = _mu_seed25()
+
+    def rho(th):
+        return max(abs(np.linalg.eigvals(np.exp(1j * np.r_[th, 0.0])[:, None] * M)))
+
+    opts = dict(xatol=1e-10, fatol=1e-12)
+    single = -scipy.optimize.minimize(lambda th: -rho(th), np.zeros(2), method="Nelder-Mead",
+                                      options=opts).fun
+    # independent global maximum: a dense phase grid, refined from its best point
+    th = np.linspace(0, 2 * np.pi, 121)
+    best = max(((a, b) for a in th for b in th), key=rho)
+    brute = -scipy.optimize.minimize(lambda t: -rho(t), best, method="Nelder-Mead",
+                                     options=opts).fun
+    assert single < 0.95 * brute                     # the single start really is stuck
+    fb = check_mu_bounds(M, [[1, 1]] * 3, single, brute)
+    assert not fb.passed and "local maxima" in fb.message and "grid of phases" in fb.message
+    assert f"{brute:.4g}" not in fb.message         # no value given away
+    assert check_mu_bounds(M, [[1, 1]] * 3, brute, brute).passed
+
+
 def test_mu_checker_asks_for_tight_bounds():
     fb = check_mu_bounds(M6, BLK6, 1.5, 2.5)
-    assert not fb.passed and "valid but loose" in fb.message
+    assert not fb.passed and "valid but about 20 % too high" in fb.message
+    assert "valid but about 20 % too low" in fb.message and "2.0" not in fb.message
     assert check_mu_bounds(M6, BLK6, 1.5, 2.5, rtol=0.3).passed
     inverted = check_mu_bounds(M6, BLK6, 2.0, 1.9)
     assert not inverted.passed and "above your upper bound" in inverted.message
@@ -480,6 +561,14 @@ def test_reference_alarm_checker_judges_the_change_after_the_step():
     assert "W_c" in fb.message and "W_d" in fb.message and "t = 35" in fb.message
 
 
+def test_reference_alarm_checker_names_the_alarm_that_fires():
+    tau = np.clip(T8 - 35, 0, None)
+    kick = tau * np.exp(-tau)
+    sim = types.SimpleNamespace(t=T8, a=np.column_stack([0.001 * kick, 0.05 * kick]))
+    fb = check_no_reference_alarm(sim, [0.01, 0.01], 35, 5)
+    assert not fb.passed and "alarm 2 crosses" in fb.message and "alarm 1 crosses" not in fb.message
+
+
 def test_reference_alarm_checker_on_the_thesis_designs():
     # thesis 6.2.1 (no reference alarm) against 6.4, Figure 35 (a false alarm at t = 35)
     for name, expected in (("pendulum-input", True), ("pendulum-overweighted", False)):
@@ -526,6 +615,12 @@ def test_tracking_checker_recognises_a_band_pass_alarm_and_an_offset():
     assert not off.passed and "30% off" in off.message
 
 
+def test_tracking_checker_notices_an_alarm_that_settles_too_late():
+    slow = FAULT9 / 1.1 * (1 - np.exp(-np.clip(T8 - 5, 0, None) / 15))
+    fb = check_low_frequency_tracking(lf_run(slow), (25, 50))
+    assert not fb.passed and "does not settle" in fb.message and "t = 25" in fb.message
+
+
 def test_tracking_checker_validates_its_arguments():
     with pytest.raises(ValueError, match="zero in the window"):
         check_low_frequency_tracking(lf_run(FAULT9), (0, 4))
@@ -551,6 +646,11 @@ def test_tradeoff_checker_lower_diagnosis_band_removes_the_false_alarm():
     assert "no alarm on the reference change" in fb.message and "upright" in fb.message
     slow = check_tradeoff_choice(fixed.synthesize("hinf"), keep=keep, max_delay=0.5)
     assert not slow.passed and "later than the required 0.5 s" in slow.message
+
+
+def test_tradeoff_checker_names_the_reference_alarm_of_figure_35():
+    fb = check_tradeoff_choice(designs.build("pendulum-overweighted"), max_delay=1.5)
+    assert not fb.passed and "on the reference change" in fb.message and "W_c" in fb.message
 
 
 def test_tradeoff_checker_refuses_to_give_up_the_control_weight():
@@ -606,11 +706,15 @@ def test_reduction_checker_validates_its_arguments():
 
 def test_sampling_checker_states_the_rule():
     ok = check_sampling_period(0.01, 10.0)
-    assert ok.passed and "0.005 s <= Ts <= 0.02 s" in ok.message
+    assert ok.passed and "0.05 <= omega_c Ts <= 0.2" in ok.message
     slow = check_sampling_period(0.05, 10.0)          # omega_c Ts = 0.5
     assert not slow.passed and "too large" in slow.message and "14.3 degrees" in slow.message
+    assert "0.02 s" not in slow.message               # the limit itself is not given away
     fast = check_sampling_period(0.001, 10.0)
-    assert not fast.passed and "smaller than needed" in fast.message
+    assert not fast.passed and "smaller than needed" in fast.message and "ill-conditioned" in fast.message
+    # milliseconds typed as seconds: 5 instead of 0.005
+    units = check_sampling_period(5.0, 10.0)
+    assert not units.passed and "phase margin" in units.message
 
 
 def test_sampling_checker_validates_its_arguments():
@@ -618,3 +722,132 @@ def test_sampling_checker_validates_its_arguments():
         check_sampling_period(0, 10)
     with pytest.raises(ValueError, match="low should be below high"):
         check_sampling_period(0.01, 10, low=0.3, high=0.2)
+
+
+# ----------------------------------------------------------------------------
+# check_fault_scenario (chapter 08)
+# ----------------------------------------------------------------------------
+
+TASK8 = dict(location="actuator", channel=0, time=5, size=1.5, abrupt=True, input_gain=1.1,
+             reference=(35, 1.0), t_end=50, dt=0.01)
+
+
+def scenario8(fault=Fault("actuator", 0, step(5, 1.5)), **kw):
+    args = dict(t_end=50, dt=0.01, reference=(step(35, 1.0),), faults=(fault,), input_gain=1.1)
+    args.update(kw)
+    return Scenario(**args)
+
+
+def test_scenario_checker_accepts_the_task():
+    fb = check_fault_scenario(scenario8(), **TASK8)
+    assert fb.passed, fb.message
+
+
+@pytest.mark.parametrize("label, answer, cause", [
+    ("the thesis' ramp over 5-15 s", scenario8(Fault("actuator", 0, ramp(5, 15, 1.5))),
+     "that is a ramp"),
+    ("a sensor fault", scenario8(Fault("sensor", 0, step(5, 1.5))), "acts on sensor 1"),
+    ("the nominal plant", scenario8(input_gain=1.0), "the plant is nominal"),
+    ("no reference step", scenario8(reference=()), "no reference change"),
+    ("a late fault", scenario8(Fault("actuator", 0, step(15, 1.5))), "starts later"),
+    ("a fault too small", scenario8(Fault("actuator", 0, step(5, 1.0))), "smaller than the test asks"),
+])
+def test_scenario_checker_names_each_mistake(label, answer, cause):
+    fb = check_fault_scenario(answer, **TASK8)
+    assert not fb.passed and cause in fb.message, (label, fb.message)
+
+
+def test_scenario_checker_advice_for_a_sensor_fault_is_about_where_it_acts():
+    fb = check_fault_scenario(scenario8(Fault("sensor", 0, step(5, 1.5))), **TASK8)
+    assert "plant input" in fb.message
+    assert "threshold" not in fb.message and "noise" not in fb.message
+
+
+def test_scenario_checker_validates_its_arguments():
+    with pytest.raises(TypeError, match="Parameter scenario should be"):
+        check_fault_scenario("step", **TASK8)
+    with pytest.raises(ValueError, match="Parameter location should be"):
+        check_fault_scenario(scenario8(), **dict(TASK8, location="plant"))
+
+
+# ----------------------------------------------------------------------------
+# check_largest (chapters 08, 11)
+# ----------------------------------------------------------------------------
+
+def test_largest_checker_both_halves():
+    calls = []
+
+    def works(x):                     # the requirement holds up to 2.05
+        calls.append(x)
+        return Feedback(x <= 2.05, "requirement")
+
+    assert check_largest(2.0, works, step=0.1).passed and calls == [2.0, 2.1]
+    low = check_largest(1.5, works, step=0.1, name="step size")
+    assert not low.passed and "not yet the largest" in low.message and "Go up" in low.message
+    high = check_largest(2.5, works, step=0.1)
+    assert not high.passed and "already fails" in high.message and "go down" in high.message
+    # a DetectionCheck-like result and a bool are understood too
+    ok = types.SimpleNamespace(ok=True, message="fine")
+    assert not check_largest(1.0, lambda x: ok, step=0.1).passed
+    assert check_largest(1.0, lambda x: x < 1.05, step=0.1).passed
+
+
+def test_largest_checker_validates_its_arguments():
+    with pytest.raises(TypeError, match="Parameter works should be a function"):
+        check_largest(1.0, 3, step=0.1)
+    with pytest.raises(ValueError, match="Parameter step"):
+        check_largest(1.0, lambda x: True, step=0)
+    with pytest.raises(TypeError, match="should return a Feedback"):
+        check_largest(1.0, lambda x: "yes", step=0.1)
+
+
+# ----------------------------------------------------------------------------
+# check_mu_prediction (chapter 07)
+# ----------------------------------------------------------------------------
+
+# a band pass with peak 2 at 1 rad/s (|W(j1)| = 2 exactly), scaled by 2.5: peak 5
+WD7 = 2.5 * fd.nd2sys([2.0, 0], [1, 1, 1])
+
+
+def test_mu_prediction_checker_accepts_the_peak_of_wd():
+    assert check_mu_prediction(5.0, 5.02, WD7, scale=2.5).passed
+
+
+@pytest.mark.parametrize("label, predicted, cause", [
+    ("the old mu", 5.02 / 2.5, "before W_d was scaled"),
+    ("scaled twice", 5.02 * 2.5, "applied twice"),
+    ("below the do-nothing limit", 4.0, "below the peak of |W_d|"),
+])
+def test_mu_prediction_checker_names_each_mistake(label, predicted, cause):
+    fb = check_mu_prediction(predicted, 5.02, WD7, scale=2.5)
+    assert not fb.passed and cause in fb.message, (label, fb.message)
+    assert "5.02" not in fb.message
+
+
+# ----------------------------------------------------------------------------
+# every checker: a placeholder answer is "not attempted yet", not an error
+# ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("call", [
+    lambda: check_residual_generator(None, G1),
+    lambda: check_c_parametrisation(None, K2, G2),
+    lambda: check_hinf_norm(None, G3),
+    lambda: check_destabilising_delta(M4, None),
+    lambda: check_weight_design(None, dc_gain=1),
+    lambda: check_assumptions_fixed(None, 1, 1),
+    lambda: check_mu_bounds(M6, BLK6, None, None),
+    lambda: check_alarm_isolation(None, 0, (0, 1)),
+    lambda: check_pendulum_upright(None),
+    lambda: check_no_reference_alarm(None, 0.1, 35, 5),
+    lambda: check_low_frequency_tracking(None, (25, 50)),
+    lambda: check_tradeoff_choice(None),
+    lambda: check_reduced_controller(K6, None, 0.8, None),
+    lambda: check_sampling_period(None, 10.0),
+    lambda: check_fault_scenario(None, **TASK8),
+    lambda: check_largest(None, lambda x: True, step=0.1),
+    lambda: check_mu_prediction(None, 5.0, WD7),
+])
+def test_checkers_report_a_placeholder_as_not_attempted(call):
+    fb = call()
+    assert isinstance(fb, Feedback) and not fb.passed
+    assert fb.message.startswith("not attempted yet")
