@@ -15,12 +15,11 @@ the folders that the tests collect). Another root:
 The lecturer's command, from the top of the repository, that writes the
 student release to ``build/nbgrader/release/exercises``::
 
-    .venv/bin/nbgrader generate_assignment exercises --config course/nbgrader/nbgrader_config.py --force
+    PATH=.venv/bin:$PATH nbgrader generate_assignment exercises --NbGrader.config_file=course/nbgrader/nbgrader_config.py --force
 
-nbgrader runs ``alembic`` (its gradebook migrations) through PATH: with the
-course's venv not activated, put its ``bin/`` first on PATH
-(``PATH=.venv/bin:$PATH``). See ``course/exercises/README.md`` for
-collecting and autograding submissions.
+(nbgrader runs ``alembic``, its gradebook migrations, through PATH; in an
+activated venv the ``PATH=`` prefix is not needed.) See
+``course/exercises/README.md`` for collecting, autograding and feedback.
 """
 import os
 
