@@ -49,6 +49,7 @@ the part of ``D11`` no controller can change.
 from __future__ import annotations
 
 import numbers
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +57,7 @@ import scipy.linalg
 import control
 
 from ._validate import as_statespace, as_positive_float, describe
-from fourdof_edu.norms import hinfnorm, h2norm
+from fourdof_edu.norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
 
 __all__ = ["hinfsyn", "h2syn", "HinfResult", "H2Result", "GammaTrial",
            "AssumptionError", "SynthesisError"]
@@ -77,6 +78,18 @@ _PSD_TOL = 1e-8          # relative negative eigenvalue still counted as >= 0
 _ZCOND_TOL = 1e-10       # reciprocal condition of I - Y X / gamma^2 to design
 _GAMMA_CAP = 2.0 ** 40   # doubling stops after this factor: no controller
 _GAMMA_FLOOR = 2.0 ** -40  # halving stops after this factor: gamma ~ 0
+# hinfsyn's tol is the relative width of the final gamma bracket. Below
+# 1e-10 the bracket is finer than the verification can resolve (hinfnorm
+# at _NORM_TOL) and than the Riccati tests near the optimum, which rounding
+# decides there: a finer tol only produced ill-conditioned controllers.
+_TOL_FLOOR = 1e-10
+_NORM_TOL = 1e-10        # relative accuracy of the verifying hinfnorm
+# Design levels tried, relative to the smallest gamma the Riccati tests
+# accepted: near the optimum the central controller is ill conditioned
+# (I - YX/gamma^2 nearly singular), so the design backs off geometrically
+# and keeps the lowest level whose controller verifies.
+_BACKOFFS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
+_MAX_ROUNDS = 3          # bisect again at most this often after a refutation
 
 
 class AssumptionError(ValueError):
@@ -109,8 +122,11 @@ class GammaTrial:
         exists); for ``phase == 'design'`` True also requires that the
         controller passed its checks.
     phase : str
-        ``'bracket'`` (searching bounds), ``'bisection'`` or ``'design'``
-        (building and verifying the controller).
+        ``'bracket'`` (searching bounds), ``'bisection'``, ``'confirm'``
+        (a failed test run once more in other state coordinates: a gamma
+        counts as infeasible only if this fails too), ``'design'``
+        (building and verifying the controller) or ``'refuted'`` (an
+        infeasible verdict that the verified controller disproves).
     stage : str or None
         Where it failed: ``'D11'`` (Parrott bound), ``'X'`` (control
         Riccati), ``'Y'`` (filter Riccati), ``'coupling'`` (rho(XY)) or
@@ -132,9 +148,31 @@ class GammaTrial:
     detail: str
 
 
+def _norm2(M):
+    return float(np.linalg.norm(M, 2)) if np.size(M) else 0.0
+
+
+def _fmt(x, digits=6):
+    return "-" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def _html_table(title, rows):
+    """A two-column HTML table for notebooks (values already formatted)."""
+    import html
+    body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
+                   f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
+                   for k, v in rows)
+    return (f"<table><caption style='text-align:left'><b>"
+            f"{html.escape(title)}</b></caption>{body}</table>")
+
+
 @dataclass(frozen=True)
 class HinfResult:
     """Result of ``hinfsyn``.
+
+    Prints as a few lines (gamma achieved, the bracket on the optimum, the
+    controller order) and as a table in a notebook. Unpacks like
+    python-control's ``K, CL, gam, rcond = control.hinfsyn(P, nmeas, ncon)``.
 
     Attributes
     ----------
@@ -144,18 +182,46 @@ class HinfResult:
     CL : control.StateSpace
         The closed loop from w to z.
     gamma : float
-        The gamma the controller was designed for; ``||CL|| < gamma``
-        (verified to ``gamma * (1 + tol)``).
+        What the returned controller achieves, verified: the H-infinity
+        norm of ``CL`` computed by ``fourdof_edu.norms.hinfnorm`` after
+        checking that ``CL`` is stable, rounded up to the top of that
+        norm's certified bracket (relative accuracy ``1e-10``), so the true
+        ``||CL||_inf`` is never above ``gamma``.
     X, Y : numpy.ndarray
         Stabilizing solutions of the control and filter Riccati equations at
-        ``gamma``, in the state coordinates of ``P``.
+        ``gamma_design``, in the state coordinates of ``P``.
     hamx, hamy : numpy.ndarray
-        The Hamiltonian matrices of these two Riccati equations at ``gamma``.
+        The Hamiltonian matrices of these two Riccati equations at
+        ``gamma_design``.
     history : tuple of GammaTrial
         Every gamma tried, in order.
     gamma_lower : float
-        The largest gamma shown infeasible (or the Parrott bound): the
-        optimal gamma lies in ``(gamma_lower, gamma]``.
+        A lower bound on the optimal gamma: the largest gamma the Riccati
+        tests showed infeasible twice (in two state coordinate systems),
+        or the Parrott bound of ``D11``. It is never above ``gamma``: a
+        claim that the verified controller disproves is dropped.
+    gamma_design : float
+        The level the central controller was built for (``gamma`` is at
+        most ``gamma_design * (1 + tol)``, usually a little below it).
+    gamma_riccati : float
+        The smallest gamma the Riccati tests accepted, the optimum to
+        ``tol``: ``gamma_lower < gamma_opt <= gamma_riccati``. The
+        controller is built at or above it (``backoff``), where it is well
+        conditioned.
+    rcond : numpy.ndarray
+        ``[rcond_X, rcond_Y]``: reciprocal 1-norm condition numbers of the
+        two linear solves that give the Riccati solutions at
+        ``gamma_design``, ``X = X2 X1^-1`` and ``Y = Y2 Y1^-1`` (``X1``,
+        ``Y1`` from the stable invariant subspaces of ``hamx`` and
+        ``hamy``); 1 for a solution taken exactly (zero). Small values mean
+        an inaccurate X or Y. (SLICOT's sb10ad returns four numbers, two of
+        them for the same solves.)
+
+    Notes
+    -----
+    ``backoff = gamma_design / gamma_riccati - 1`` says how far above the
+    Riccati optimum the controller was built; ``gap = gamma / gamma_lower
+    - 1`` how far the achieved norm may be from the optimum.
     """
 
     K: control.StateSpace
@@ -167,11 +233,66 @@ class HinfResult:
     hamy: np.ndarray
     history: tuple
     gamma_lower: float = 0.0
+    gamma_design: float = np.nan
+    gamma_riccati: float = np.nan
+    rcond: np.ndarray = None
+
+    @property
+    def backoff(self) -> float:
+        """``gamma_design / gamma_riccati - 1``: the relative back-off of
+        the design level above the smallest gamma the Riccati tests
+        accepted."""
+        return float(self.gamma_design / self.gamma_riccati - 1)
+
+    @property
+    def gap(self) -> float:
+        """``gamma / gamma_lower - 1``: at most this far (relatively) is the
+        achieved norm from the optimum (``inf`` without a lower bound)."""
+        return (float(self.gamma / self.gamma_lower - 1)
+                if self.gamma_lower > 0 else np.inf)
+
+    def __iter__(self):
+        """``K, CL, gam, rcond = hinfsyn(...)`` as in python-control."""
+        return iter((self.K, self.CL, self.gamma, self.rcond))
+
+    def _rows(self):
+        counts = {}
+        for t in self.history:
+            counts[t.phase] = counts.get(t.phase, 0) + 1
+        trials = ", ".join(f"{v} {k}" for k, v in counts.items())
+        rc = ("-" if self.rcond is None else
+              ", ".join(f"{x:.2g}" for x in np.ravel(self.rcond)))
+        return [
+            ("gamma (achieved ||CL||_inf, verified)", _fmt(self.gamma)),
+            ("optimum in", f"({_fmt(self.gamma_lower)}, "
+                           f"{_fmt(self.gamma_riccati)}]"),
+            ("designed for gamma", f"{_fmt(self.gamma_design)} "
+                                   f"(back-off {self.backoff:.1e} above the "
+                                   "Riccati optimum)"),
+            ("controller", f"{self.K.nstates} states, {self.K.ninputs} "
+                           f"inputs y, {self.K.noutputs} outputs u"),
+            ("closed loop", f"{self.CL.nstates} states, stable, "
+                            f"{self.CL.ninputs} inputs w, "
+                            f"{self.CL.noutputs} outputs z"),
+            ("rcond X, Y", rc),
+            ("gamma trials", f"{len(self.history)} ({trials})"),
+        ]
+
+    def __repr__(self):
+        rows = self._rows()
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(["HinfResult (hinfsyn)"] +
+                         [f"  {k:<{width}}  {v}" for k, v in rows])
+
+    def _repr_html_(self):
+        return _html_table("HinfResult (hinfsyn)", self._rows())
 
 
 @dataclass(frozen=True)
 class H2Result:
     """Result of ``h2syn``.
+
+    Prints as a few lines and as a table in a notebook.
 
     Attributes
     ----------
@@ -191,6 +312,27 @@ class H2Result:
     norm: float
     X: np.ndarray
     Y: np.ndarray
+
+    def _rows(self):
+        return [
+            ("norm (||CL||_2)", _fmt(self.norm)),
+            ("controller", f"{self.K.nstates} states, {self.K.ninputs} "
+                           f"inputs y, {self.K.noutputs} outputs u"),
+            ("closed loop", f"{self.CL.nstates} states, stable, "
+                            f"{self.CL.ninputs} inputs w, "
+                            f"{self.CL.noutputs} outputs z"),
+            ("||X||, ||Y||", f"{_fmt(_norm2(self.X), 3)}, "
+                             f"{_fmt(_norm2(self.Y), 3)}"),
+        ]
+
+    def __repr__(self):
+        rows = self._rows()
+        width = max(len(k) for k, _ in rows)
+        return "\n".join(["H2Result (h2syn)"] +
+                         [f"  {k:<{width}}  {v}" for k, v in rows])
+
+    def _repr_html_(self):
+        return _html_table("H2Result (h2syn)", self._rows())
 
 
 # ---------------------------------------------------------------------------
@@ -597,22 +739,73 @@ def _pointwise_parrott(Pl: _Plant, npoints=40):
 # Riccati equations through the Hamiltonian
 # ---------------------------------------------------------------------------
 
-def _x_hamiltonian(A, B, C1, D1, gamma, m1):
+def _x_hamiltonian(A, B, C1, D1, gamma, m1, terms=False):
     """Hamiltonian of the X Riccati equation in its general form (ZDG 17.1).
 
     H = [A 0; -C1'C1 -A'] - [B; -C1'D1] R^-1 [D1'C1, B'] with
     R = D1'D1 - diag(gamma^2 I_m1, 0), B = [B1, B2], D1 = [D11, D12].
     With m1 = 0 (no w) this is the Hamiltonian of the H2 / LQR equation.
     The filter (Y) Hamiltonian is this one for the dual data.
+    With ``terms=True`` also returns the sizes of the terms that build its
+    blocks (``_Terms``), the scale of the acceptance tests.
     """
-    m = B.shape[1]
     R = D1.T @ D1
     R[:m1, :m1] -= gamma ** 2 * np.eye(m1)
-    S = np.linalg.solve(R, np.hstack([D1.T @ C1, B.T]))   # R^-1 [D1'C1, B']
+    DC = D1.T @ C1
+    S = np.linalg.solve(R, np.hstack([DC, B.T]))   # R^-1 [D1'C1, B']
     n = A.shape[0]
     Ah = A - B @ S[:, :n]
-    return np.block([[Ah, -B @ S[:, n:]],
-                     [-C1.T @ C1 + C1.T @ D1 @ S[:, :n], -Ah.T]])
+    H = np.block([[Ah, -B @ S[:, n:]],
+                  [-C1.T @ C1 + C1.T @ D1 @ S[:, :n], -Ah.T]])
+    if not terms:
+        return H
+    # ||R^-1|| (Frobenius, a bound on the 2-norm) from the small R; the
+    # Frobenius norms of the factors bound those of the products
+    rinv = np.linalg.norm(np.linalg.inv(R)) if R.size else 0.0
+    fro = np.linalg.norm
+    return H, _Terms(a=float(fro(A) + fro(B) * rinv * fro(DC)),
+                     g=float(fro(B) ** 2 * rinv),
+                     q=float(fro(C1) ** 2 + fro(DC) ** 2 * rinv))
+
+
+@dataclass(frozen=True)
+class _Terms:
+    """Sizes of the terms that build the blocks of a Hamiltonian.
+
+    ``H = [A_h, -G; -Q, -A_h']`` is assembled from products that can
+    cancel: with noise entering only through the measurements
+    (``D21 = I``), ``Q = B1 B1' - B1 D21' D21 B1'`` of the filter equation
+    is zero in exact arithmetic, so Y = 0 when A is stable. Rounding errors
+    are relative to the terms, not to their difference, and a test scaled
+    by ``||Q||`` or ``||X||`` alone is decided by rounding. These sizes do
+    not vanish with the solution; every acceptance test of ``_riccati`` is
+    relative to them.
+    """
+
+    a: float        # size of the terms of A_h
+    g: float        # size of the terms of G
+    q: float        # size of the terms of Q
+
+    @staticmethod
+    def of(H):
+        """Sizes read off the blocks of H (when the terms are not known)."""
+        n = H.shape[0] // 2
+        fro = np.linalg.norm
+        return _Terms(float(fro(H[:n, :n])), float(fro(H[:n, n:])),
+                      float(fro(H[n:, :n])))
+
+    def residual_scale(self, xnorm):
+        """How large the terms of A'X + XA - XGX + Q are for this ||X||."""
+        return self.q + 2 * self.a * xnorm + self.g * xnorm ** 2
+
+    def x_scale(self):
+        """The size of solution the data can produce: the positive root of
+        g x^2 + 2 a x - q = 0, the scalar equation with these sizes (about
+        q / 2a when G is small, sqrt(q / g) when A is). Zero only if every
+        term of Q is zero."""
+        if self.q == 0:
+            return 0.0
+        return self.q / (self.a + np.sqrt(self.a ** 2 + self.g * self.q))
 
 
 @dataclass(frozen=True)
@@ -620,23 +813,27 @@ class _Ric:
     X: np.ndarray | None
     test: str | None
     detail: str
+    rcond: float = 1.0      # reciprocal condition of X1 in X = X2 X1^-1
 
 
-def _riccati_residual(A, G, Q, X):
+def _riccati_residual(A, G, Q, X, terms=None):
     """Residual of A'X + XA - XGX + Q = 0 and its size relative to the terms.
 
-    The denominator is the size the terms can have for this ||X||, so the
-    ratio is a normwise backward error: about how much, relatively, the
-    data must change for X to be exact.
+    The denominator is the size the terms can have for this ||X||,
+    including the terms that cancel in Q (``_Terms``), so the ratio is a
+    normwise backward error that does not blow up when X and Q are zero in
+    exact arithmetic: about how much, relatively, the data must change for
+    X to be exact.
     """
     R = A.T @ X + X @ A - X @ G @ X + Q
     xn = np.linalg.norm(X, "fro")
-    scale = (np.linalg.norm(Q, "fro") + 2 * np.linalg.norm(A, "fro") * xn
-             + np.linalg.norm(G, "fro") * xn ** 2)
+    own = (np.linalg.norm(Q, "fro") + 2 * np.linalg.norm(A, "fro") * xn
+           + np.linalg.norm(G, "fro") * xn ** 2)
+    scale = max(own, terms.residual_scale(xn)) if terms is not None else own
     return R, float(np.linalg.norm(R, "fro") / max(scale, np.finfo(float).tiny))
 
 
-def _newton_refine(A, G, Q, X, rel):
+def _newton_refine(A, G, Q, X, rel, terms=None):
     """Newton (Kleinman) steps on the Riccati equation, starting from X.
 
     Each step solves the Lyapunov equation Ac' N + N Ac = -R(X) with
@@ -647,7 +844,7 @@ def _newton_refine(A, G, Q, X, rel):
     smallest residual found and that residual.
     """
     best, best_rel = X, rel
-    R = _riccati_residual(A, G, Q, X)[0]
+    R = _riccati_residual(A, G, Q, X, terms)[0]
     for _ in range(_NEWTON_STEPS):
         Ac = A - G @ X
         if not np.max(np.linalg.eigvals(Ac).real) < 0:
@@ -657,7 +854,7 @@ def _newton_refine(A, G, Q, X, rel):
         except (np.linalg.LinAlgError, ValueError):
             break
         X = X + (N + N.T) / 2
-        R, rel = _riccati_residual(A, G, Q, X)
+        R, rel = _riccati_residual(A, G, Q, X, terms)
         if not rel < best_rel:
             break                # stagnation at the accuracy of the solver
         best, best_rel = X, rel
@@ -683,11 +880,15 @@ def _unpaired(eigs):
     return int(bad[np.argmin(np.abs(eigs[bad].real))])
 
 
-def _riccati(H) -> _Ric:
+def _riccati(H, name="X", terms=None) -> _Ric:
     """Stabilizing solution of the Riccati equation with Hamiltonian H.
 
     With H = [A, -G; -Q, -A'] the equation is A'X + XA - XGX + Q = 0, and
-    [I; X] must span the stable invariant subspace of H. The tests, in the
+    [I; X] must span the stable invariant subspace of H. ``name`` is the
+    solution's name in the messages (``'X'`` control, ``'Y'`` filter);
+    ``terms`` the sizes of the terms that built H (``_Terms``; read off H
+    when not given): every test below is relative to them, so that a
+    solution that is zero in exact arithmetic passes. The tests, in the
     order in which they can fail:
 
     1. ``imaginary_axis``: H has no eigenvalue on the imaginary axis, so the
@@ -706,11 +907,16 @@ def _riccati(H) -> _Ric:
        not stabilizing). The stabilizing solution is unique, so an X that
        solves the equation and makes A - G X stable is that solution, however
        inaccurate the subspace it started from;
-    4. ``positive_semidefinite``: X >= 0.
+    4. ``positive_semidefinite``: X >= 0, to ``_PSD_TOL`` times the larger
+       of ||X|| and the size of solution the data can produce
+       (``_Terms.x_scale``): an X that is zero in exact arithmetic comes
+       out with eigenvalues of +-1e-16 and must pass.
     """
     n = H.shape[0] // 2
     if n == 0:
         return _Ric(np.zeros((0, 0)), None, "no states")
+    terms = _Terms.of(H) if terms is None else terms
+    xs = terms.x_scale()
     # No balancing of H here: the states were already balanced by a
     # diagonal similarity of the plant (_normalize), which is a symplectic
     # scaling of H that keeps X as it is. Balancing H once more (the
@@ -756,46 +962,58 @@ def _riccati(H) -> _Ric:
     rc = 1.0 / np.linalg.cond(X1, 1)
     if not rc > _COMPLEMENT_TOL:
         return _Ric(None, "complementarity",
-                    f"X1 of the stable subspace is singular (rcond {rc:.2g}): "
-                    "X is infinite")
-    X = np.linalg.solve(X1.T, X2.T).T
-    xnorm = np.linalg.norm(X, 1)
-    asym = np.linalg.norm(X - X.T, 1) / max(xnorm, np.finfo(float).tiny)
-    X = (X + X.T) / 2
+                    f"{name}1 of the stable subspace is singular (rcond "
+                    f"{rc:.2g}): {name} is infinite", rc)
     A, G, Q = H[:n, :n], -H[:n, n:], -H[n:, :n]
     G, Q = (G + G.T) / 2, (Q + Q.T) / 2
-    rel = _riccati_residual(A, G, Q, X)[1]
+    if not np.any(Q):
+        # Q = 0 exactly: X = 0 solves the equation, and it is the
+        # stabilizing solution because A is stable (the stable subspace of
+        # H = [A, -G; 0, -A'] is then [I; 0]); take it exactly rather than
+        # from a rounded subspace
+        X = np.zeros((n, n))
+        if np.max(np.linalg.eigvals(A).real) < 0:
+            return _Ric(X, None, f"Q = 0 and A stable: {name} = 0 exactly", rc)
+    X = np.linalg.solve(X1.T, X2.T).T
+    size = max(np.linalg.norm(X, 1), xs, np.finfo(float).tiny)
+    asym = np.linalg.norm(X - X.T, 1) / size
+    X = (X + X.T) / 2
+    rel = _riccati_residual(A, G, Q, X, terms)[1]
     refined = ""
     if asym > _SYMMETRY_TOL or rel > _RESIDUAL_TOL:
         rel0 = rel
-        X, rel = _newton_refine(A, G, Q, X, rel)
-        refined = (f"; X2 X1^-1 had asymmetry {asym:.2g} and residual "
-                   f"{rel0:.2g}, Newton refinement reached {rel:.2g}")
+        X, rel = _newton_refine(A, G, Q, X, rel, terms)
+        refined = (f"; {name}2 {name}1^-1 had asymmetry {asym:.2g} and "
+                   f"residual {rel0:.2g}, Newton refinement reached {rel:.2g}")
     stable = n == 0 or np.max(np.linalg.eigvals(A - G @ X).real) < 0
     if not (rel <= _RESIDUAL_TOL and stable):
         why = (f"relative Riccati residual {rel:.2g} > {_RESIDUAL_TOL:g}"
-               if rel > _RESIDUAL_TOL else "A - G X is not stable")
+               if rel > _RESIDUAL_TOL else f"A - G {name} is not stable")
         return _Ric(None, "symmetry",
-                    f"X = X2 X1^-1 is not a reliable solution ({why}; "
-                    f"||X - X'|| / ||X|| = {asym:.2g} before symmetrizing"
-                    f"{refined})")
+                    f"{name} = {name}2 {name}1^-1 is not a reliable solution "
+                    f"({why}; ||{name} - {name}'|| / ||{name}|| = {asym:.2g} "
+                    f"before symmetrizing{refined})", rc)
     xnorm = np.linalg.norm(X, 1)
     lmin = np.linalg.eigvalsh(X).min()
-    if lmin < -_PSD_TOL * xnorm:
+    floor = _PSD_TOL * max(xnorm, xs)
+    if lmin < -floor:
         return _Ric(None, "positive_semidefinite",
-                    f"X has a negative eigenvalue {lmin:.3g} (||X|| = "
-                    f"{xnorm:.3g}): X is not positive semidefinite")
-    return _Ric(X, None, f"||X|| = {xnorm:.3g}, smallest eigenvalue "
-                         f"{lmin:.3g}, residual {rel:.2g}{refined}")
+                    f"{name} has a negative eigenvalue {lmin:.3g} (||{name}|| "
+                    f"= {xnorm:.3g}, tolerance {floor:.2g} from the size "
+                    f"{max(xnorm, xs):.3g} the data give {name}): {name} is "
+                    "not positive semidefinite", rc)
+    return _Ric(X, None, f"||{name}|| = {xnorm:.3g}, smallest eigenvalue "
+                         f"{lmin:.3g}, residual {rel:.2g}{refined}", rc)
 
 
-def _hamiltonians(Pl: _Plant, gamma):
-    """(H_X, H_Y) of the general H-infinity Riccati equations at gamma."""
+def _hamiltonians(Pl: _Plant, gamma, terms=False):
+    """(H_X, H_Y) of the general H-infinity Riccati equations at gamma;
+    with ``terms=True`` ((H_X, terms), (H_Y, terms))."""
     n, m1, m2, p1, p2 = Pl.sizes
     Hx = _x_hamiltonian(Pl.A, np.hstack([Pl.B1, Pl.B2]), Pl.C1,
-                        np.hstack([Pl.D11, Pl.D12]), gamma, m1)
+                        np.hstack([Pl.D11, Pl.D12]), gamma, m1, terms)
     Hy = _x_hamiltonian(Pl.A.T, np.vstack([Pl.C1, Pl.C2]).T, Pl.B1.T,
-                        np.vstack([Pl.D11, Pl.D21]).T, gamma, p1)
+                        np.vstack([Pl.D11, Pl.D21]).T, gamma, p1, terms)
     return Hx, Hy
 
 
@@ -804,6 +1022,23 @@ class _Solution:
     gamma: float
     X: np.ndarray
     Y: np.ndarray
+    rcond: tuple = (1.0, 1.0)     # of X1 and Y1 in X = X2 X1^-1, Y = Y2 Y1^-1
+
+
+def _spectral_radius(X, Y):
+    """rho(XY) for symmetric positive semidefinite X and Y.
+
+    XY has the eigenvalues of the symmetric X^1/2 Y X^1/2, which a
+    symmetric eigensolver gets to full normwise accuracy; the eigenvalues
+    of the product itself can come out complex and inaccurate when X or
+    Y is ill conditioned. (Rounding-level negative eigenvalues of X, which
+    the PSD test accepted, are set to zero in X^1/2.)
+    """
+    if not X.size:
+        return 0.0
+    lam, V = np.linalg.eigh(X)
+    half = (V * np.sqrt(np.maximum(lam, 0.0))) @ V.T
+    return float(max(np.linalg.eigvalsh(half @ Y @ half).max(), 0.0))
 
 
 def _feasibility(Pn: _Normalized, gamma):
@@ -812,22 +1047,108 @@ def _feasibility(Pn: _Normalized, gamma):
         return ("D11", "parrott",
                 f"gamma = {gamma:.6g} is not above the Parrott bound "
                 f"{Pn.parrott:.6g} of D11", None)
-    Hx, Hy = _hamiltonians(Pn.plant, gamma)
-    rx = _riccati(Hx)
+    (Hx, tx), (Hy, ty) = _hamiltonians(Pn.plant, gamma, terms=True)
+    rx = _riccati(Hx, "X", tx)
     if rx.X is None:
         return "X", rx.test, "control Riccati: " + rx.detail, None
-    ry = _riccati(Hy)
+    ry = _riccati(Hy, "Y", ty)
     if ry.X is None:
         return "Y", ry.test, "filter Riccati: " + ry.detail, None
     X, Y = rx.X, ry.X
-    rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y)))) if X.size else 0.0
+    rho = _spectral_radius(X, Y)
     if not rho < gamma ** 2:
         return ("coupling", "spectral_radius",
                 f"rho(XY) = {rho:.6g} is not below gamma^2 = {gamma ** 2:.6g}",
                 None)
     return (None, None,
             f"all tests pass: rho(XY) / gamma^2 = {rho / gamma ** 2:.4f}",
-            _Solution(gamma, X, Y))
+            _Solution(gamma, X, Y, (rx.rcond, ry.rcond)))
+
+
+def _second_opinion(Pn: _Normalized):
+    """The normalized plant in other state coordinates, and the way back.
+
+    The states are put in reverse order and rescaled by factors between 1
+    and 2 that are not powers of 2, x = S x_new. Nothing changes in exact
+    arithmetic (X_new = S' X S, Y_new = S^-1 Y S^-T), but every rounding
+    error does: a test that rounding decided fails here only by chance.
+    Returns (plant in new coordinates, function mapping a solution back).
+    """
+    N = Pn.plant
+    n = N.A.shape[0]
+    t = 1.0 + np.arange(n) / (n + np.pi)          # 1 <= t < 2, not 2^k
+    order = np.arange(n)[::-1]
+    S = np.eye(n)[:, order] * t[None, :]          # x = S x_new
+    Si = (np.eye(n)[:, order] / t[None, :]).T      # S^-1
+    plant = _Plant(Si @ N.A @ S, Si @ N.B1, Si @ N.B2, N.C1 @ S, N.C2 @ S,
+                   N.D11, N.D12, N.D21, N.D22)
+    other = _Normalized(plant, Pn.Ru, Pn.Ly, Pn.T, Pn.D22, Pn.parrott)
+
+    def back(sol):
+        X = Si.T @ sol.X @ Si
+        Y = S @ sol.Y @ S.T
+        return _Solution(sol.gamma, (X + X.T) / 2, (Y + Y.T) / 2, sol.rcond)
+    return other, back
+
+
+class _Search:
+    """The feasibility tests of one hinfsyn call, with their record.
+
+    Feasibility is monotone in gamma in exact arithmetic, but a test that
+    rounding decides can flip anywhere, and one false 'infeasible' would
+    make the bisection converge to it and report a false lower bound. So a
+    gamma claimed infeasible (the lower end of the final bracket) is first
+    tested once more in other state coordinates (``confirm``,
+    ``_second_opinion``); it counts as shown infeasible only if both tests
+    fail. (Confirming that one gamma is enough: every gamma below a gamma
+    that is infeasible is infeasible too.)
+    """
+
+    def __init__(self, Pn: _Normalized, history: list):
+        self.Pn, self.history = Pn, history
+        self.failed = []             # gammas whose test failed once
+        self.infeasible = []         # gammas shown infeasible (both tests)
+        self.feasible = {}           # gamma -> _Solution
+        self._other = None
+
+    def test(self, gamma, phase):
+        gamma = float(gamma)
+        stage, test, detail, sol = _feasibility(self.Pn, gamma)
+        self.history.append(GammaTrial(gamma, sol is not None, phase, stage,
+                                       test, detail))
+        if sol is not None:
+            self.feasible[gamma] = sol
+        elif stage == "D11":         # exact: no second opinion needed
+            self.infeasible.append(gamma)
+        else:
+            self.failed.append(gamma)
+        return sol
+
+    def confirm(self, gamma):
+        """Second opinion on a failed gamma: None if it fails again (it is
+        then shown infeasible), else the solution found."""
+        if gamma in self.infeasible:
+            return None
+        if self._other is None:
+            self._other = _second_opinion(self.Pn)
+        other, back = self._other
+        stage, test, detail, sol = _feasibility(other, gamma)
+        self.history.append(GammaTrial(
+            gamma, sol is not None, "confirm", stage, test,
+            "in reordered, rescaled states: " + detail))
+        self.failed.remove(gamma)
+        if sol is None:
+            self.infeasible.append(gamma)
+            return None
+        sol = back(sol)
+        self.feasible[gamma] = sol
+        return sol
+
+    def lower_bound(self, below=np.inf):
+        """The largest gamma shown infeasible below ``below`` (or the
+        Parrott bound, itself a proven lower bound)."""
+        shown = [g for g in self.infeasible if g < below]
+        return max(shown + [self.Pn.parrott])
 
 
 # ---------------------------------------------------------------------------
@@ -940,10 +1261,30 @@ def _systems(P, Pl, K, CLm):
 # Public functions
 # ---------------------------------------------------------------------------
 
+def _reject_complex(P):
+    """A real plant is expected: complex matrices would be cast to their
+    real part silently further down."""
+    mats = ((P.A, P.B, P.C, P.D) if isinstance(P, control.StateSpace)
+            else ())
+    if any(np.iscomplexobj(M) and np.any(np.imag(M)) for M in mats):
+        raise TypeError(
+            f"Parameter P has complex matrices ({describe(P)}), but a real "
+            "generalized plant is expected: H-infinity synthesis here is "
+            "for real systems. Build P from real A, B, C, D.")
+
+
 def _prepare(P, nmeas, ncon):
     from_tf = isinstance(P, control.TransferFunction) and (
         P.ninputs > 1 or P.noutputs > 1)
+    _reject_complex(P)
     P = as_statespace(P, "P", allow_static=False)
+    if P.noutputs < 2 or P.ninputs < 2:
+        raise ValueError(
+            f"Parameter P is {describe(P)}, but a generalized plant needs at "
+            "least two outputs (the penalised outputs z, then the "
+            "measurements y) and two inputs (the exogenous inputs w, then "
+            "the controls u). Build P with fourdof_edu.sysic or "
+            "control.augw from the plant and its weights.")
     nmeas = _check_count(nmeas, "nmeas", P.noutputs, "measurements y")
     ncon = _check_count(ncon, "ncon", P.ninputs, "controls u")
     Pl = _partition(P, nmeas, ncon)
@@ -978,9 +1319,10 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     """H-infinity (sub)optimal controller by Riccati gamma-iteration.
 
     Finds, by bisection on gamma, the smallest gamma (to a relative
-    accuracy ``tol``) for which a stabilizing controller ``u = K y`` with
-    ``||F_l(P, K)||_inf < gamma`` exists, and returns the central
-    controller at (slightly above) that gamma, verified.
+    accuracy ``tol``) for which the Riccati tests say a stabilizing
+    controller ``u = K y`` with ``||F_l(P, K)||_inf < gamma`` exists, builds
+    the central controller at the lowest level at or above it whose
+    controller verifies, and returns it with the norm it achieves.
 
     Parameters
     ----------
@@ -999,15 +1341,17 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
         them a lower bound comes from ``D11`` (Parrott) and an upper bound
         is found by doubling.
     tol : float, optional
-        Relative accuracy of gamma: the returned gamma is at most
-        ``(1 + tol)`` times the largest gamma shown infeasible (unless the
-        controller had to be moved further up to be well conditioned, which
-        ``history`` shows). Note: mu-Tools' ``tol`` is absolute.
+        Relative width of the final bracket on the optimum,
+        ``1e-10 <= tol < 1``: ``gamma_riccati <= gamma_lower * (1 + tol)``
+        (unless the bracket search stopped at ``gmin``). Note: mu-Tools'
+        ``tol`` is absolute.
 
     Returns
     -------
     HinfResult
-        ``K, CL, gamma, X, Y, hamx, hamy, history, gamma_lower``.
+        ``K, CL, gamma`` (the verified achieved norm), ``X, Y, hamx, hamy,
+        history``, ``gamma_lower``, ``gamma_design``, ``gamma_riccati``,
+        ``rcond``; it unpacks as ``K, CL, gamma, rcond``.
 
     Raises
     ------
@@ -1015,10 +1359,11 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
         If A1 to A4 of thesis section 4.3.2 fail (names the assumption and
         the fix), or the sizes cannot satisfy them.
     ValueError
-        If ``gmax`` is infeasible or no gamma up to a cap is feasible.
+        If ``gmax`` is infeasible or no gamma up to a cap is feasible, or
+        for bad arguments (checked before any computation).
     SynthesisError
         If no controller could be verified (closed loop stable and
-        ``hinfnorm(CL) <= gamma * (1 + tol)``).
+        ``hinfnorm(CL) <= gamma_design * (1 + tol)``).
 
     Notes
     -----
@@ -1028,10 +1373,18 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     loop shifting (section 17.2). For ``D11 = D12' C1 = 0``,
     ``B1 D21' = 0`` the equations reduce to those of thesis section 4.3.2.
 
+    The design levels tried are ``gamma_riccati * (1 + b)`` for
+    ``b = 0, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, ...``; ``backoff`` of the
+    result is the ``b`` used. The achieved norm is at least the optimum,
+    so ``gamma_lower < gamma`` always; a lower-bound claim that a verified
+    controller contradicts is dropped, and the bisection is run again
+    below the achieved norm.
+
     Examples
     --------
     An unstable first-order plant ``G = 1/(s - 1)`` with a penalty on the
-    tracking error and on the control (mixed sensitivity, static weights):
+    tracking error and on the control (mixed sensitivity, static weights);
+    the optimal gamma is ``sqrt(5)``:
 
     >>> import control
     >>> from fourdof_edu.hinf import hinfsyn
@@ -1039,17 +1392,25 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     >>> P = control.ss([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]],
     ...                [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
     >>> res = hinfsyn(P, nmeas=1, ncon=1)
-    >>> bool(res.gamma_lower < res.gamma <= res.gamma_lower * 1.001)
+    >>> bool(res.gamma_lower < 5 ** 0.5 < res.gamma <= res.gamma_lower * 1.001)
     True
     >>> bool(max(res.CL.poles().real) < 0)
     True
+    >>> K, CL, gam, rcond = res          # as python-control's hinfsyn
+    >>> gam == res.gamma, rcond.shape
+    (True, (2,))
     >>> [t.phase for t in res.history][-1]
     'design'
     """
     tol = as_positive_float(tol, "tol")
-    if tol >= 1:
-        raise ValueError(f"Parameter tol is {tol!r} but should be below 1 "
-                         "(a relative accuracy such as 1e-3).")
+    if not _TOL_FLOOR <= tol < 1:
+        raise ValueError(
+            f"Parameter tol is {tol!r} but should satisfy {_TOL_FLOOR:g} <= "
+            "tol < 1: it is the relative width of the final bracket on the "
+            "optimal gamma. Closer to the optimum the Riccati tests are "
+            "decided by rounding and the central controller is ill "
+            "conditioned, so a finer tol cannot give a better controller. "
+            "Use e.g. tol=1e-3 (the default) or tol=1e-6.")
     if gmin is not None:
         gmin = as_positive_float(gmin, "gmin")
     if gmax is not None:
@@ -1059,24 +1420,67 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
                          "gmin should be below gmax.")
     P, Pl, Pn = _prepare(P, nmeas, ncon)
     history = []
+    search = _Search(Pn, history)
+    glo, best = _bracket(search, gmin, gmax)
+    at_gmin = gmin is not None and best.gamma == gmin
+    if not at_gmin:
+        glo, best = _bisect(search, glo, best, tol)
+    ceiling = gmax if gmax is not None else np.inf
+    found = None
+    for _ in range(_MAX_ROUNDS):
+        outcome = _design_phase(P, Pl, Pn, search, best, tol, ceiling)
+        if outcome is not None and (found is None or outcome[4] < found[4]):
+            found = outcome
+        if found is None:
+            break
+        # the verified norm is a certificate: every gamma above it is
+        # feasible, so an 'infeasible' verdict up there was false
+        achieved = found[4] * (1 + _NORM_TOL)
+        refuted = sorted(g for g in search.infeasible if g > achieved)
+        if not refuted:
+            break
+        for g in refuted:
+            search.infeasible.remove(g)
+            history.append(GammaTrial(
+                g, True, "refuted", None, None,
+                f"a verified controller achieves ||CL|| = {found[4]:.6g} < "
+                f"{g:.6g}: this gamma is feasible, its failed tests were "
+                "decided by rounding"))
+        if at_gmin:
+            break
+        glo = search.lower_bound(below=achieved)
+        top = min([g for g in search.feasible if g > glo] or [best.gamma])
+        glo, best = _bisect(search, glo, search.feasible[top], tol)
+    if found is None:
+        designs = [t for t in history if t.phase == "design"]
+        raise SynthesisError(
+            "No verified controller: every design level from "
+            f"{designs[0].gamma:.6g} to {designs[-1].gamma:.6g} gave an "
+            "ill-conditioned or unverified central controller; last: "
+            f"{history[-1].detail}. Try a larger gmax or rescale the weights.")
+    g, sol, Ksys, CL, norm, riccati = found
+    achieved = float(norm * (1 + _NORM_TOL))
+    X, Y = _to_caller_riccati(Pn, sol.X, sol.Y)
+    hamx, hamy = _hamiltonians(Pl, g)
+    return HinfResult(Ksys, CL, achieved, X, Y, hamx, hamy, tuple(history),
+                      float(search.lower_bound(below=norm)), float(g),
+                      float(riccati), np.array(sol.rcond, dtype=float))
 
-    def trial(gamma, phase):
-        stage, test, detail, sol = _feasibility(Pn, gamma)
-        history.append(GammaTrial(float(gamma), sol is not None, phase,
-                                  stage, test, detail))
-        return sol
 
-    # --- bracket: glo infeasible (or the Parrott floor), best feasible ---
+def _bracket(search, gmin, gmax):
+    """Step 4a: a gamma shown infeasible (or the Parrott floor) and a
+    feasible solution above it: (glo, solution)."""
+    Pn = search.Pn
     glo = Pn.parrott
     best = None
     if gmin is not None and gmin > glo:
-        best = trial(gmin, "bracket")
+        best = search.test(gmin, "bracket")
         if best is None:
             glo = gmin
     if best is None and gmax is not None:
-        best = trial(gmax, "bracket")
+        best = search.test(gmax, "bracket")
         if best is None:
-            last = history[-1]
+            last = search.history[-1]
             raise ValueError(
                 f"Parameter gmax = {gmax!r} is infeasible: no stabilizing "
                 f"controller achieves it ({last.stage} Riccati stage, test "
@@ -1088,77 +1492,86 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
         g = max(2 * glo, guess) if max(glo, guess) > 0 else 1.0
         start = g
         while True:
-            best = trial(g, "bracket")
+            best = search.test(g, "bracket")
             if best is not None:
                 break
             glo = g
             g *= 2
             if g > start * _GAMMA_CAP:
-                last = history[-1]
+                last = search.history[-1]
                 raise ValueError(
                     f"No gamma up to {glo:.3g} is feasible: the last trial "
                     f"failed in the {last.stage} stage, test '{last.test}' "
                     f"({last.detail}). The problem is probably badly posed "
                     "(a mode or zero very close to the imaginary axis, or "
                     "huge weights); check the weights or give gmax.")
-    ghi = best.gamma
     if glo == 0 and not (gmin is not None and best.gamma == gmin):
         # halve until infeasible, to get a lower bracket
-        g, floor = ghi / 2, ghi * _GAMMA_FLOOR
-        while glo == 0:
-            if g < floor:
-                break
-            sol = trial(g, "bracket")
+        g, floor = best.gamma / 2, best.gamma * _GAMMA_FLOOR
+        while glo == 0 and g >= floor:
+            sol = search.test(g, "bracket")
             if sol is None:
                 glo = g
             else:
-                best, ghi = sol, g
+                best = sol
                 g /= 2
+    return glo, best
 
-    # --- bisection (geometric) ---
-    if not (gmin is not None and best.gamma == gmin):
-        stop = np.sqrt(1 + tol)
-        while glo > 0 and ghi > glo * stop:
-            g = np.sqrt(glo * ghi)
-            sol = trial(g, "bisection")
+
+def _bisect(search, glo, best, tol):
+    """Step 4b: geometric bisection between glo (failed) and the feasible
+    best.gamma until their ratio is below 1 + tol; then the final glo is
+    confirmed (``_Search.confirm``). If the second opinion finds it
+    feasible, the bisection goes on below it, from the next lower failed
+    gamma. Returns (glo shown infeasible or the Parrott bound, best)."""
+    stop = np.sqrt(1 + tol)
+    while True:
+        while glo > 0 and best.gamma > glo * stop:
+            g = np.sqrt(glo * best.gamma)
+            sol = search.test(g, "bisection")
             if sol is None:
                 glo = g
             else:
-                best, ghi = sol, g
+                best = sol
+        if glo <= search.Pn.parrott or glo not in search.failed:
+            return glo, best
+        sol = search.confirm(glo)
+        if sol is None:
+            return glo, best
+        best = sol
+        glo = max([g for g in search.failed + search.infeasible
+                   if g < best.gamma] + [search.Pn.parrott])
 
-    # --- design: the central controller at ghi, backed off if needed ---
-    ceiling = gmax if gmax is not None else np.inf
-    candidates = [ghi * (1 + tol) ** (k / 8) for k in range(0, 5)]
-    candidates += [ghi * (1 + tol) * 2.0 ** (k / 2) for k in range(1, 9)]
-    candidates = [g for g in candidates if g <= ceiling] or [ghi]
-    if gmax is not None and candidates[-1] < gmax:
-        candidates.append(gmax)
-    for g in candidates:
-        if g == best.gamma:
-            sol = best
-        else:
-            stage, test, detail, sol = _feasibility(Pn, g)
+
+def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
+    """Step 5: the central controller at best.gamma * (1 + b) for the
+    back-offs b of _BACKOFFS (capped at ``ceiling``), lowest first; the
+    first one that verifies is returned as (gamma, solution, K, CL, norm,
+    best.gamma), or None."""
+    base = best.gamma
+    levels = [base * (1 + b) for b in _BACKOFFS]
+    levels = [g for g in levels if g <= ceiling] or [base]
+    if np.isfinite(ceiling) and levels[-1] < ceiling:
+        levels.append(ceiling)
+    for g in levels:
+        sol = best if g == base else search.feasible.get(g)
+        if sol is None:
+            sol = search.test(g, "design")
             if sol is None:   # not in exact arithmetic: feasibility is monotone
-                history.append(GammaTrial(float(g), False, "design", stage,
-                                          test, detail))
                 continue
         verdict = _design(P, Pl, Pn, sol, tol)
         if isinstance(verdict, str):
-            history.append(GammaTrial(float(g), False, "design", "controller",
-                                      verdict.split(":")[0], verdict))
+            search.history.append(GammaTrial(float(g), False, "design",
+                                             "controller",
+                                             verdict.split(":")[0], verdict))
             continue
         Ksys, CL, norm = verdict
-        history.append(GammaTrial(float(g), True, "design", None, None,
-                                  f"closed loop stable, ||CL|| = {norm:.6g}"))
-        X, Y = _to_caller_riccati(Pn, sol.X, sol.Y)
-        hamx, hamy = _hamiltonians(Pl, g)
-        return HinfResult(Ksys, CL, float(g), X, Y, hamx, hamy,
-                          tuple(history), float(glo))
-    raise SynthesisError(
-        "No verified controller: every candidate gamma from "
-        f"{candidates[0]:.6g} to {candidates[-1]:.6g} gave an ill-conditioned "
-        "or unverified central controller; last: "
-        f"{history[-1].detail}. Try a larger gmax or rescale the weights.")
+        search.history.append(GammaTrial(
+            float(g), True, "design", None, None,
+            f"closed loop stable, ||CL|| = {norm:.6g} (verified), "
+            f"{g / base - 1:.1e} above the Riccati optimum {base:.6g}"))
+        return g, sol, Ksys, CL, norm, base
+    return None
 
 
 def _design(P, Pl, Pn, sol, tol):
@@ -1183,10 +1596,19 @@ def _design(P, Pl, Pn, sol, tol):
     if poles.size and not np.max(poles.real) < 0:
         return (f"unstable: closed-loop pole at {_format_s(poles[np.argmax(poles.real)])}")
     Ksys, CL = _systems(P, Pl, K, CLm)
-    try:
-        norm, _ = hinfnorm(CL)
-    except RuntimeError as err:
-        return f"norm_failed: the closed-loop norm could not be computed ({err})"
+    # hinfnorm warns about a pole it counts as on the axis (relative to a
+    # huge ||A|| of an ill-conditioned controller): here that is a verdict
+    # on a candidate, recorded in the history, not news for the caller
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ImaginaryAxisPoleWarning)
+        try:
+            norm, _ = hinfnorm(CL, tol=_NORM_TOL)
+        except RuntimeError as err:
+            return f"norm_failed: the closed-loop norm could not be computed ({err})"
+    axis = [w for w in caught if issubclass(w.category, ImaginaryAxisPoleWarning)]
+    if axis or not np.isfinite(norm):
+        why = str(axis[0].message) if axis else "the norm is infinite"
+        return f"ill_conditioned: the closed loop is numerically unstable ({why})"
     if not norm <= sol.gamma * (1 + tol):
         return (f"norm_above_gamma: ||CL|| = {norm:.6g} > gamma (1 + tol) = "
                 f"{sol.gamma * (1 + tol):.6g}")

@@ -1131,7 +1131,7 @@ def hinfsyn(p, nmeas, ncon, gmin=None, gmax=None, tol=None, ricmethd=None,
     res = _hinf.hinfsyn(p, nmeas, ncon, gmin=gmin, gmax=gmax, tol=rel)
     if verbose:
         _print_iteration(res, gmin, gmax)
-    return res.K, res.CL, res.gamma, res.X, res.Y, res.hamx, res.hamy
+    return res.K, res.CL, res.gamma_design, res.X, res.Y, res.hamx, res.hamy
 
 
 def _h2_cost(A, B, C):

@@ -39,6 +39,8 @@ import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 
+from control import StateSpace
+
 from fourdof_edu._validate import (as_positive_float, as_real_vector,
                                    as_statespace, describe)
 
@@ -418,7 +420,7 @@ def hamiltonian(sys, gamma):
     >>> on_axis(hamiltonian(G, 0.5)), on_axis(hamiltonian(G, 2.0))
     (True, False)
     """
-    ss = as_statespace(sys, "sys")
+    ss = _as_real_system(sys, "sys")
     gamma = as_positive_float(gamma, "gamma")
     A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
     parts = _HamiltonianParts(A, B, C, D)
@@ -434,6 +436,30 @@ def hamiltonian(sys, gamma):
 # --------------------------------------------------------------------------
 # H-infinity norm
 # --------------------------------------------------------------------------
+
+def _as_real_system(sys, name="sys"):
+    """``as_statespace`` for the norms, refusing complex data first.
+
+    A complex numpy array would otherwise be cast to its real part (numpy
+    only emits a ComplexWarning) and give a wrong norm silently; the
+    norms here are those of real systems, so complex data is an error.
+    """
+    data = ([sys.A, sys.B, sys.C, sys.D] if isinstance(sys, StateSpace)
+            else [sys] if isinstance(sys, np.ndarray) else [])
+    for M in data:
+        M = np.asarray(M)
+        if np.iscomplexobj(M) and np.any(M.imag):
+            raise TypeError(
+                f"Parameter {name} has complex entries ({describe(sys)}), but "
+                "a real system is expected: the norms here are those of "
+                "real systems (real A, B, C, D). For the largest singular "
+                "value of a complex matrix M use "
+                "numpy.linalg.norm(M, 2); for a system, build it with real "
+                "matrices.")
+    if isinstance(sys, np.ndarray) and np.iscomplexobj(sys):
+        sys = sys.real              # complex dtype, zero imaginary part
+    return as_statespace(sys, name)
+
 
 def _check_tol(tol):
     tol = as_positive_float(tol, "tol")
@@ -841,7 +867,7 @@ def hinfnorm_info(sys, tol=1e-10, method="bs"):
     >>> bs.iterations < bi.iterations
     True
     """
-    value, freq, status, norm = _hinfnorm(sys, tol, method, stacklevel=4)
+    value, freq, status, norm = _hinfnorm(sys, tol, method, stacklevel=3)
     if norm is None:                    # no level test was needed
         return HinfNormInfo(value, freq, method, 0, (), (), (), (), value,
                             status)
@@ -858,7 +884,7 @@ def _hinfnorm(sys, tol, method, stacklevel):
     :class:`_Norm` with the record of the iteration, or None when the
     answer needed no level test (static, unstable, ...).
     """
-    ss = as_statespace(sys, "sys")
+    ss = _as_real_system(sys, "sys")
     tol = _check_tol(tol)
     method = _check_method(method)
     A, B, C, D = _balanced(ss)
@@ -962,7 +988,7 @@ def hinfnorm(sys, tol=1e-10, method="bs"):
     >>> hinfnorm(control.tf([1], [1, -1]))           # unstable
     (inf, nan)
     """
-    value, freq, _, _ = _hinfnorm(sys, tol, method, stacklevel=4)
+    value, freq, _, _ = _hinfnorm(sys, tol, method, stacklevel=3)
     return value, freq
 
 
@@ -997,7 +1023,7 @@ def h2norm(sys):
     >>> h2norm(control.tf([1, 0], [1, 1]))              # D = 1
     inf
     """
-    ss = as_statespace(sys, "sys")
+    ss = _as_real_system(sys, "sys")
     A, B, C, D = _balanced(ss)
     if A.shape[0]:
         poles = np.linalg.eigvals(A)
@@ -1043,7 +1069,7 @@ def sigma(sys, omega):
     >>> sigma(G, [0.0])                     # diag(1/(s+1), 2) at s = 0
     array([[2., 1.]])
     """
-    ss = as_statespace(sys, "sys")
+    ss = _as_real_system(sys, "sys")
     omega = as_real_vector(omega, "omega")
     A, B, C, D = _balanced(ss)
     p, m = D.shape

@@ -427,7 +427,7 @@ def test_riccati_residuals_and_tests(seed):
     res = hinfsyn(P, nmeas, ncon)
     d = parts(P, nmeas, ncon)
     n = d["A"].shape[0]
-    g = res.gamma
+    g = res.gamma_design          # X, Y and the Hamiltonians are at this level
     rx, cx = riccati_residual(d["A"], np.hstack([d["B1"], d["B2"]]), d["C1"],
                               np.hstack([d["D11"], d["D12"]]), g, d["m1"], res.X)
     ry, cy = riccati_residual(d["A"].T, np.vstack([d["C1"], d["C2"]]).T, d["B1"].T,
@@ -450,15 +450,22 @@ def test_riccati_residuals_and_tests(seed):
 
 
 def test_history_is_consistent():
-    """Feasibility is monotone in gamma: every infeasible trial lies below
-    every feasible one; the last entry is the accepted design."""
+    """Feasibility is monotone in gamma: every gamma shown infeasible lies
+    below every feasible one (a second opinion, phase 'confirm', overrides
+    a first verdict); the last entry is the accepted design."""
     for seed in range(8):
         P, nmeas, ncon = random_plant(seed)
         res = hinfsyn(P, nmeas, ncon)
-        trials = [t for t in res.history if t.phase != "design"]
         assert all(isinstance(t, GammaTrial) for t in res.history)
-        bad = [t.gamma for t in trials if not t.feasible]
-        good = [t.gamma for t in trials if t.feasible]
+        verdict = {}
+        for t in res.history:
+            if t.phase in ("bracket", "bisection"):
+                verdict[t.gamma] = t.feasible
+            elif t.phase == "confirm":
+                assert t.gamma in verdict and not verdict[t.gamma]
+                verdict[t.gamma] = t.feasible
+        bad = [g for g, ok in verdict.items() if not ok]
+        good = [g for g, ok in verdict.items() if ok]
         assert max(bad) < min(good)
         for t in res.history:
             assert (t.stage is None) == (t.test is None)
@@ -469,9 +476,16 @@ def test_history_is_consistent():
                                   "spectral_radius", "ill_conditioned",
                                   "unstable", "norm_above_gamma", "norm_failed")
         last = res.history[-1]
-        assert last.phase == "design" and last.feasible and last.gamma == res.gamma
-        assert res.gamma_lower == max(bad)
-        assert res.gamma <= res.gamma_lower * (1 + TOL)
+        assert last.phase == "design" and last.feasible
+        assert last.gamma == res.gamma_design
+        # the final bracket: its lower end was confirmed, it is tol wide
+        confirmed = [t.gamma for t in res.history
+                     if t.phase == "confirm" and not t.feasible]
+        assert res.gamma_lower in confirmed
+        assert res.gamma_riccati == min(good)
+        assert res.gamma_riccati <= res.gamma_lower * (1 + TOL)
+        assert res.gamma_lower < res.gamma <= res.gamma_design * (1 + TOL)
+        assert res.backoff == res.gamma_design / res.gamma_riccati - 1 >= 0
 
 
 def test_static_plant_reaches_the_parrott_bound():
@@ -498,14 +512,15 @@ def test_gmin_gmax():
         hinfsyn(P, nmeas, ncon, gmax=free.gamma * 0.9)
     # gmin above the optimum is feasible: the design is made at gmin
     res = hinfsyn(P, nmeas, ncon, gmin=free.gamma * 1.5)
-    assert res.gamma == free.gamma * 1.5
+    assert res.gamma_design == free.gamma * 1.5 >= res.gamma
     check_verified(P, res, nmeas, ncon)
     # a bracket around the optimum
     res = hinfsyn(P, nmeas, ncon, gmin=free.gamma * 0.5, gmax=free.gamma * 2)
     assert abs(res.gamma / free.gamma - 1) <= 2 * TOL
     # a coarser tolerance gives a coarser, still verified gamma
     res = hinfsyn(P, nmeas, ncon, tol=0.1)
-    assert free.gamma / (1 + TOL) <= res.gamma <= res.gamma_lower * 1.1
+    assert free.gamma / (1 + TOL) <= res.gamma <= res.gamma_lower * 1.1 ** 2
+    assert res.gamma_riccati <= res.gamma_lower * 1.1
     check_verified(P, res, nmeas, ncon, tol=0.1)
     with pytest.raises(ValueError, match="gmin"):
         hinfsyn(P, nmeas, ncon, gmin=2.0, gmax=1.0)
