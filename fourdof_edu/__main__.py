@@ -150,7 +150,8 @@ def _units(design, sim) -> dict:
     alarm = alarm[0] if len(alarm) == 1 else "the unit of each alarm (see the CSV columns)"
     y = sorted(set(design.units(sim.scenario)["y"]))
     return {
-        "gamma": "1", "mu_peak": "1", "mu_lower_peak": "1",
+        "gamma": "1", "mu_peak": "1", "mu_peak_lower_bound": "1",
+        "mu_peak_on_grid": "1", "mu_lower_peak": "1",
         "mu_peak_frequency": "rad/s",
         "threshold": alarm,
         "alarm_metrics": {"detection_delay": "s", "start": "s", "stop": "s",
@@ -177,6 +178,8 @@ def summary(design, result, evaluation, seconds=None, *, command=None) -> dict:
         "gamma": result.gamma,
         "mu_peak": result.mu_peak,
         "mu_peak_frequency": result.mu_peak_frequency,
+        "mu_peak_lower_bound": None if result.peak is None else result.peak.lower,
+        "mu_peak_on_grid": float(np.max(mu.upper)),
         "mu_lower_peak": float(np.max(mu.lower)),
         "controller_order": result.controller_order,
         "controller_order_with_alarm_filter": int(result.K.K.nstates),

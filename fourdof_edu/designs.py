@@ -71,6 +71,7 @@ from fourdof_edu.fourdof import FourDOF
 from fourdof_edu.hinf import h2syn, hinfsyn
 from fourdof_edu.interconnect import SysicError, sysic
 from fourdof_edu.lti import daug, nd2sys, zp2sys
+from fourdof_edu.mu import mu_peak as refined_peak
 from fourdof_edu.mu import mussv
 from fourdof_edu.norms import hinfnorm
 from fourdof_edu import plants
@@ -599,8 +600,11 @@ class Design:
                          iterations=it, order=od, **extra)
             best = res.history[res.best_iteration - 1]
             K_raw, CL, mu, gamma = res.K, res.CL, res.mu, best.gamma
-            # the best iteration's record holds the peak dkiter chose it by
-            peak, peak_w = float(best.mu_peak), float(best.mu_peak_frequency)
+            # dkiter refines the peak between grid points and chose the best
+            # iteration by it
+            peak = getattr(res, "peak", None)
+            if peak is None:
+                peak = refined_peak(CL, self.blk, self.omega, result=mu)
             dkres, hres = res, None
         else:
             if method == "hinf":
@@ -613,13 +617,14 @@ class Design:
                 K_raw, CL = hres.K, hres.CL
                 gamma = hinfnorm(CL)[0]
             mu = mussv(CL, self.blk, self.omega)
-            k = int(np.argmax(mu.upper))
-            peak, peak_w = float(np.max(mu.upper)), float(mu.omega[k])
+            # the peak between the grid points, not the grid's maximum
+            peak = refined_peak(CL, self.blk, self.omega, result=mu)
             dkres = None
         return DesignResult(design=self, K=self.controller(K_raw), K_raw=K_raw,
                             CL=CL, gamma=float(gamma), mu=mu,
-                            mu_peak=peak, dk=dkres, hinf=hres, method=method,
-                            mu_peak_frequency=peak_w)
+                            mu_peak=float(peak.upper), dk=dkres, hinf=hres,
+                            method=method, mu_peak_frequency=float(peak.frequency),
+                            peak=peak)
 
     def controller(self, K_raw) -> FourDOF:
         """The delivered 4DOF controller: ``diag(alarm_filter, I) K_raw``.
@@ -842,10 +847,15 @@ class DesignResult:
     mu : fourdof_edu.mu.MuResult
         mu bounds of ``CL`` over ``design.omega``.
     mu_peak : float
-        Peak of the mu upper bound.
+        Peak of the mu upper bound over the range of ``design.omega``,
+        refined between the grid points (:func:`fourdof_edu.mu.mu_peak`).
     dk : fourdof_edu.dk.DKResult or None
     hinf : fourdof_edu.hinf.HinfResult or fourdof_edu.hinf.H2Result or None
     method : str
+    mu_peak_frequency : float
+        Where :attr:`mu_peak` is reached (rad/s).
+    peak : fourdof_edu.mu.MuPeak
+        The refined peak: also the lower bound there and the grid's maximum.
     """
 
     design: Design
@@ -859,6 +869,7 @@ class DesignResult:
     hinf: object
     method: str
     mu_peak_frequency: float = float("nan")
+    peak: object = field(default=None, repr=False)
 
     @property
     def controller_order(self) -> int:
@@ -872,7 +883,8 @@ class DesignResult:
                             "h2": "H2"}[self.method]),
                 ("gamma", f"{self.gamma:.4g}"),
                 ("mu peak", f"{self.mu_peak:.4g} at {self.mu_peak_frequency:.3g} rad/s"
-                            f" (lower bound {float(np.max(self.mu.lower)):.4g} on the grid)"),
+                            + ("" if self.peak is None else
+                               f" (lower bound {self.peak.lower:.4g} there)")),
                 ("controller", f"{self.controller_order} states "
                                f"({self.K.K.nstates} with the alarm post-filter), "
                                f"[r; y] ({d.nmeas}) -> [a; u] ({d.ncon})")]

@@ -240,3 +240,19 @@ def test_design_result_prints_as_a_short_report(article):
     html = res._repr_html_()
     assert html.startswith("<table") and html.count("<tr>") == len(lines)
     assert "<" not in repr(d)[1:-1] and len(repr(d)) < 400
+
+
+def test_the_reported_mu_peak_is_refined_between_grid_points(article):
+    """DesignResult.mu_peak is at least the grid maximum and no dense grid
+    around it finds a higher upper bound (checked with mussv directly)."""
+    for name in ARTICLE:
+        d, res, _ = article[name]
+        assert res.mu_peak >= np.max(res.mu.upper) * (1 - 1e-12)
+        w0 = res.mu_peak_frequency
+        w = np.logspace(np.log10(w0) - 0.5, np.log10(w0) + 0.5, 301)
+        w = w[(w >= d.omega[0]) & (w <= d.omega[-1])]
+        dense = mussv(res.CL, d.blk, w)
+        assert np.max(dense.upper) <= res.mu_peak * (1 + 2e-3)
+        # and the value reported is an upper bound at its own frequency
+        at = mussv(res.CL, d.blk, np.array([w0]))
+        assert float(np.max(at.upper)) == pytest.approx(res.mu_peak, rel=2e-3)
