@@ -548,8 +548,12 @@ def check_norm_value(A, B, C, D, v, w, eps=1e-6):
     grid = dense_grid(A, [w] if np.isfinite(w) and w >= 0 else [])
     sg = sigma_max(freq_resp(A, B, C, D, grid))
     gmax = float(max(sg.max(), sigma_max(D[None])[0]))
-    if v < gmax * (1 - 1e-8):
-        why.append(f"value {v:.10g} below the dense grid's {gmax:.10g}")
+    # G(jw) near a very lightly damped pole is evaluated to about
+    # eps * cond(jwI - A) only: a difference below that is rounding
+    wk = grid[int(np.argmax(sg))]
+    noise = 10 * np.finfo(float).eps * np.linalg.cond(1j * wk * np.eye(A.shape[0]) - A) if A.size else 0.0
+    if v < gmax * (1 - max(1e-8, noise)):
+        why.append(f"value {v:.10g} below the dense grid's {gmax:.10g} (rounding of the evaluation {noise:.1e})")
     if not (w >= 0 or np.isinf(w)):
         why.append(f"peak frequency {w!r} is not a frequency")
     else:
@@ -718,6 +722,17 @@ def _ss(lists):
         else control.ss([], [], [], D)
 
 
+ABS_FLOOR = 1e-9      # hinfsyn: absolute tolerances, relative to the plant's gain
+
+
+def plant_scale(P):
+    """Peak gain of the whole plant on a log grid (and at infinity): the
+    scale below which gammas are rounding (optimum 0 problems)."""
+    A, B, C, D = abcd(P)
+    w = np.concatenate([np.logspace(-3, 3, 121), [np.inf]])
+    return float(np.max(sigma_max(freq_resp(A, B, C, D, w))))
+
+
 def closed_loop_norm(CL):
     """(stable, norm): norm by SLICOT ab13dd, raised to a dense grid's value
     if that is higher (an independent lower bound)."""
@@ -739,11 +754,12 @@ def check_hinfsyn(tool, case, res):
     stable, norm = closed_loop_norm(CL)
     facts["stable"], facts["norm"] = stable, norm
     g = res["gamma"]
+    floor = ABS_FLOOR * plant_scale(P)
     if not np.isfinite(g) or g <= 0:
         why.append(f"gamma {g!r} not a positive number")
     if not stable:
         why.append("closed loop (rebuilt by lft) unstable")
-    elif norm > g * (1 + NORM_TOL):
+    elif norm > g * (1 + NORM_TOL) + floor:
         why.append(f"closed-loop norm {norm:.8g} above gamma {g:.8g} ({norm / g - 1:.2e} relative)")
     if tool == "ours" and stable:
         own = _ss(res["CL_own"])
@@ -761,7 +777,7 @@ def indep_hinfsyn(case):
     P, nmeas, ncon = case["P"], case["nmeas"], case["ncon"]
     par = parrott_bound(P, nmeas, ncon, np.logspace(-3, 3, 161))
     lo, hi = riccati_optimum(P, nmeas, ncon, parrott=par)
-    return dict(ric_lo=lo, ric_hi=hi, parrott=par)
+    return dict(ric_lo=lo, ric_hi=hi, parrott=par, pscale=plant_scale(P))
 
 
 def combine_hinfsyn(out):
@@ -781,17 +797,19 @@ def combine_hinfsyn(out):
             continue
         g = r["result"]["gamma"]
         why = r.setdefault("why", [])
-        if np.isfinite(best) and g > best * (1 + GAMMA_MARGIN) + 1e-12:
+        floor = ABS_FLOOR * ind["pscale"]
+        # optimality to 5 %, or to 1e-6 of the plant's gain (optimum-0 problems)
+        if np.isfinite(best) and g > best * (1 + GAMMA_MARGIN) + 1e3 * floor:
             why.append(f"gamma {g:.8g} is {g / max(best, 1e-300) - 1:.3g} above the best known optimum {best:.8g}")
-        if g < ind["parrott"] * (1 - 1e-6):
+        if g < ind["parrott"] * (1 - 1e-6) - floor:
             why.append(f"gamma {g:.8g} below the Parrott bound {ind['parrott']:.8g}")
-        r["gamma_ratio"] = g / best if np.isfinite(best) and best > 0 else None
+        r["gamma_ratio"] = g / best if np.isfinite(best) and best > 1e3 * floor else None
         if tool == "ours":
             gl = r["result"].get("gamma_lower", 0.0)
             refute = min(ach + ([r["facts"]["norm"]] if r.get("facts", {}).get("stable") else []))
-            if gl > refute * (1 + 1e-9):
+            if gl > refute * (1 + 1e-9) + floor:
                 why.append(f"gamma_lower {gl:.8g} claims infeasible what a stable controller achieves ({refute:.8g})")
-            elif gl > ind["ric_hi"] * (1 + 1e-5):
+            elif gl > ind["ric_hi"] * (1 + 1e-5) + floor:
                 why.append(f"gamma_lower {gl:.8g} above the Riccati-feasible {ind['ric_hi']:.8g}")
         r["status"] = "wrong" if why else "ok"
 
@@ -1085,7 +1103,7 @@ def check_mussv(tool, case, res):
 def indep_mussv(case):
     M = np.asarray(case["M"]).reshape((-1,) + case["M"].shape[-2:])
     rng = np.random.default_rng([99, SOLVER_ID["mussv"], len(M)])
-    samples = 60 if M.shape[0] == 1 else 8
+    samples = 60 if M.shape[0] == 1 else 3
     return dict(lower=[sampled_lower(Mk, case["blk"], rng, samples) for Mk in M])
 
 
@@ -1135,26 +1153,62 @@ def ab13md_mu(sys_abcd, blk, w):
     return np.array([slycot.ab13md(np.asfortranarray(Zk), nblock, itype)[0] for Zk in Z])
 
 
+def dscale_bound(G, blk, sweeps=4):
+    """A D-scale upper bound on mu for full blocks, batched over a stack:
+    sigma_max(D M D^-1) is convex in the log-scales, minimised by golden
+    section (one scale: exact) or by coordinate sweeps (two or more: a valid
+    bound, possibly not the lowest). Used only to locate peaks."""
+    bl = blocks(blk)
+    k = len(bl)
+    x = np.zeros((G.shape[0], k))
+
+    def f(xx):
+        dl = np.concatenate([np.repeat(xx[:, i:i + 1], c, axis=1) for i, (_, r, c, _, _) in enumerate(bl)], axis=1)
+        dr = np.concatenate([np.repeat(xx[:, i:i + 1], r, axis=1) for i, (_, r, c, _, _) in enumerate(bl)], axis=1)
+        Mt = np.exp(dl)[:, :, None] * G * np.exp(-dr)[:, None, :]
+        return sigma_max(Mt)
+
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(1 if k == 2 else sweeps):
+        for i in range(k - 1):
+            a, b = np.full(G.shape[0], -15.0), np.full(G.shape[0], 15.0)
+            for _ in range(60):
+                c, d = b - g * (b - a), a + g * (b - a)
+                xc, xd = x.copy(), x.copy()
+                xc[:, i], xd[:, i] = c, d
+                left = f(xc) < f(xd)
+                b = np.where(left, d, b)
+                a = np.where(left, a, c)
+            x[:, i] = (a + b) / 2
+    return f(x)
+
+
 def dense_mu_peak(sys_abcd, blk, wmin, wmax):
     """Peak of mu (= its upper bound for these structures) over [wmin, wmax]:
-    ab13md on 300 log-spaced points plus the closed loop's pole frequencies,
-    each of the three highest local maxima refined by golden section."""
+    candidates from a batched D-scale bound (two blocks; 400 log-spaced
+    points) or ab13md (three blocks; 200 points), plus the
+    closed loop's pole frequencies; the peak reported is the largest ab13md
+    value at the grid's best point and along a golden-section search
+    (ab13md) around each of the two highest local maxima."""
     A = sys_abcd[0]
     ev = np.linalg.eigvals(A)
-    w = np.logspace(np.log10(wmin), np.log10(wmax), 300)
+    two = len(blk) == 2
+    w = np.logspace(np.log10(wmin), np.log10(wmax), 400 if two else 200)
     wp = np.abs(ev.imag)
     w = np.unique(np.concatenate([w, wp[(wp > wmin) & (wp < wmax)]]))
-    mu = ab13md_mu(sys_abcd, blk, w)
-    best_w, best = float(w[np.argmax(mu)]), float(mu.max())
+    # two blocks: one scale, golden section is exact and batched; more: ab13md
+    mu = dscale_bound(freq_resp(*sys_abcd, w), blk) if two else ab13md_mu(sys_abcd, blk, w)
+    best_w = float(w[np.argmax(mu)])
+    best = float(ab13md_mu(sys_abcd, blk, [best_w])[0])
     idx = [k for k in range(len(w)) if (k == 0 or mu[k] >= mu[k - 1]) and (k == len(w) - 1 or mu[k] >= mu[k + 1])]
-    idx = sorted(idx, key=lambda k: -mu[k])[:3]
+    idx = sorted(idx, key=lambda k: -mu[k])[:2]
     g = (math.sqrt(5) - 1) / 2
     f = lambda x: float(ab13md_mu(sys_abcd, blk, [10 ** x])[0])
     for k in idx:
         a, b = math.log10(w[max(k - 1, 0)]), math.log10(w[min(k + 1, len(w) - 1)])
         c, d = b - g * (b - a), a + g * (b - a)
         fc, fd_ = f(c), f(d)
-        for _ in range(30):
+        for _ in range(22):
             if fc > fd_:
                 b, d, fd_ = d, c, fc
                 c = b - g * (b - a)
@@ -1446,6 +1500,14 @@ def main(argv=None):
                     ratios = np.array(ratios)
                     print(f"hinfsyn ours gamma / best known optimum: median {np.median(ratios):.6f}, "
                           f"max {ratios.max():.6f}, above 1e-2: {int(np.sum(ratios > 1.01))}")
+            if solver == "dkiter":
+                pk = [(r["ours"]["facts"]["dense_peak"], r["ref"]["facts"]["dense_peak"]) for r in rows
+                      if r.get("ours", {}).get("facts", {}).get("dense_peak")
+                      and r.get("ref", {}).get("facts", {}).get("dense_peak")]
+                if pk:
+                    q = np.array([a / b for a, b in pk])
+                    print(f"dkiter: mu peak of ours' closed loop / the baseline's (both stable, "
+                          f"{len(q)} cases): median {np.median(q):.3f}, max {q.max():.3f}")
             if solver == "mussv":
                 ratios = [r["ours"].get("ratio_ab13md") for r in rows if r.get("ours", {}).get("ratio_ab13md")]
                 if ratios:

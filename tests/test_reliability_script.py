@@ -68,7 +68,7 @@ def test_norm_check_rejects_a_wrong_value(rel):
 
 
 def test_hinfsyn_cross_checks_reject_a_high_gamma(rel):
-    out = dict(indep=dict(result=dict(ric_lo=0.99, ric_hi=1.0, parrott=0.5)),
+    out = dict(indep=dict(result=dict(ric_lo=0.99, ric_hi=1.0, parrott=0.5, pscale=1.0)),
                ref=dict(status="ok", result=dict(gamma=1.0), facts=dict(stable=True, norm=1.0)),
                ours=dict(status="ok", result=dict(gamma=1.2, gamma_lower=1.1),
                          facts=dict(stable=True, norm=1.19)))
