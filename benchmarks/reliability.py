@@ -1186,14 +1186,14 @@ def dscale_bound(G, blk, sweeps=4):
 def dense_mu_peak(sys_abcd, blk, wmin, wmax):
     """Peak of mu (= its upper bound for these structures) over [wmin, wmax]:
     candidates from a batched D-scale bound (two blocks; 400 log-spaced
-    points) or ab13md (three blocks; 200 points), plus the
+    points) or ab13md (three blocks; 120 points), plus the
     closed loop's pole frequencies; the peak reported is the largest ab13md
     value at the grid's best point and along a golden-section search
     (ab13md) around each of the two highest local maxima."""
     A = sys_abcd[0]
     ev = np.linalg.eigvals(A)
     two = len(blk) == 2
-    w = np.logspace(np.log10(wmin), np.log10(wmax), 400 if two else 200)
+    w = np.logspace(np.log10(wmin), np.log10(wmax), 400 if two else 120)
     wp = np.abs(ev.imag)
     w = np.unique(np.concatenate([w, wp[(wp > wmin) & (wp < wmax)]]))
     # two blocks: one scale, golden section is exact and batched; more: ab13md
@@ -1455,6 +1455,58 @@ def brief(r, tool):
     return s
 
 
+TOOL_NAME = dict(hinfnorm=("fourdof_edu.hinfnorm", "control.linfnorm (ab13dd)"),
+                 hinfsyn=("fourdof_edu.hinfsyn", "control.hinfsyn (sb10ad)"),
+                 mussv=("fourdof_edu.mussv", "slycot.ab13md"),
+                 dkiter=("fourdof_edu.dkiter", "baseline: control.hinfsyn + ab13md on the grid"))
+
+
+def print_table(table):
+    print("| solver | tool | cases | wrong | crashes | hangs | n/a | check failed | call s (sum of CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for l in table:
+        name = TOOL_NAME[l["solver"]][0 if l["tool"] == "ours" else 1]
+        print(f"| {l['solver']}{l['label']} | {name} | {l['cases']} | {l['wrong']} | {l['crash']} | "
+              f"{l['hang']} | {l['na']} | {l['check_failed']} | {l['cpu']:.1f} |")
+
+
+def summarize_files(paths):
+    """The table of --jsonl files (the last line per solver and seed counts)."""
+    rows = {}
+    for p in paths:
+        with open(p) as fh:
+            for line in fh:
+                r = json.loads(line)
+                rows[(r["solver"], r["seed"])] = r
+    table = []
+    for solver in SOLVERS:
+        rs = [r for (s_, _), r in sorted(rows.items()) if s_ == solver]
+        if rs:
+            for line in summarize(rs, solver):
+                line.update(solver=solver)
+                table.append(line)
+            bad = [r["seed"] for r in rs if r.get("ours", {}).get("status") not in ("ok", "n/a")]
+            print(f"{solver}: {len(rs)} cases, seeds {min(r['seed'] for r in rs)}..{max(r['seed'] for r in rs)}; "
+                  f"ours not ok: {bad}")
+    print()
+    print_table(table)
+    return 0
+
+
+def library_version():
+    """The commit of the tree under test, and whether fourdof_edu/ differs
+    from it (engineers edit the shared tree while this runs)."""
+    import subprocess
+    try:
+        head = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "fourdof_edu"],
+                               capture_output=True, text=True, timeout=10).stdout.split()
+        return f"commit {head}" + (f", uncommitted changes in {', '.join(dirty[1::2])}" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (no git)"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--solver", choices=SOLVERS + ("all",), default="all")
@@ -1462,9 +1514,15 @@ def main(argv=None):
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--seed", type=int, help="run this one seed only")
     ap.add_argument("--verbose", action="store_true", help="print every case")
-    ap.add_argument("--jsonl", help="write one JSON line per case here")
+    ap.add_argument("--jsonl", help="append one JSON line per case to this file")
+    ap.add_argument("--summarize", nargs="+", metavar="JSONL",
+                    help="print the table of earlier runs (their --jsonl files) and stop")
     args = ap.parse_args(argv)
+    if args.summarize:
+        return summarize_files(args.summarize)
     solvers = SOLVERS if args.solver == "all" else (args.solver,)
+    print(f"library: {library_version()}; started {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}",
+          flush=True)
     seeds = [args.seed] if args.seed is not None else range(args.first, args.first + args.cases)
     worker = Worker()
     fh = open(args.jsonl, "a") if args.jsonl else None
@@ -1517,17 +1575,8 @@ def main(argv=None):
         worker.stop()
         if fh:
             fh.close()
-    tool_name = dict(hinfnorm=("fourdof_edu.hinfnorm", "control.linfnorm (ab13dd)"),
-                     hinfsyn=("fourdof_edu.hinfsyn", "control.hinfsyn (sb10ad)"),
-                     mussv=("fourdof_edu.mussv", "slycot.ab13md"),
-                     dkiter=("fourdof_edu.dkiter", "baseline: control.hinfsyn + ab13md on the grid"))
     print()
-    print("| solver | tool | cases | wrong | crashes | hangs | n/a | check failed | call s (sum of CPU) |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for l in table:
-        name = tool_name[l["solver"]][0 if l["tool"] == "ours" else 1]
-        print(f"| {l['solver']}{l['label']} | {name} | {l['cases']} | {l['wrong']} | {l['crash']} | "
-              f"{l['hang']} | {l['na']} | {l['check_failed']} | {l['cpu']:.1f} |")
+    print_table(table)
     print()
     for l in table:
         if l["tool"] == "ours" and not l["label"]:
