@@ -1172,7 +1172,7 @@ def dscale_bound(G, blk, sweeps=4):
     for _ in range(1 if k == 2 else sweeps):
         for i in range(k - 1):
             a, b = np.full(G.shape[0], -15.0), np.full(G.shape[0], 15.0)
-            for _ in range(60):
+            for _ in range(45):
                 c, d = b - g * (b - a), a + g * (b - a)
                 xc, xd = x.copy(), x.copy()
                 xc[:, i], xd[:, i] = c, d
