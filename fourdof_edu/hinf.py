@@ -90,6 +90,12 @@ _NORM_TOL = 1e-10        # relative accuracy of the verifying hinfnorm
 # and keeps the lowest level whose controller verifies.
 _BACKOFFS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
 _MAX_ROUNDS = 3          # bisect again at most this often after a refutation
+# An ill-conditioned closed loop (double-precision sigma_max off by more
+# than 1e-12 at its peak) has its peak searched again in extended
+# precision: this many grid points over the band of its poles, then this
+# many golden-section steps (a bracket of 2 grid steps shrinks by 1e-5).
+_PEAK_GRID = 80
+_PEAK_STEPS = 25
 
 
 class AssumptionError(ValueError):
@@ -1574,6 +1580,66 @@ def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
     return None
 
 
+def _refined_sigma_max(sysm, w, steps=3):
+    """sigma_max(C (jwI - A)^-1 B + D) with the solve refined in extended
+    precision: the residual B - (jwI - A) X is computed in long double
+    (numpy's clongdouble) and corrected by double-precision solves, which
+    makes X accurate to about eps even when jwI - A is ill conditioned
+    (mixed-precision iterative refinement). ``w = inf`` gives sigma(D)."""
+    A, B, C, D = sysm
+    if not np.isfinite(w) or A.size == 0:
+        return float(np.linalg.norm(D, 2)) if D.size else 0.0
+    n = A.shape[0]
+    M = 1j * w * np.eye(n) - A
+    try:
+        X = np.linalg.solve(M, B.astype(complex))
+        Ml, Bl = M.astype(np.clongdouble), B.astype(np.clongdouble)
+        for _ in range(steps):
+            R = Bl - Ml @ X.astype(np.clongdouble)
+            X = X + np.linalg.solve(M, R.astype(complex))
+    except np.linalg.LinAlgError:
+        return np.inf
+    G = C.astype(np.longdouble) @ X.astype(np.clongdouble) + D
+    return float(np.linalg.norm(G.astype(complex), 2))
+
+
+def _refined_peak(sysm, w, norm):
+    """The peak of sigma_max evaluated in extended precision.
+
+    At hinfnorm's peak frequency first; if that agrees with the double
+    precision value to 1e-12 the loop is well conditioned and that is it.
+    Otherwise the double-precision curve is noisy at the 1e-8 level, and on
+    a flat peak its maximum can lie far from the true one: the refined
+    curve is sampled over the band of the poles and its best point refined
+    by golden-section search (in log frequency).
+    """
+    exact = _refined_sigma_max(sysm, w)
+    if not np.isfinite(exact) or abs(exact - norm) <= 1e-12 * norm:
+        return exact
+    mags = np.abs(np.linalg.eigvals(sysm[0]))
+    mags = mags[mags > 0]
+    lo, hi = (mags.min() / 10, mags.max() * 10) if mags.size else (1e-3, 1e3)
+    grid = np.geomspace(lo, hi, _PEAK_GRID)
+    vals = np.array([_refined_sigma_max(sysm, x) for x in grid])
+    best = max(exact, _refined_sigma_max(sysm, 0.0), float(np.max(vals)))
+    k = int(np.argmax(vals))
+    a, b = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, grid.size - 1)])
+    f = lambda x: _refined_sigma_max(sysm, float(np.exp(x)))
+    r = (np.sqrt(5) - 1) / 2
+    c, d = b - r * (b - a), a + r * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(_PEAK_STEPS):
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - r * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + r * (b - a)
+            fd = f(d)
+    return max(best, fc, fd)
+
+
 def _design(P, Pl, Pn, sol, tol):
     """Central controller at sol.gamma, back in the caller's coordinates,
     and its verification. Returns (K, CL, norm) or a reason string."""
@@ -1602,13 +1668,22 @@ def _design(P, Pl, Pn, sol, tol):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ImaginaryAxisPoleWarning)
         try:
-            norm, _ = hinfnorm(CL, tol=_NORM_TOL)
+            norm, peak = hinfnorm(CL, tol=_NORM_TOL)
         except RuntimeError as err:
             return f"norm_failed: the closed-loop norm could not be computed ({err})"
     axis = [w for w in caught if issubclass(w.category, ImaginaryAxisPoleWarning)]
     if axis or not np.isfinite(norm):
         why = str(axis[0].message) if axis else "the norm is infinite"
         return f"ill_conditioned: the closed loop is numerically unstable ({why})"
+    # Near the optimum the closed loop is ill conditioned (a controller
+    # pole runs off to -1e6): sigma_max(CL(jw)) in double precision is then
+    # off by up to 1e-8 relative. The peak is evaluated once more with
+    # iterative refinement in extended precision, and gamma is raised by
+    # the larger value and by the difference, so it is not below the norm
+    # of the returned realization.
+    exact = _refined_peak(CLm, peak, norm)
+    if np.isfinite(exact) and exact > 0:
+        norm = max(norm, exact) * (1 + abs(exact - norm) / exact)
     if not norm <= sol.gamma * (1 + tol):
         return (f"norm_above_gamma: ||CL|| = {norm:.6g} > gamma (1 + tol) = "
                 f"{sol.gamma * (1 + tol):.6g}")
