@@ -1493,6 +1493,13 @@ def summarize_files(paths):
     return 0
 
 
+def slim_result(res):
+    """A result without its matrices (controllers, perturbations, scales)."""
+    if not isinstance(res, dict):
+        return res
+    return {k: v for k, v in res.items() if k not in ("K", "CL_own", "delta", "dl", "dr")}
+
+
 def library_version():
     """The commit of the tree under test, and whether fourdof_edu/ differs
     from it (engineers edit the shared tree while this runs)."""
@@ -1534,7 +1541,7 @@ def main(argv=None):
                 r = run_case(worker, solver, seed)
                 rows.append(r)
                 if fh:
-                    slim = {k: ({kk: vv for kk, vv in v.items() if kk not in ("result",)}
+                    slim = {k: ({kk: (slim_result(vv) if kk == "result" else vv) for kk, vv in v.items()}
                                 if isinstance(v, dict) else v) for k, v in r.items()}
                     fh.write(json.dumps(slim, default=float) + "\n")
                     fh.flush()
