@@ -157,10 +157,21 @@ def as_statespace(sys, name: str = "sys", *, allow_static: bool = True,
             "Build a system with control.ss(A, B, C, D), control.tf(num, den) "
             "or fourdof_edu.nd2sys(num, den).")
     if ss.nstates and not allow_discrete and not ss.isctime(strict=False):
+        if ss.dt is True:
+            # dt=True is python-control's "sampled, period unknown": no period
+            # means neither d2c nor a sampled simulation can be done with it.
+            raise ValueError(
+                f"Parameter {name} is a discrete-time system with an "
+                "unspecified sampling period (dt=True), but a continuous-time "
+                "system is expected here. Give the sampling period as a number "
+                "(control.ss(A, B, C, D, 0.01)); a sampled controller goes to "
+                "simulate() directly, as a StateSpace with a numeric dt, not "
+                "wrapped in FourDOF.")
         raise ValueError(
             f"Parameter {name} is a discrete-time system (dt={ss.dt}) but a "
             "continuous-time system is expected here; convert it with "
-            "control.d2c or build the continuous model.")
+            "control.d2c or build the continuous model (a sampled controller "
+            "goes to simulate() directly as a StateSpace).")
     for part, mat in (("A", ss.A), ("B", ss.B), ("C", ss.C), ("D", ss.D)):
         if not np.all(np.isfinite(mat)):
             raise ValueError(

@@ -5,6 +5,7 @@ import control
 import pytest
 
 from fourdof_edu._validate import as_statespace, as_real_vector, as_positive_float
+from fourdof_edu.fourdof import FourDOF
 
 
 def _response(sys, s):
@@ -72,3 +73,13 @@ def test_vectors_and_floats():
         as_positive_float(-1, "tol")
     with pytest.raises(TypeError, match="Parameter tol should be a real number"):
         as_positive_float("a", "tol")
+
+
+def test_unspecified_sampling_period_named():
+    # dt=True has no period: the message must say so and say what to pass,
+    # not only "continuous-time expected".
+    K = control.ss([[0.5]], [[1.0, 0.0]], [[1.0], [0.0]], [[0.0, 0.0], [0.0, 0.0]], True)
+    with pytest.raises(ValueError, match=r"unspecified sampling period \(dt=True\)"):
+        as_statespace(K, "K")
+    with pytest.raises(ValueError, match="Parameter K .*dt=True"):
+        FourDOF(K, n_r=1, n_y=1, n_a=1, n_u=1)
