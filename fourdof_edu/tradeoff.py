@@ -13,8 +13,11 @@ of them as a map with the thesis' designs marked, next to the cloud of
 control against diagnosis performance.
 
 The grid points are independent, so the sweep runs in parallel over the
-machine's cores (one process per core, each with single-threaded BLAS); the
-result does not depend on the number of processes.
+machine's cores (one process per core, each with single-threaded BLAS), or
+on any :class:`concurrent.futures.Executor` (``executor=``), for instance a
+Dask cluster's ``Client(...).get_executor()``; the result does not depend on
+where the points ran. A sweep is silent unless asked for progress
+(``progress=True``: a bar in a notebook, a line per design elsewhere).
 """
 from __future__ import annotations
 
@@ -23,7 +26,8 @@ import multiprocessing
 import os
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
+import sys
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,7 +98,8 @@ class TradeoffMap:
     seconds : float
         Wall-clock time of the sweep.
     processes : int
-        Number of processes that ran it.
+        Number of processes that ran it (with an executor, its number of
+        workers, 0 if it does not say).
     """
 
     name: str
@@ -109,6 +114,22 @@ class TradeoffMap:
     marks: dict = field(default_factory=dict)
     seconds: float = 0.0
     processes: int = 1
+
+    def __repr__(self) -> str:
+        # a few lines, not the arrays
+        ok = int((~self.failed).sum())
+        alarms = self.metric("all_false_alarms")
+        mu = self.values["mu_peak"]
+        lines = [f"TradeoffMap: {self.name} ({self.method}), {self.y_values.size} "
+                 f"{self.y} x {self.x_values.size} {self.x}, {ok} of "
+                 f"{self.failed.size} designs succeeded"]
+        if ok:
+            lines.append(f"  mu peak {np.nanmin(mu):.3g} to {np.nanmax(mu):.3g}; "
+                         f"false alarms {np.nanmin(alarms):.0f} to "
+                         f"{np.nanmax(alarms):.0f}")
+        lines.append(f"  {self.seconds:.1f} s on {self.processes} process(es); "
+                     "plot_tradeoff(map) draws it")
+        return "\n".join(lines)
 
     def metric(self, key: str) -> np.ndarray:
         """One metric as a ``(len(y_values), len(x_values))`` array.
@@ -128,18 +149,73 @@ class TradeoffMap:
 def _sweep_point(task):
     """One grid point: explore without the figure, errors recorded.
 
-    A module-level function so that worker processes can run it.
+    A module-level function so that worker processes (and the workers of
+    any executor, which receive it pickled by reference) can run it.
     """
-    from fourdof_edu.widgets import explore
+    from fourdof_edu import widgets
     name, method, point = task
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            numbers = explore(name, method=method, figure=False, **point).numbers
+            numbers = widgets.explore(name, method=method, figure=False,
+                                      **point).numbers
         except _RECORDED as err:
             return None, f"{type(err).__name__}: {err}"
     text = "; ".join(dict.fromkeys(str(w.message) for w in caught))
     return {k: numbers[k] for k in METRICS}, text
+
+
+class _TextProgress:
+    """A line per finished design on a stream (stderr by default)."""
+
+    def __init__(self, stream=None):
+        self.stream = stream
+
+    def __call__(self, done, total, point, numbers, message):
+        stream = self.stream if self.stream is not None else sys.stderr
+        where = ", ".join(f"{k}={v:.4g}" for k, v in point.items())
+        if numbers is None:
+            what = f"failed: {message}"
+        else:
+            what = (f"mu {numbers['mu_peak']:.3g}, false alarms "
+                    f"{numbers['false_alarms']}+{numbers['reference_alarms']}")
+        print(f"[{done}/{total}] {where}: {what}", file=stream, flush=True)
+
+
+def _in_kernel() -> bool:
+    """Whether this runs in a Jupyter kernel (where a bar can be shown).
+
+    IPython is looked up in ``sys.modules`` only: a kernel has loaded it, and
+    a script must not import it for the question.
+    """
+    ipython = sys.modules.get("IPython")
+    if ipython is None:
+        return False
+    shell = ipython.get_ipython()
+    return getattr(shell, "kernel", None) is not None
+
+
+def _reporter(progress):
+    """The callable behind ``progress=``: None when silent."""
+    if progress is None or progress is False:
+        return None
+    if progress is True:
+        if _in_kernel():
+            from fourdof_edu.widgets import ProgressBar
+            try:
+                return ProgressBar("tradeoff map")
+            except ImportError:
+                pass          # a kernel without ipywidgets: lines instead
+        return _TextProgress()
+    if progress == "text":
+        return _TextProgress()
+    if callable(progress):
+        return progress
+    raise ValueError(
+        "Parameter progress should be False or None (silent), True (a bar in "
+        "a notebook, a line per design elsewhere), 'text' (a line per design "
+        "on stderr) or a callable progress(done, total, point, numbers, "
+        f"message), but got {describe(progress)}.")
 
 
 def _context():
@@ -159,16 +235,36 @@ def _context():
     return ctx
 
 
-def _run(tasks, processes):
+def _on_executor(pool, tasks, report):
+    """Every task on ``pool``, the results in the order of the tasks."""
+    futures = {pool.submit(_sweep_point, t): n for n, t in enumerate(tasks)}
+    results = [None] * len(tasks)
+    # as_completed reports each point when it finishes; the results are
+    # placed by their index, so the map is the serial one
+    for done, fut in enumerate(as_completed(futures), start=1):
+        n = futures[fut]
+        results[n] = fut.result()
+        if report is not None:
+            report(done, len(tasks), tasks[n][2], *results[n])
+    return results
+
+
+def _run(tasks, processes, executor=None, report=None):
+    if executor is not None:
+        return _on_executor(executor, tasks, report)
     if processes == 1:
-        return [_sweep_point(t) for t in tasks]
+        results = []
+        for n, t in enumerate(tasks, start=1):
+            results.append(_sweep_point(t))
+            if report is not None:
+                report(n, len(tasks), t[2], *results[-1])
+        return results
     saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
     os.environ.update({k: "1" for k in _THREAD_VARIABLES})
     try:
         with ProcessPoolExecutor(max_workers=processes,
                                  mp_context=_context()) as pool:
-            # map keeps the order of the tasks: the result is the serial one
-            return list(pool.map(_sweep_point, tasks))
+            return _on_executor(pool, tasks, report)
     finally:
         for k, v in saved.items():
             if v is None:
@@ -245,7 +341,8 @@ def thesis_points(name: str, x: str, y: str) -> dict:
 
 
 def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
-                 method: str = "hinf", processes=None) -> TradeoffMap:
+                 method: str = "hinf", processes=None, executor=None,
+                 progress=None) -> TradeoffMap:
     """Redesign a design on a grid of two weight parameters.
 
     Parameters
@@ -261,7 +358,20 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
         The synthesis at each point, as in :func:`fourdof_edu.widgets.explore`.
     processes : int, optional
         Number of worker processes; default ``os.cpu_count()``. With 1 the
-        sweep runs in this process.
+        sweep runs in this process. Not with ``executor``.
+    executor : concurrent.futures.Executor, optional
+        Where the grid points run instead: any executor, e.g. a
+        ``ThreadPoolExecutor``, a ``ProcessPoolExecutor`` or a Dask cluster's
+        ``dask.distributed.Client(address).get_executor()``. Its workers need
+        fourdof_edu installed. The caller owns it (it is not shut down).
+    progress : bool, 'text' or callable, optional
+        Silent by default (``None`` or ``False``), as in scripts and tests.
+        ``True``: a progress bar in a Jupyter notebook (with ipywidgets), a
+        line per finished design on stderr elsewhere; ``'text'``: always the
+        lines. A callable is called after each design as
+        ``progress(done, total, point, numbers, message)`` (``point`` the
+        parameter values, ``numbers`` the metrics or None if the design
+        failed, ``message`` the error or the warnings).
 
     Returns
     -------
@@ -273,7 +383,10 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
     ------
     ValueError
         For an unknown design, parameter or method, equal ``x`` and ``y``,
-        or values that are not positive.
+        values that are not positive, or both ``processes`` and
+        ``executor``.
+    TypeError
+        If ``executor`` is not a :class:`concurrent.futures.Executor`.
 
     Examples
     --------
@@ -281,6 +394,22 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
     ...                  [1.0, 30.0], [1.0], processes=1)
     >>> m.metric('reference_alarms')          # Figure 35 at Wc1_gain = 30
     array([[0., 3.]])
+
+    With a line per design (here on stdout, to show it):
+
+    >>> m = tradeoff_map('pendulum-input', 'Wc1_gain', 'Wd_gain', [30.0],
+    ...                  [1.0], processes=1, progress=_TextProgress(sys.stdout))
+    ... # doctest: +ELLIPSIS
+    [1/1] Wc1_gain=30, Wd_gain=1: mu ..., false alarms 0+3
+
+    On a Dask cluster (``pip install 'fourdof_edu[dask]'``; the address of
+    its scheduler):
+
+    >>> from dask.distributed import Client                # doctest: +SKIP
+    >>> with Client('tcp://scheduler:8786') as client:     # doctest: +SKIP
+    ...     m = tradeoff_map('pendulum-input', 'Wc1_gain', 'Wd_gain',
+    ...                      np.logspace(0, 1.5, 20), np.logspace(-0.5, 0.5, 20),
+    ...                      method='dk', executor=client.get_executor())
     """
     from fourdof_edu.widgets import parameters
     params = parameters(name)
@@ -293,18 +422,32 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
         raise ValueError(f"Parameter method should be 'hinf' or 'dk', but got "
                          f"{describe(method)}.")
     xs, ys = _grid(x_values, "x_values"), _grid(y_values, "y_values")
+    if executor is not None:
+        if not isinstance(executor, Executor):
+            raise TypeError(
+                "Parameter executor should be a concurrent.futures.Executor "
+                "(e.g. dask.distributed.Client(...).get_executor()), but got "
+                f"{describe(executor)}.")
+        if processes is not None:
+            raise ValueError(
+                f"Parameters processes ({processes!r}) and executor were both "
+                "given; the executor decides where the points run: leave "
+                "processes out.")
     if processes is None:
         processes = os.cpu_count() or 1
     if (isinstance(processes, bool) or not isinstance(processes, (int, np.integer))
             or processes < 1):
         raise ValueError(f"Parameter processes should be a positive integer "
                          f"(or None for every core), but got {describe(processes)}.")
+    report = _reporter(progress)
     tasks = [(name, method, {x: float(xv), y: float(yv)})
              for yv in ys for xv in xs]
     processes = int(min(processes, len(tasks)))
     t0 = time.perf_counter()
-    results = _run(tasks, processes)
+    results = _run(tasks, processes, executor, report)
     seconds = time.perf_counter() - t0
+    if executor is not None:
+        processes = _workers(executor)
 
     shape = (ys.size, xs.size)
     values = {k: np.full(shape, np.nan) for k in METRICS}
@@ -324,6 +467,18 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
                        messages=tuple(tuple(row) for row in messages),
                        marks=thesis_points(name, x, y), seconds=seconds,
                        processes=processes)
+
+
+def _workers(executor) -> int:
+    """How many workers an executor has, as far as it says (0 if unknown)."""
+    n = getattr(executor, "_max_workers", None)       # the standard pools
+    if isinstance(n, int):
+        return n
+    client = getattr(executor, "_client", None)       # dask's ClientExecutor
+    try:
+        return len(client.scheduler_info()["workers"])
+    except Exception:                   # any other executor: not known
+        return 0
 
 
 def _edges(values: np.ndarray) -> np.ndarray:

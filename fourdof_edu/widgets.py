@@ -50,7 +50,7 @@ from fourdof_edu.lti import nd2sys, zp2sys
 __all__ = ["Param", "ExploreResult", "parameters", "weight_values",
            "parameter_values",
            "explore", "tracking_error", "numbers_table", "weight_explorer",
-           "WeightExplorer"]
+           "WeightExplorer", "ProgressBar"]
 
 #: Slider ranges, in decades either side of the design file's value: gains
 #: get one and a half (the false alarm of thesis Figure 35 needs the arm
@@ -569,7 +569,8 @@ def _draw(design, result, sim, threshold, numbers):
 
 
 def explore(name: str, *, method: str = "hinf", progress=False,
-            figure: bool = True, on_stage=None, **weights) -> ExploreResult:
+            figure: bool = True, on_stage=None, callback=None,
+            **weights) -> ExploreResult:
     """Redesign a design with other weights, simulate it and score its alarm.
 
     Parameters
@@ -581,7 +582,8 @@ def explore(name: str, *, method: str = "hinf", progress=False,
         fraction of a second for the pendulum); ``'dk'``: the design file's
         full DK-iteration (seconds).
     progress : bool
-        Show the DK-iteration's progress bar (``method='dk'`` only).
+        Print the DK-iteration's progress, a line per iteration
+        (``method='dk'`` only; default silent).
     figure : bool
         Draw the figure (turn it off to compute numbers only). It is a
         pyplot figure: a notebook shows it at the end of the cell.
@@ -589,6 +591,9 @@ def explore(name: str, *, method: str = "hinf", progress=False,
         Called as ``on_stage(done, total, text)`` before each stage
         (synthesis, simulation, scoring, figure) and once at the end, e.g. to
         move a progress bar.
+    callback : callable, optional
+        ``method='dk'`` only: called with each iteration's
+        :class:`fourdof_edu.dk.DKIteration` record (the widget's bar uses it).
     **weights : float
         Parameter values by name, see :func:`parameters`; the others keep
         the design file's values.
@@ -596,8 +601,8 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     Returns
     -------
     ExploreResult
-        With ``numbers``: ``gamma``, ``mu_peak`` (peak of the mu upper bound
-        over the design's grid), ``controller_order``, ``detection_delays``
+        With ``numbers``: ``gamma``, ``mu_peak`` (peak of the mu upper bound,
+        refined between the points of the design's grid), ``controller_order``, ``detection_delays``
         (per alarm channel, None where it does not detect),
         ``detection_delay`` (the slowest tracked alarm, NaN if one misses its
         fault), ``missed``, ``false_alarms``, ``reference_alarms`` (false
@@ -637,7 +642,11 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     t0 = time.perf_counter()
     stage(0, total, "H-infinity synthesis" if method == "hinf" else "DK-iteration")
     design = build(name, **overrides)
-    result = design.synthesize(method, progress=bool(progress) and method == "dk")
+    if method == "dk" and callback is not None:
+        result = design.synthesize(method, progress=bool(progress),
+                                   callback=callback)
+    else:
+        result = design.synthesize(method, progress=bool(progress) and method == "dk")
     seconds["synthesis"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -812,6 +821,13 @@ def _widget_class():
             self.progress.max, self.progress.value = total, done
             self.status.value = text
 
+        def _dk_step(self, rec):
+            # dkiter's callback: each iteration in the status line (the
+            # numerics stay free of widgets)
+            self.status.value = (f"DK-iteration {rec.iteration}: mu peak "
+                                 f"{rec.mu_peak:.4f}, controller order "
+                                 f"{rec.controller_order}")
+
         def redesign(self, method: str = "hinf"):
             """Redesign with the sliders' weights and redraw (what the buttons do).
 
@@ -822,9 +838,10 @@ def _widget_class():
             t0 = time.perf_counter()
             self._clear_dk_log()
             try:
-                with self.dk_log:              # a kernel shows the DK bar here
+                with self.dk_log:              # anything the synthesis prints
                     res = explore(self.design_name, method=method,
-                                  progress=method == "dk", on_stage=self._stage,
+                                  on_stage=self._stage,
+                                  callback=self._dk_step if method == "dk" else None,
                                   **self.values())
             except (ValueError, SynthesisError) as err:
                 # a weight choice the synthesis cannot meet: say so, keep the
@@ -851,6 +868,35 @@ def _widget_class():
     WeightExplorer.__qualname__ = "WeightExplorer"
     _WIDGET_CLASS = WeightExplorer
     return WeightExplorer
+
+
+class ProgressBar:
+    """An ipywidgets progress bar shown in the notebook, as a progress callback.
+
+    ``tradeoff_map(..., progress=True)`` uses it in a Jupyter kernel; it is
+    called as ``bar(done, total, point, numbers, message)`` after each design.
+
+    Parameters
+    ----------
+    title : str
+        Shown before the bar.
+    """
+
+    def __init__(self, title: str = ""):
+        ipw = _ipywidgets()
+        from IPython.display import display
+        self.bar = ipw.IntProgress(value=0, min=0, max=1, description=title)
+        self.label = ipw.Label("starting")
+        self.widget = ipw.HBox([self.bar, self.label])
+        display(self.widget)
+
+    def __call__(self, done, total, point, numbers, message=""):
+        self.bar.max, self.bar.value = total, done
+        where = ", ".join(f"{k}={v:.3g}" for k, v in point.items())
+        self.label.value = (f"{done}/{total}: {where}"
+                            + (" failed" if numbers is None else ""))
+        if done == total:
+            self.bar.bar_style = "success"
 
 
 def __getattr__(name):

@@ -42,6 +42,7 @@ import scipy.linalg
 import control
 import slycot
 
+from fourdof_edu.norms import hinfnorm
 from fourdof_edu.reduce import (ReductionResult, ReductionWarning, balred,
                                 balred_info,
                                 hankel_singular_values, reduction_error,
@@ -521,8 +522,18 @@ def test_reduction_error_matches_slicot_ab13dd(case):
         # r = 34: 6.691266795e-4 against 6.691266942e-4 at tol=1e-13, the
         # value sigma_max reaches on a dense grid), so ask it for more
         err = float(control.linfnorm(G - res.system, tol=1e-13)[0])
-        assert reduction_error(G, res) == pytest.approx(
-            err, rel=1e-8, abs=10 * n * EPS * res.hsv[0]), r
+        ours = reduction_error(G, res)
+        if ours > err * (1 + 1e-8) + 10 * n * EPS * res.hsv[0]:
+            # ab13dd below ours: seen with numpy 2.0.0, scipy 1.13.0 and
+            # slycot 0.7.1 (n30, r = 22: 0.3886343 against 0.3887362). Ours
+            # is then right only if it is attained: sigma_max of the
+            # difference, evaluated directly at our peak frequency, reaches
+            # it (a lower bound on the norm that ab13dd's value is below)
+            _, w_peak = hinfnorm(G - res.system)
+            attained = reduction_error(G, res, omega=[w_peak])
+            assert attained == pytest.approx(ours, rel=1e-8), (r, ours, attained, err)
+            continue
+        assert ours == pytest.approx(err, rel=1e-8, abs=10 * n * EPS * res.hsv[0]), r
 
 
 @pytest.mark.parametrize("seed, n", [(1, 4), (2, 7), (3, 12)])

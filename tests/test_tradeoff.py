@@ -141,3 +141,98 @@ def test_errors_name_the_parameters():
 def test_plot_rejects_an_unknown_metric(serial):
     with pytest.raises(ValueError, match="Parameter metric should be one of tracking_error"):
         tradeoff.plot_tradeoff(serial, "speed")
+
+
+# ---------------------------------------------------------------------------
+# progress, executors (a Dask cluster), the repr
+# ---------------------------------------------------------------------------
+
+def test_a_sweep_is_silent_by_default(capsys):
+    tradeoff.tradeoff_map(NAME, X, Y, [1.0], [1.0], processes=1)
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == ""
+
+
+def test_progress_reports_every_design_once(capsys):
+    calls = []
+
+    def progress(done, total, point, numbers, message):
+        calls.append((done, total, dict(point), numbers))
+
+    m = tradeoff.tradeoff_map(NAME, X, Y, [1.0, 30.0], [1.0], processes=1,
+                              progress=progress)
+    assert [c[:2] for c in calls] == [(1, 2), (2, 2)]
+    assert [c[2] for c in calls] == [{X: 1.0, Y: 1.0}, {X: 30.0, Y: 1.0}]
+    # what it is told is what the map holds
+    assert [c[3]["reference_alarms"] for c in calls] == list(m.metric("reference_alarms")[0])
+    # 'text': a line per design on stderr, nothing on stdout
+    tradeoff.tradeoff_map(NAME, X, Y, [1.0, 30.0], [1.0], processes=1,
+                          progress="text")
+    out = capsys.readouterr()
+    lines = out.err.strip().splitlines()
+    assert out.out == "" and len(lines) == 2
+    assert lines[1].startswith("[2/2] Wc1_gain=30, Wd_gain=1: mu ")
+    assert lines[1].endswith(f"false alarms 0+{m.metric('reference_alarms')[0, 1]:.0f}")
+    # outside a notebook True is the lines too
+    tradeoff.tradeoff_map(NAME, X, Y, [1.0], [1.0], processes=1, progress=True)
+    assert capsys.readouterr().err.startswith("[1/1] ")
+
+
+def test_progress_on_a_process_pool_reports_each_point(serial):
+    seen = []
+    par = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], [YS[0]], processes=2,
+                                progress=lambda d, t, p, n, m: seen.append((d, t, p[X])))
+    assert sorted(d for d, _, _ in seen) == [1, 2] and {t for _, t, _ in seen} == {2}
+    assert sorted(x for _, _, x in seen) == XS[::2]
+    np.testing.assert_array_equal(par.metric("mu_peak"), serial.metric("mu_peak")[:1, ::2])
+
+
+def test_any_executor_gives_the_serial_map(serial):
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        m = tradeoff.tradeoff_map(NAME, X, Y, XS[:2], YS[:1], executor=pool)
+    assert m.processes == 2
+    for key in tradeoff.METRICS:
+        np.testing.assert_array_equal(m.metric(key), serial.metric(key)[:1, :2],
+                                      err_msg=key)
+
+
+def test_a_dask_cluster_gives_the_serial_map(serial):
+    """A real scheduler with two worker processes, as a cluster would run it."""
+    from dask import distributed        # the test extra installs dask[distributed]
+    seen = []
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        # two points, the default and the false alarm of Figure 35
+        m = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS[1:2],
+                                  executor=client.get_executor(),
+                                  progress=lambda d, t, p, n, msg: seen.append(d))
+        workers = client.scheduler_info()["workers"]
+    assert len(workers) == 2 and m.processes == 2
+    assert sorted(seen) == [1, 2]
+    cells = np.ix_([1], [0, 2])
+    for key in tradeoff.METRICS:
+        np.testing.assert_array_equal(m.metric(key), serial.metric(key)[cells],
+                                      err_msg=key)
+    np.testing.assert_array_equal(m.failed, serial.failed[cells])
+    assert m.messages == ((serial.messages[1][0], serial.messages[1][2]),)
+
+
+def test_executor_and_progress_errors_name_the_parameter():
+    with pytest.raises(TypeError, match="Parameter executor should be a concurrent.futures.Executor"):
+        tradeoff.tradeoff_map(NAME, X, Y, XS, YS, executor="tcp://scheduler:8786")
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(1) as pool, pytest.raises(
+            ValueError, match=r"Parameters processes \(2\) and executor were both given"):
+        tradeoff.tradeoff_map(NAME, X, Y, XS, YS, processes=2, executor=pool)
+    with pytest.raises(ValueError, match="Parameter progress should be False or None"):
+        tradeoff.tradeoff_map(NAME, X, Y, XS, YS, progress="bar")
+
+
+def test_a_map_prints_in_a_few_lines(serial):
+    text = repr(serial)
+    assert len(text.splitlines()) <= 4 and len(text) < 400, text
+    assert text.startswith(f"TradeoffMap: {NAME} (hinf), 3 {Y} x 3 {X}, 9 of 9 designs")
+    mu = serial.metric("mu_peak")
+    assert f"mu peak {mu.min():.3g} to {mu.max():.3g}" in text

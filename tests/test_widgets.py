@@ -171,7 +171,11 @@ def test_numbers_match_an_independent_scoring():
     res = widgets.explore(NAME, Wc1_gain=30.0, figure=False)
     d, sim, n = res.design, res.sim, res.numbers
     mu = mussv(res.result.CL, d.blk, d.omega)
-    assert n["mu_peak"] == pytest.approx(np.max(mu.upper), rel=1e-12)
+    # the peak is refined between the grid points: at least the grid's
+    # largest value, and the upper bound evaluated at its frequency
+    assert n["mu_peak"] >= np.max(mu.upper) * (1 - 1e-12)
+    at = mussv(res.result.CL, d.blk, [res.result.mu_peak_frequency])
+    assert n["mu_peak"] == pytest.approx(float(np.max(at.upper)), rel=1e-6)
     norm, _ = hinfnorm(res.result.CL)
     assert norm <= n["gamma"] * (1 + 1e-6)
     assert n["controller_order"] == res.result.K_raw.nstates
