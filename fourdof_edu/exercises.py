@@ -635,8 +635,13 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
             continue
         kk = int(np.argmax(np.abs(mine - right).reshape(len(omega), -1).max(axis=1)))
         idx = np.unravel_index(np.argmax(np.abs(mine[kk] - right[kk])), mine[kk].shape)
+        a, b = complex(mine[kk][idx]), complex(right[kk][idx])
+        size = (f"{_about(abs(a) / abs(b) - 1)} {'too large' if abs(a) > abs(b) else 'too small'}"
+                if abs(b) > 0 and abs(abs(a) / abs(b) - 1) > 1e-2 else "about the right size")
+        turn = np.degrees(np.angle(a / b)) if abs(a) > 0 and abs(b) > 0 else 0.0
+        phase = (f", its phase off by about {abs(turn):.0f} degrees" if abs(turn) >= 1 else "")
         text = (f"{name} is not {formulas[name]}: at {omega[kk]:.3g} rad/s yours is "
-                f"{_fmt_c(mine[kk][idx])}, it should be {_fmt_c(right[kk][idx])}")
+                f"{_fmt_c(a)}, {size}{phase}")
         for candidate, why in mistakes[name]:
             if rel(mine, candidate) <= max(rtol, 1e-9) and rel(candidate, right) > rtol:
                 text += (" (yours is the negative-feedback formula with I + G K22; the "

@@ -192,6 +192,8 @@ def test_c_checker_names_only_the_wrong_block():
     fb = check_c_parametrisation(blocks, K2, G2)
     assert not fb.passed
     assert "C22 is not" in fb.message and "C11 is not" not in fb.message
+    # a direction and a rounded size, not the right value
+    assert "about 100 % too large" in fb.message and "should be" not in fb.message
 
 
 def test_c_checker_validates_its_arguments():
