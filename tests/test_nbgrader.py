@@ -234,11 +234,20 @@ def test_every_exercise_is_an_nbgrader_source_notebook():
         assert "fourdof_edu.exercises import" in text, f"{nb}: the tests call the checkers"
 
 
+def test_the_documented_release_command_is_the_tested_one():
+    readme = (SOURCE / "README.md").read_text()
+    command = re.search(r"^(.*nbgrader generate_assignment exercises .*)$", readme, re.M)
+    assert command, "course/exercises/README.md should give the release command"
+    assert f"--NbGrader.config_file={CONFIG.relative_to(ROOT)}" in command.group(1)
+    assert "$PWD/.venv/bin" in command.group(1)      # nbgrader changes directory: PATH absolute
+
+
 def test_release_contains_no_solution_and_no_hidden_test(course):
     root, _, log = course
     release = root / "release" / ASSIGNMENT
     assert sorted(p.stem for p in release.glob("*.ipynb")) == NOTEBOOKS
-    assert not (release / "solutions").exists() and not list(release.glob("*.py"))
+    assert sorted(p.name for p in release.iterdir()) == [f"{nb}.ipynb" for nb in NOTEBOOKS], \
+        "the release holds the notebooks only (no solutions/, no README, no scripts)"
     for nb in NOTEBOOKS:
         source = json.loads((SOURCE / f"{nb}.ipynb").read_text())["cells"]
         text = (release / f"{nb}.ipynb").read_text()

@@ -15,7 +15,7 @@ the folders that the tests collect). Another root:
 The lecturer's command, from the top of the repository, that writes the
 student release to ``build/nbgrader/release/exercises``::
 
-    PATH=.venv/bin:$PATH nbgrader generate_assignment exercises --NbGrader.config_file=course/nbgrader/nbgrader_config.py --force
+    PATH="$PWD/.venv/bin:$PATH" nbgrader generate_assignment exercises --NbGrader.config_file=course/nbgrader/nbgrader_config.py --force
 
 (nbgrader runs ``alembic``, its gradebook migrations, through PATH; in an
 activated venv the ``PATH=`` prefix is not needed.) See
@@ -38,9 +38,8 @@ c.CourseDirectory.course_id = "fourdof_edu"
 c.CourseDirectory.root = ROOT
 # <source_directory>/exercises/*.ipynb are the source notebooks: course/exercises
 c.CourseDirectory.source_directory = os.path.join(REPO, "course")
-c.CourseDirectory.db_assignments = [dict(name="exercises")]
-# the README and the notebooks go to the students; nothing else in the folder
-c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback",
+# only the notebooks go to the students (the README and solutions/ are for the lecturer)
+c.CourseDirectory.ignore = [".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback", "README.md",
                             "solutions", "*.py"]
 
 # a solution region becomes this stub: the answer stays None, which every
