@@ -234,6 +234,16 @@ def test_every_exercise_is_an_nbgrader_source_notebook():
         assert "fourdof_edu.exercises import" in text, f"{nb}: the tests call the checkers"
 
 
+def test_readme_points_are_the_notebooks_points():
+    readme = (SOURCE / "README.md").read_text()
+    for nb in NOTEBOOKS:
+        row = re.search(rf"^\| \[`{nb}`\].*\| (\d+) \|$", readme, re.M)
+        assert row, f"course/exercises/README.md has no row for {nb}"
+        cells = json.loads((SOURCE / f"{nb}.ipynb").read_text())["cells"]
+        points = sum(c["metadata"].get("nbgrader", {}).get("points", 0) for c in cells)
+        assert int(row.group(1)) == points, f"{nb}: README says {row.group(1)}, the notebook {points}"
+
+
 def test_the_documented_release_command_is_the_tested_one():
     readme = (SOURCE / "README.md").read_text()
     command = re.search(r"^(.*nbgrader generate_assignment exercises .*)$", readme, re.M)
