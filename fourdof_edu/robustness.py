@@ -212,9 +212,11 @@ class RealMargin:
     sweep_delta : numpy.ndarray or None
         The destabilising parameters of the sweep.
     grid_mu : float
-        What :func:`fourdof_edu.mu.mussv` says on the frequency grid alone:
-        the number a plain grid evaluation reports (often ``|M11(0)|`` or an
-        artefact), kept for comparison.
+        Real mu on the frequency grid alone, the number a plain grid
+        evaluation reports (often close to ``|M11(0)|``, or an artefact),
+        kept for comparison: the upper bound of :func:`fourdof_edu.mu.mussv`
+        on the grid, for two real scalars the exact value at each grid
+        point (which that bound approaches, at a fraction of the cost).
     frequencies : numpy.ndarray
         The frequencies evaluated besides the grid (0, infinity, the roots
         found).
@@ -304,7 +306,9 @@ def _siso_crossings(A, b, c, d, scan):
             if ia * ib < 0:
                 w = brentq(im, a, bb, xtol=1e-15, rtol=1e-14)
         out.append(w)
-    return np.unique(np.array(out))
+    out = np.sort(np.array(out))
+    keep = np.r_[True, np.diff(out) > 1e-12 * np.maximum(out[1:], 1e-300)]
+    return out[keep]
 
 
 def _one_scalar(M, r):
@@ -390,7 +394,8 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     """How far the closed loop with the real parameters ``delta`` is from instability.
 
     The largest real part of the poles of ``A + B1 Delta (I - D11 Delta)^-1 C1``
-    (``inf`` if the loop is not well posed), where a pole in the right half
+    (``inf`` if the loop is not well posed, or if ``det(I - D11 Delta)`` has
+    changed sign: a pole has passed through infinity), where a pole in the right half
     plane counts only by what exceeds its rounding uncertainty
     ``10 kappa eps ||A_cl||`` (``kappa`` its eigenvalue condition number).
     DK loops carry nearly cancelled, nearly defective pole clusters left by
@@ -402,14 +407,19 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     to full accuracy.
     """
     from scipy.linalg import eig
-    if A.shape[0] == 0:
-        return -np.inf
     if np.any(D11):
+        # det(I - D11 Delta) is 1 at Delta = 0; where it changes sign a pole
+        # has passed through infinity and come back from the right (a static
+        # loop has no poles at all: its only way to fail is this one)
         Dl = np.diag(delta)
         L = np.eye(len(delta)) - D11 @ Dl
-        if np.linalg.cond(L) > 1e12:
+        if np.linalg.det(L) <= 0 or np.linalg.cond(L) > 1e12:
             return np.inf
+        if A.shape[0] == 0:
+            return -np.inf
         Acl = A + B1 @ Dl @ np.linalg.solve(L, C1)
+    elif A.shape[0] == 0:
+        return -np.inf
     else:
         Acl = A + (B1 * delta) @ C1
     lam = np.linalg.eigvals(Acl)
@@ -476,7 +486,7 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
         # none up to t_stop (a ray beyond the best one found cannot win)
         lo = 0.0
         for t in ts:
-            if t > t_stop * (1 + 1e-9):
+            if lo >= t_stop:
                 return np.inf
             if alpha(t, c) > 0:
                 hi = t
@@ -618,8 +628,13 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     if A.shape[0] and np.max(np.linalg.eigvals(A).real) >= 0:
         raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
                          "only defined around a stable closed loop.")
-    grid_mu = float(np.max(mussv(sys, b, w).upper)) if w.size else 0.0
     sizes = _real_scalar_sizes(b)
+    if not w.size:
+        grid_mu = 0.0
+    elif sizes == [1, 1]:      # exact per frequency, and much cheaper than mussv's bound
+        grid_mu = max(_two_scalars(_freqresp(A, B, C, D, x))[0] for x in w)
+    else:
+        grid_mu = float(np.max(mussv(sys, b, w).upper))
     scan = _scan_grid(A, w)
     extra = [0.0] + ([np.inf] if np.any(D) else [])
 

@@ -63,6 +63,10 @@ def test_real_mu_is_checked_by_a_search_over_the_parameter_box(analyses, name):
     # real uncertainty is never worse than complex uncertainty of the same size
     assert r.peak_real <= r.peak_complex * (1 + 1e-9)
     assert r.stability_real <= r.stability_complex * (1 + 1e-9)
+    # the real robust-stability margin is confirmed by the closed-loop poles
+    # (real_mu raises otherwise) and never below the grid's value at omega = 0
+    assert r.stability.certified
+    assert r.stability_real >= abs(np.real(res.CL(0)[0, 0])) * (1 - 1e-9) or len(r.worst) > 1
     i = int(np.argmax(r.real.upper))
     M = res.CL(1j * d.omega[i])
     k = len(r.worst)
