@@ -207,11 +207,14 @@ def python_control_loop(P, K, nmeas, ncon):
 
 
 def ab13dd(sys, peak=False):
-    """SLICOT's H-infinity norm of a stable system (and its frequency)."""
+    """SLICOT's H-infinity norm of a stable system (and its frequency).
+
+    tol=1e-10 as in control.linfnorm: with tol=1e-12 (or 0) ab13dd returns
+    sigma(D) for some plain two-state systems, 2 % below the norm."""
     A, B, C, D = (np.asarray(M, float) for M in (sys.A, sys.B, sys.C, sys.D))
     n = A.shape[0]
     out = slycot.ab13dd("C", "I", "N", "D", n, B.shape[1], C.shape[0],
-                        A, np.eye(n), B, C, D, tol=1e-12)
+                        A, np.eye(n), B, C, D, tol=1e-10)
     return (float(out[0]), float(out[1])) if peak else float(out[0])
 
 
