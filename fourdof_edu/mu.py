@@ -2036,8 +2036,8 @@ def _cold_starts(Mp1, st, sc):
     Osborne's iteration."""
     balanced, first = _balanced_starts(Mp1[None], st)
     starts = [sc.from_diagonal(balanced[0])]
-    if first is not None:
-        starts.append(sc.from_diagonal(first[0]))
+    if first is not None:                        # (a (K,) vector: one matrix)
+        starts.append(sc.from_diagonal(first))
     return starts
 
 
@@ -2135,10 +2135,10 @@ _PEAK_FRACTION = 0.5
 _LIGHT_DAMPING = 0.3
 _PEAK_POLES = 16
 _PEAK_WIDTHS = 4.0
-# Bounded scalar search (Brent) on log(omega): xatol 1e-9 puts the frequency
-# within 1e-9 relative; the peak value then is within about 1e-9 relative
+# Bounded scalar search (Brent) on log(omega): xatol 1e-8 puts the frequency
+# within 1e-8 relative; the peak value then is within about 1e-8 relative
 # of the maximum even for a resonance of damping 1e-4.
-_PEAK_XATOL = 1e-9
+_PEAK_XATOL = 1e-8
 _PEAK_MAXITER = 60
 
 
@@ -2273,20 +2273,31 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
             f"omega) for these {w.size} frequencies, but got "
             f"{describe(result)}.")
     up = np.asarray(result.upper, dtype=float)
-    sys_checked = _as_stack(sys, w[:1])          # validates sys (finite, ...)
-    del sys_checked
+    _as_stack(sys, w[:1])                        # validates sys (finite, ...)
     cache = {}
+    sc = _scales_for(st)
+    _check_shape(_frequency_response(sys, w[:1]), st, blk)
+    warm = []                                    # the last point's scales
 
-    def upper_at(x):                             # x = log(omega), or -inf
+    def upper_at(x):                             # x = log(omega)
         if x in cache:
             return cache[x]
-        wx = np.array([np.exp(x)])
-        stack = _frequency_response(sys, wx)
+        stack = _frequency_response(sys, np.array([np.exp(x)]))
         if not np.all(np.isfinite(stack)):
-            val = np.inf                         # a pole on the axis
-        else:
-            _check_shape(stack, st, blk)
-            val = float(_upper_bounds(stack, st).upper[0])
+            cache[x] = np.inf                    # a pole on the axis
+            return np.inf
+        Mp = st.pad(stack)[0]
+        # cold starts, and the scales of the point evaluated last (the search
+        # moves in small steps): the optimum is the same, found sooner
+        starts = _cold_starts(Mp, st, sc) + warm[-1:]
+        try:
+            state, _ = _upper_one(Mp, st, starts, sc)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            state, _ = _upper_one(Mp, st, _cold_starts(Mp, st, sc), sc)
+        ev = _try_evaluate(sc, Mp, state)
+        val = float(np.sqrt(max(ev[1][0], 0.0))) if ev is not None else -np.inf
+        if ev is not None:
+            warm[:] = [_normalised(state, sc, st)]
         cache[x] = val
         return val
 
