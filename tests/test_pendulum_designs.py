@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from fourdof_edu import designs
-from fourdof_edu.__main__ import evaluate
 from fourdof_edu.diagnosis import decision_logic
 from fourdof_edu.plants import pendulum_linear
 
@@ -28,7 +27,7 @@ def runs():
     for name in PENDULUM:
         d = designs.build(name)
         res = d.synthesize("dk")
-        out[name] = (d, res, evaluate(d, res))
+        out[name] = (d, res, d.evaluate(res))
     return out
 
 
@@ -45,7 +44,7 @@ def test_all_six_designs_of_chapter_6_exist():
 @pytest.mark.parametrize("name", PENDULUM)
 def test_the_pendulum_stays_up_on_the_nonlinear_model(runs, name):
     d, res, ev = runs[name]
-    sim = ev["sim"]
+    sim = ev.sim
     assert sim.method != "foh"                       # the nonlinear model was used
     assert np.all(np.isfinite(sim.y))
     assert np.abs(sim.y[:, 0]).max() < UPRIGHT
@@ -57,7 +56,7 @@ def test_the_pendulum_stays_up_on_the_nonlinear_model(runs, name):
 @pytest.mark.parametrize("name", PENDULUM)
 def test_the_arm_follows_its_reference(runs, name):
     d, res, ev = runs[name]
-    sim, sc = ev["sim"], d.scenario()
+    sim, sc = ev.sim, d.scenario()
     t_ref = sc.reference[0].breakpoints[0]
     end = window(sim, sim.t[-1] - 2, sim.t[-1])
     phi = sim.y[end, 1].mean()
@@ -72,10 +71,10 @@ def test_the_arm_follows_its_reference(runs, name):
 def test_6_2_1_alarm_reacts_to_fault_changes_not_to_the_reference(runs):
     """Figure 29: the alarm is large when the fault changes, not at t = 35."""
     d, res, ev = runs["pendulum-input"]
-    ch = ev["metrics"].channels[0]
+    ch = ev.metrics.channels[0]
     assert ch.detection_delay is not None and ch.detection_delay < 1.0
     assert not ch.reference_alarms and not ch.false_alarms
-    sim = ev["sim"]
+    sim = ev.sim
     a = np.abs(sim.a[:, 0])
     # alarm episodes start at the two kinks of the ramp (t = 5 and t = 15)
     starts = [e.start for e in ch.detections]
@@ -88,7 +87,7 @@ def test_6_2_1_alarm_reacts_to_fault_changes_not_to_the_reference(runs):
 def test_6_4_overweighted_control_raises_a_false_alarm_at_the_reference(runs):
     """Figure 35: W_c faster and larger than in 6.2.1 -> false alarm at t = 35."""
     d, res, ev = runs["pendulum-overweighted"]
-    ch = ev["metrics"].channels[0]
+    ch = ev.metrics.channels[0]
     assert ch.reference_alarms
     assert all(35 <= e.start < 40 for e in ch.reference_alarms)
     # and that false alarm is as large as half the fault's alarm
@@ -108,15 +107,15 @@ def test_6_2_2_with_lower_w_d_a_larger_control_weight_raises_no_false_alarm():
     more does not bring the false alarm of 6.4 (unlike 6.2.1's W_d)."""
     over = designs.build("pendulum-overweighted").weights["Wc"]
     d = designs.build("pendulum-input-low", Wc=over)
-    ev = evaluate(d, d.synthesize("dk"))
-    ch = ev["metrics"].channels[0]
+    ev = d.evaluate(d.synthesize("dk"))
+    ch = ev.metrics.channels[0]
     assert not ch.reference_alarms and not ch.false_alarms
     assert ch.detection_delay is not None
 
 
 def test_6_2_3_sensor_uncertainty_design_detects_the_actuator_fault(runs):
     d, res, ev = runs["pendulum-output-uncertainty"]
-    ch = ev["metrics"].channels[0]
+    ch = ev.metrics.channels[0]
     assert ch.detection_delay is not None and ch.detection_delay < 1.0
     assert not ch.reference_alarms and not ch.false_alarms
 
@@ -125,7 +124,7 @@ def test_6_2_4_alarm_1_isolates_the_sensor_1_fault_alarm_2_does_not(runs):
     """Figure 32: alarm 1 (sensor 1) is clean; alarm 2 (sensor 2) also fires
     during the sensor-1 fault."""
     d, res, ev = runs["pendulum-sensor-faults"]
-    m = ev["metrics"]
+    m = ev.metrics
     a1, a2 = m.channels
     assert a1.fault == 0 and a2.fault == 1
     assert a1.detection_delay is not None and a1.detection_delay < 1.0
@@ -143,7 +142,7 @@ def test_6_2_4_decision_logic_removes_alarm_2s_false_alarm(runs):
     of one fault form one pattern) the decided fault during the sensor-1
     fault is sensor 1, never sensor 2."""
     d, res, ev = runs["pendulum-sensor-faults"]
-    sim, thr = ev["sim"], ev["threshold"]
+    sim, thr = ev.sim, ev.threshold
     raw = decision_logic(sim, thr, [[1, 1], [0, 1]])
     dec = decision_logic(sim, thr, [[1, 1], [0, 1]], hold=2.0)
     f1 = window(sim, 2, 22)          # the sensor-1 fault and its settling
@@ -189,7 +188,7 @@ def test_6_2_4_the_true_arm_is_off_by_the_arm_sensor_bias(runs):
     the (unobservable) bias before the reference step and at reference minus
     bias after it; the thesis shows true angles for this reason."""
     d, res, ev = runs["pendulum-sensor-faults"]
-    sim = ev["sim"]
+    sim = ev.sim
     before = window(sim, 50, 55)
     assert abs(sim.y[before, 1].mean() + 1.0) < 0.15
     assert abs(sim.y_m[before, 1].mean()) < 0.15            # the sensor reads ~0
@@ -202,7 +201,7 @@ def test_6_3_low_frequency_diagnosis_tracks_the_fault_level(runs):
     """Figure 34: with the ND uncertainty the alarm follows the fault at all
     times, not only its changes."""
     d, res, ev = runs["pendulum-nd"]
-    sim, ch = ev["sim"], ev["metrics"].channels[0]
+    sim, ch = ev.sim, ev.metrics.channels[0]
     late = window(sim, 20, 34)                  # fault constant at 1, before the reference
     level = sim.a[late, 0].mean()
     # the plant input is 1.1 u + f: the alarm estimates the fault in units of
