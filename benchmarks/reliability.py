@@ -52,8 +52,8 @@ Tools per solver (``ours`` / ``ref``):
   (at most three full complex blocks), so a dense grid of ab13md on the
   returned closed loop (rebuilt independently), refined by golden section
   around its maxima, gives mu's peak. Checks: closed loop stable, reported
-  peak >= the dense peak * (1 - 1e-3), ours' closed loop equals the rebuilt
-  one.
+  peak >= the dense peak * (1 - 1e-3) - 1e-9 * the plant's peak gain, ours'
+  closed loop equals the rebuilt one.
 
 Any exception on these valid inputs counts as a crash (every case is
 generated to satisfy the solver's documented assumptions, with margins),
@@ -1259,7 +1259,9 @@ def check_dkiter(tool, case, res):
     peak, wpk = dense_mu_peak(cl, blk, omega[0], omega[-1])
     facts["dense_peak"], facts["dense_freq"] = peak, wpk
     mp_ = res["mu_peak"]
-    if not np.isfinite(mp_) or mp_ < peak * (1 - DK_TOL):
+    # optimum-0 problems (square D12 and D21) reach mu of 1e-15: rounding
+    floor = ABS_FLOOR * plant_scale(P)
+    if not np.isfinite(mp_) or mp_ < peak * (1 - DK_TOL) - floor:
         # ab13md gives an upper bound; a sampled destabilising perturbation
         # at that frequency shows how much of it is certainly mu
         M = freq_resp(*cl, [wpk])[0]
