@@ -1446,6 +1446,67 @@ def _block_scales(res, blocks, omega):
     return np.exp(np.clip(scales, mid - room, mid + room))
 
 
+# Removing uncontrollable and unobservable modes of P before the synthesis:
+# directions whose Krylov singular values are below _MINREAL_RTOL times the
+# size of (A, B, C) count as absent; the reduction is used only if its
+# frequency response matches P's on the grid to _MINREAL_CHECK (relative to
+# the largest entry), so a weakly coupled but real mode is never dropped.
+_MINREAL_RTOL = 1e-10
+_MINREAL_CHECK = 1e-8
+
+
+def _krylov_basis(A, B, tol):
+    """Orthonormal basis of the smallest A-invariant subspace holding the
+    range of B (the controllable subspace), by block Krylov steps with
+    twice-repeated Gram-Schmidt and an SVD rank decision at each step."""
+    n = A.shape[0]
+    Q = np.zeros((n, 0))
+    V = B
+    while Q.shape[1] < n and V.size:
+        for _ in range(2):                     # "twice is enough" (Kahan)
+            V = V - Q @ (Q.T @ V)
+        U, sv, _ = np.linalg.svd(V, full_matrices=False)
+        r = int(np.count_nonzero(sv > tol))
+        if r == 0:
+            break
+        Q = np.hstack([Q, U[:, :r]])
+        V = A @ U[:, :r]
+    return Q
+
+
+def _minimal_plant(P, omega):
+    """P without its uncontrollable and unobservable modes (the same
+    transfer function), or P itself when it has none or the reduction does
+    not reproduce P on ``omega``. A generalized plant built by stacking
+    systems duplicates their modes; such modes make the synthesis harder
+    than the problem is, and a design must not depend on the realisation."""
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (P.A, P.B, P.C, P.D))
+    n = A.shape[0]
+    if n == 0:
+        return P
+    tol = _MINREAL_RTOL * max(np.linalg.norm(A, 1), np.linalg.norm(B, 1),
+                              np.linalg.norm(C, np.inf), _TINY_NORM)
+    Q = _krylov_basis(A, B, tol)
+    A1, B1, C1 = Q.T @ A @ Q, Q.T @ B, C @ Q
+    Q2 = _krylov_basis(A1.T, C1.T, tol)
+    if Q2.shape[1] == n:
+        return P
+    Am, Bm, Cm = Q2.T @ A1 @ Q2, Q2.T @ B1, C1 @ Q2
+    w = np.concatenate([omega[::max(1, omega.size // 40)], omega[-1:]])
+    try:
+        full = np.array([C @ np.linalg.solve(1j * x * np.eye(n) - A, B) for x in w])
+        red = np.array([Cm @ np.linalg.solve(1j * x * np.eye(Am.shape[0]) - Am, Bm)
+                        for x in w]) if Am.size else np.zeros_like(full)
+    except np.linalg.LinAlgError:
+        return P
+    if not np.max(np.abs(full - red)) <= _MINREAL_CHECK * max(np.max(np.abs(full)), _TINY_NORM):
+        return P
+    return control.StateSpace(Am, Bm, Cm, D)
+
+
+_TINY_NORM = 1e-300
+
+
 def _progress_line(rec):
     """The plain text line ``progress=True`` prints for one iteration."""
     return (f"DK-iteration {rec.iteration}: gamma {rec.gamma:.4g}, mu peak "
@@ -1615,8 +1676,11 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
                         f"got {describe(callback)}.")
     target = _check_target(target)
 
+    # the synthesis works on a minimal realisation (duplicated modes removed);
+    # mu is computed on the closed loop of the plant as given
+    Pmin = _minimal_plant(P, omega)
     history, best, scales = [], None, None
-    Ps, reason = P, "iteration limit"
+    Ps, reason = Pmin, "iteration limit"
     for it in range(1, iterations + 1):
         t0 = time.perf_counter()
         while True:
@@ -1636,7 +1700,7 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
                 lower = tuple(max(n - 1, 0) for n in used)
                 fits = tuple(fit_dscale_info(omega, scales[i], n)
                              for i, n in enumerate(lower))
-                Ps = scaled_plant(P, nmeas, ncon, blk, [f.system for f in fits])
+                Ps = scaled_plant(Pmin, nmeas, ncon, blk, [f.system for f in fits])
                 history[-1] = dataclasses.replace(
                     history[-1], fit_orders=lower, dscale_fits=fits,
                     fit_errors_db=tuple(f.error_db_max for f in fits))
@@ -1665,7 +1729,7 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
             scales = _block_scales(mres, blocks, omega)
             fits = tuple(fit_dscale_info(omega, scales[i], n)
                          for i, n in enumerate(orders))
-            Ps = scaled_plant(P, nmeas, ncon, blk, [f.system for f in fits])
+            Ps = scaled_plant(Pmin, nmeas, ncon, blk, [f.system for f in fits])
         rec = DKIteration(
             iteration=it, gamma=float(hres.gamma), mu_peak=peak,
             mu_peak_frequency=float(pk.frequency),

@@ -150,9 +150,22 @@ def test_dkiter_runs_on_a_nonminimal_realisation(n):
     res = dkiter(P, 2, 2, DIST_BLK, w, iterations=3, order=4)
     assert np.max(np.linalg.eigvals(res.CL.A).real) < 0
     assert np.isfinite(res.mu_peak) and res.mu_peak >= np.max(res.mu.upper)
+    # the first design is as good as on the minimal realisation (S&P: 1.18)
+    assert res.history[0].gamma == pytest.approx(1.18, abs=0.01)
+    assert res.mu_peak <= res.history[0].mu_peak
     # mu is a property of the closed loop: an independent evaluation agrees
     again = mussv(res.CL, DIST_BLK, w)
     np.testing.assert_allclose(again.upper, res.mu.upper, rtol=1e-6)
+
+
+def test_minimal_plant_removes_duplicated_modes_only():
+    P = distillation_stacked()
+    w = np.logspace(-3, 3, 61)
+    Pm = dkmod._minimal_plant(P, w)
+    assert Pm.nstates == 6                           # the sysic plant's order
+    np.testing.assert_allclose(response(Pm, w[::7]), response(P, w[::7]), rtol=1e-8, atol=1e-10)
+    P0 = distillation_minimal()
+    assert dkmod._minimal_plant(P0, w) is P0         # minimal: left as it is
 
 
 def test_dkiter_on_301_frequencies():
