@@ -788,6 +788,9 @@ def test_largest_checker_both_halves():
     assert not low.passed and "not yet the largest" in low.message and "Go up" in low.message
     high = check_largest(2.5, works, step=0.1)
     assert not high.passed and "already fails" in high.message and "go down" in high.message
+    # a value in the wrong unit (mrad typed as rad): far past the limit
+    units = check_largest(2000.0, works, step=0.1)
+    assert not units.passed and "already fails" in units.message
     # a DetectionCheck-like result and a bool are understood too
     ok = types.SimpleNamespace(ok=True, message="fine")
     assert not check_largest(1.0, lambda x: ok, step=0.1).passed
@@ -853,3 +856,49 @@ def test_checkers_report_a_placeholder_as_not_attempted(call):
     fb = call()
     assert isinstance(fb, Feedback) and not fb.passed
     assert fb.message.startswith("not attempted yet")
+
+
+# ----------------------------------------------------------------------------
+# the chapters: inline exercises start unattempted, navigation links
+# ----------------------------------------------------------------------------
+
+import json
+import pathlib
+import re
+
+COURSE = pathlib.Path(__file__).resolve().parents[1] / "course"
+# chapter -> the placeholder of its inline exercise
+INLINE = {"00_start_here": "my_answer = None", "01_monitoring_and_diagnosis": "my_poles = None",
+          "03_norms": "my_answer = None", "04_small_gain_and_uncertainty": "Delta_a = None",
+          "05_hinf_synthesis": "P_ex = None", "07_article_example": "my_mu_prediction = None",
+          "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None"}
+
+
+@pytest.mark.parametrize("name", sorted(INLINE))
+def test_chapter_exercise_starts_unattempted_and_is_judged_by_a_checker(name):
+    cells = json.loads((COURSE / f"{name}.ipynb").read_text())["cells"]
+    code = ["".join(c["source"]) for c in cells if c["cell_type"] == "code"]
+    k = next(i for i, src in enumerate(code) if INLINE[name] in src)
+    # the placeholder is not overwritten by a worked answer further down
+    var = INLINE[name].split(" = ")[0]
+    later = "\n".join(code[k + 1:])
+    assert not re.search(rf"^\s*{var}\s*=(?!=)", later, re.M), f"{name}: {var} is assigned after the placeholder"
+    assert "fourdof_edu.exercises import" in "\n".join(code), f"{name}: no checker"
+
+
+@pytest.mark.parametrize("name", sorted(INLINE))
+def test_chapter_links_to_its_neighbours_and_its_exercise(name):
+    cells = json.loads((COURSE / f"{name}.ipynb").read_text())["cells"]
+    nav = ["".join(c["source"]) for c in cells if c.get("id") in ("nav-top", "nav-bottom")]
+    assert len(nav) == 2, f"{name}: navigation at the top and at the bottom"
+    order = sorted(p.stem for p in COURSE.glob("*.ipynb"))
+    k = order.index(name)
+    for text in nav:
+        targets = re.findall(r"\]\(([^)]+)\)", text)
+        for t in targets:
+            assert (COURSE / t).exists(), f"{name}: broken link {t}"
+        if k > 0:
+            assert f"({order[k - 1]}.ipynb)" in text and "previous" in text
+        assert f"({order[k + 1]}.ipynb)" in text and "next" in text
+        ex = f"exercises/{name}_exercise.ipynb"
+        assert ex in targets or ((COURSE / ex).exists() is False and "exercises/README.md" in targets)
