@@ -152,6 +152,12 @@ _G_CAP = 1e8
 # the previous frequency's scales) must be below _START_COND, to leave room.
 _COND_CAP = 1e7
 _START_COND = 1e5
+# Full Hermitian D-scales (repeated scalar blocks of size > 1) are applied
+# as products E M E^-1, which lose about eps * cond(E) of relative accuracy
+# (diagonal scales scale entries exactly and need no cap): the optimiser
+# accepts only scales with cond(E) <= _D_COND_CAP, keeping the rounding of
+# the bound below about 1e-8 relative.
+_D_COND_CAP = 1e8
 # A warm start extrapolated along a grid moves each log D-scale by at most
 # this much from the previous frequency's (a factor e^3 = 20): the optimal
 # scales of neighbouring grid points differ far less, and an unbounded
@@ -874,6 +880,11 @@ class _GeneralScales:
         """``||Mt||_F^2 + 2 ||Gt Mt||_F``, which bounds ``||H||_2``."""
         return np.vdot(Mt, Mt).real + 2.0 * np.linalg.norm(state[2] @ Mt)
 
+    def condition(self, state):
+        """Condition number of the D-scale ``E`` (see ``_D_COND_CAP``)."""
+        sv = np.linalg.svd(state[0], compute_uv=False)
+        return sv[0] / sv[-1] if sv[-1] > 0 else np.inf
+
     def g_size(self, state):
         """Largest |eigenvalue| of ``Gt`` (the size of a G step)."""
         return np.abs(np.linalg.eigvalsh(state[2])).max()
@@ -1047,7 +1058,10 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
     sc = sc or _scales_for(st)
 
     def unreliable(Mt, lam, state):
-        # see _COND_CAP (only G can make H much larger than lambda_max)
+        # see _COND_CAP (only G can make H much larger than lambda_max), and
+        # _D_COND_CAP for full Hermitian D-scales
+        if not st.diagonal and sc.condition(state) > _D_COND_CAP:
+            return True
         return st.pg and sc.size(Mt, state) > _COND_CAP * abs(lam[0])
 
     best = None
@@ -1058,6 +1072,7 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
         Mt, lam, X = ev
         # a start close to the limit leaves no room to move (see _COND_CAP)
         close = st.pg and sc.size(Mt, state) > _START_COND * abs(lam[0])
+        close = close or (not st.diagonal and sc.condition(state) > _D_COND_CAP)
         if (best is None or lam[0] < best[0][0]) and not close:
             best = (lam, X, Mt, state)
     if best is None:                # (the balanced starts have G = 0)

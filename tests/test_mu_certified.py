@@ -138,6 +138,33 @@ def test_mussv_survives_scales_that_go_to_zero_along_the_grid():
     np.testing.assert_allclose(res.upper, exact, rtol=1e-5)
 
 
+@pytest.mark.parametrize("blk", [[[1, 0], [3, 0]], [[1, 1], [3, 0]], [[2, 0], [1, 1], [2, 0]]],
+                         ids=str)
+def test_mussv_rank_one_with_repeated_scalars_is_exact(blk):
+    # for M = a b^H, mu is the sum over the blocks of |b_i^H a_i| (repeated
+    # complex scalar) or |a_i| |b_i| (full block) (Young and Doyle); the
+    # optimal Hermitian D of a repeated block is nearly singular, and its
+    # rounding once made the upper bound fall below mu
+    rng = np.random.default_rng([12, len(blk)])
+    sizes = [abs(r) for r, c in blk]
+    n = sum(sizes)
+    for _ in range(6):
+        a = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        b = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        exact, i = 0.0, 0
+        for (r, c), k in zip(blk, sizes):
+            ai, bi = a[i:i + k], b[i:i + k]
+            exact += np.linalg.norm(ai) * np.linalg.norm(bi) if c else abs(np.vdot(bi, ai))
+            i += k
+        M = np.outer(a, b.conj())
+        res = mussv(M, blk)
+        assert res.upper >= exact * (1 - 1e-9)       # a bound, never below mu
+        assert res.upper == pytest.approx(exact, rel=1e-6)
+        assert res.lower == pytest.approx(exact, rel=1e-6)
+        rec = np.linalg.norm(res.dl @ M @ np.linalg.inv(res.dr), 2)
+        assert rec == pytest.approx(res.upper, rel=1e-7)
+
+
 @pytest.mark.parametrize("n", [41, 61])
 def test_dkiter_runs_on_a_nonminimal_realisation(n):
     # the textbook DK problem with duplicated modes (16 states for 6): a
