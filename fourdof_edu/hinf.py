@@ -28,17 +28,35 @@ How ``hinfsyn`` works, step by step (each step is one function below):
    Hamiltonian matrices with an ordered real Schur decomposition (refined
    by Newton steps on the Riccati equation when the subspace is not
    accurate enough) and run the feasibility tests one by one, each with
-   its own name (``_riccati``, ``_feasibility``);
-4. bisect gamma (geometrically) between a lower bound (the Parrott bound of
-   ``D11``, or a gamma found infeasible) and an upper bound (``gmax``, or
-   doubled until feasible); every trial is kept in ``history``;
-5. build the central controller slightly above the optimum, where it is well
-   conditioned, transform it back to the caller's coordinates, and verify:
-   the closed loop must be stable and its H-infinity norm, computed
-   independently by ``fourdof_edu.norms.hinfnorm``, at most
-   ``gamma * (1 + tol)``. Otherwise gamma is backed off a little; if no
-   candidate passes, ``SynthesisError`` is raised. A wrong controller is
-   never returned.
+   its own name (``_riccati``, ``_feasibility``). Every acceptance test is
+   relative to the sizes of the terms that build the Hamiltonian
+   (``_Terms``), which do not vanish with the solution: with as many
+   penalised outputs as controls, or noise that enters only the
+   measurements (``D21`` square, ``control.augw``'s mixed sensitivity), X
+   or Y is zero in exact arithmetic and must pass; ``rho(XY)`` is taken
+   from a symmetric form (``_spectral_radius``);
+4. bracket gamma between a lower bound (the Parrott bound of ``D11``, or a
+   gamma found infeasible) and an upper bound (``gmax``, or doubled until
+   feasible) (``_bracket``), then bisect geometrically (``_bisect``). A
+   single test can be flipped by rounding, so before the lower end of the
+   final bracket counts as infeasible it is tested once more in other
+   state coordinates (``_Search.confirm``, ``_second_opinion``); if that
+   passes, the bisection goes on below it. Every trial is kept in
+   ``history``;
+5. build the central controller at the smallest gamma the Riccati tests
+   accepted, backed off geometrically (``_BACKOFFS``: 0, 1e-5, 1e-4, 1e-3,
+   1e-2, 3e-2, ... relative) until one verifies (``_design_phase``):
+   transform it back to the caller's coordinates and check that the closed
+   loop is stable and that its H-infinity norm, computed independently by
+   ``fourdof_edu.norms.hinfnorm`` (and, for an ill-conditioned loop, its
+   peak searched again in extended precision, ``_refined_peak``), is at
+   most ``gamma_design * (1 + tol)`` (``_design``). The result's ``gamma``
+   is that verified norm. If no level passes, ``SynthesisError`` is
+   raised: a wrong controller is never returned;
+6. a verified norm below a gamma claimed infeasible disproves the claim:
+   it is dropped (phase ``'refuted'`` in the history) and the bisection is
+   run again below the achieved norm, so ``gamma_lower`` is never
+   contradicted by the returned controller (``hinfsyn``).
 
 General ``D11 != 0`` is handled by the Glover-Doyle formulas themselves: the
 Riccati equations and the controller contain ``D11``, and gamma must exceed
@@ -71,10 +89,13 @@ _PBH_TOL = 1e-9          # relative rank tolerance of the PBH tests
 _RANK_TOL = 1e-12        # relative rank tolerance for D12 and D21
 _HAM_AXIS_TOL = 1e2 * _EPS   # Hamiltonian eigenvalue on the axis, * ||H||
 _COMPLEMENT_TOL = 1e-13  # smallest acceptable reciprocal condition of X1
-_SYMMETRY_TOL = 1e-6     # relative asymmetry of X = X2 X1^-1 accepted as is
-_RESIDUAL_TOL = 1e-10    # relative Riccati residual of an accepted X
+# The next three are relative to sizes that do not vanish with X (the
+# terms that build the Hamiltonian, _Terms): an X that is zero in exact
+# arithmetic comes out at +-1e-16 and must pass.
+_SYMMETRY_TOL = 1e-6     # asymmetry of X = X2 X1^-1 accepted as is
+_RESIDUAL_TOL = 1e-10    # Riccati residual (backward error) of an accepted X
 _NEWTON_STEPS = 6        # at most this many Newton refinement steps
-_PSD_TOL = 1e-8          # relative negative eigenvalue still counted as >= 0
+_PSD_TOL = 1e-8          # negative eigenvalue still counted as >= 0
 _ZCOND_TOL = 1e-10       # reciprocal condition of I - Y X / gamma^2 to design
 _GAMMA_CAP = 2.0 ** 40   # doubling stops after this factor: no controller
 _GAMMA_FLOOR = 2.0 ** -40  # halving stops after this factor: gamma ~ 0
@@ -271,7 +292,7 @@ class HinfResult:
         return [
             ("gamma (achieved ||CL||_inf, verified)", _fmt(self.gamma)),
             ("optimum in", f"({_fmt(self.gamma_lower)}, "
-                           f"{_fmt(self.gamma_riccati)}]"),
+                           f"{_fmt(min(self.gamma_riccati, self.gamma))}]"),
             ("designed for gamma", f"{_fmt(self.gamma_design)} "
                                    f"(back-off {self.backoff:.1e} above the "
                                    "Riccati optimum)"),
