@@ -133,6 +133,9 @@ def _command(root, *args):
             f"--CourseDirectory.root={root}"]
 
 
+BLANK = "03_norms_exercise"
+
+
 def nbgrader(root, *args):
     """Run one nbgrader command on the course at ``root``; fail with its log."""
     out = subprocess.run(_command(root, *args), cwd=root, env=ENV, capture_output=True,
@@ -174,7 +177,7 @@ def _submit(root, student, answers):
         for cell in data["cells"]:
             gid = _grade_id(cell)
             name = gid.split("-answer-")[-1] if "-answer-" in gid else None
-            if name is not None:
+            if name is not None and cells is not None:
                 assert name in cells, f"{nb}: no answer for cell {name}"
                 cell["source"] = cells[name]
         (dest / f"{nb}.ipynb").write_text(json.dumps(data, indent=1))
@@ -197,8 +200,10 @@ def course(tmp_path_factory):
     right = {nb: {name: _sol(nb, name) for name in names} for nb, names in answer_names.items()}
     _submit(root, "right", right)
     _submit(root, "wrong", {nb: WRONG[nb][0] for nb in NOTEBOOKS})
+    # a student who hands in the release untouched (one notebook is enough)
+    _submit(root, "blank", {BLANK: None})
     t0 = time.perf_counter()
-    log += autograde(root, ["right", "wrong"])
+    log += autograde(root, ["right", "wrong", "blank"])
     seconds["autograde"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     log += nbgrader(root, "generate_feedback", ASSIGNMENT, "--force")
@@ -214,6 +219,8 @@ def course(tmp_path_factory):
                     sub = gb.find_submission_notebook(nb, ASSIGNMENT, student)
                     cells = {g.name.split("-test-")[1]: (g.score, g.max_score) for g in sub.grades}
                     scores[student, nb] = (sub.score, sub.max_score, cells)
+            sub = gb.find_submission_notebook(BLANK, ASSIGNMENT, "blank")
+            scores["blank", BLANK] = (sub.score, sub.max_score, {})
     finally:
         os.environ["PATH"] = path
     scores["seconds"] = seconds
@@ -291,8 +298,8 @@ def _report(scores, capsys):
     with capsys.disabled():
         print("\nnbgrader autograde, course/exercises (release: no solutions, no hidden tests)")
         print("\n".join(lines))
-        print(f"({took}; 22 notebooks, each in a fresh kernel that first imports control, "
-              "scipy.signal and matplotlib)")
+        print(f"({took}; {2 * len(NOTEBOOKS) + 1} notebooks graded, each in a fresh kernel that "
+              "first imports control, scipy.signal and matplotlib)")
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS)
@@ -327,6 +334,14 @@ def test_feedback_quotes_the_checker(course, nb):
     assert phrase in text, f"{nb}: the feedback does not explain the mistake ({phrase!r})"
     right = root / "feedback" / "right" / ASSIGNMENT / f"{nb}.html"
     assert "PASSED" in html.unescape(right.read_text())
+
+
+def test_an_untouched_release_scores_zero_and_says_not_attempted(course):
+    root, scores, _ = course
+    score, max_score, _ = scores["blank", BLANK]
+    assert score == 0 < max_score
+    page = root / "feedback" / "blank" / ASSIGNMENT / f"{BLANK}.html"
+    assert "not attempted yet" in html.unescape(page.read_text())
 
 
 def test_scores_table(course, capsys):
