@@ -15,6 +15,16 @@ frequency, the fixed point of the worst-case gain (main loop theorem)::
 :func:`direct_search_mu` finds that ``beta`` by bisection with a dense grid
 over the box; :func:`real_mu` computes the mixed-mu bounds of
 :func:`fourdof_edu.mu.mussv` with real and with complex blocks.
+
+Robust *stability* against real parameters alone is a different animal:
+real mu is discontinuous in frequency (for one real scalar it is
+``|M11(jw)|`` where ``M11(jw)`` is real and 0 elsewhere), so a log grid
+sees an artefact, usually ``|M11|`` near ``omega = 0``.
+:func:`real_stability_margin` evaluates it at ``omega = 0``, at infinity and
+at the frequencies where it jumps (root finding), and confirms the margin
+by :func:`pole_sweep_margin`, which closes the real parameters around the
+loop and bisects on the real parts of the closed-loop poles; a
+disagreement raises :class:`RealMarginMismatch`.
 """
 from __future__ import annotations
 
@@ -559,6 +569,8 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
       eigenvalue: for a 1x1 block the imaginary-axis zeros of
       ``M11(s) - M11(-s)`` (a generalized eigenvalue problem, no grid) united
       with the sign changes of ``Im M11`` on a dense grid (Brent's method);
+      for a repeated scalar ``[-r, 0]``, the sign changes of the imaginary
+      parts of the eigenvalues of ``M11(jw)`` on the dense grid;
     * for two real scalars, exactly at every frequency of a dense grid
       (a real quadratic, see ``_two_scalars``); between its jumps, which
       happen only where the quadratic's discriminant changes sign (found by
@@ -592,6 +604,27 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     Returns
     -------
     RealMargin
+
+    Raises
+    ------
+    RealMarginMismatch
+        If ``check='raise'`` and the pole sweep disagrees with the
+        frequency-domain margin by more than ``rtol``.
+    ValueError
+        Sizes that do not match ``blk``, an unstable ``M11``, bad ``omega``
+        or ``check``.
+
+    Notes
+    -----
+    What can still be missed, and what guards it: two sign changes of
+    ``Im M11`` (or of the discriminant) closer together than the dense grid's
+    spacing are invisible to the scan; for one 1x1 scalar the pencil finds
+    them anyway, and in every case the pole sweep, which uses no frequency
+    at all, would disagree and raise. The sweep itself scans each ray on a
+    fixed grid of scales, so a window of instability narrower than
+    ``t_max / steps`` could escape it; then the frequency method would
+    disagree. The dense grid spans two decades beyond the loop's poles
+    and the design grid on each side.
 
     Examples
     --------
