@@ -37,7 +37,7 @@ import time
 
 import pytest
 
-pytest.importorskip("nbgrader", reason="nbgrader is part of the test extra")
+import nbgrader  # noqa: F401,E402  (part of the test extra; a missing nbgrader is a failure, not a skip)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "course" / "nbgrader" / "nbgrader_config.py"
