@@ -236,3 +236,24 @@ def test_a_map_prints_in_a_few_lines(serial):
     assert text.startswith(f"TradeoffMap: {NAME} (hinf), 3 {Y} x 3 {X}, 9 of 9 designs")
     mu = serial.metric("mu_peak")
     assert f"mu peak {mu.min():.3g} to {mu.max():.3g}" in text
+
+
+def test_in_a_notebook_progress_is_a_bar(monkeypatch):
+    # a kernel is simulated: True then gives the ipywidgets bar, fed by the sweep
+    monkeypatch.setattr(tradeoff, "_in_kernel", lambda: True)
+    bars = []
+    real = widgets.ProgressBar
+
+    def recording(title):
+        bars.append(real(title))
+        return bars[-1]
+
+    monkeypatch.setattr(widgets, "ProgressBar", recording)
+    tradeoff.tradeoff_map(NAME, X, Y, [1.0, 30.0], [1.0], processes=1, progress=True)
+    (bar,) = bars
+    assert (bar.bar.value, bar.bar.max, bar.bar.bar_style) == (2, 2, "success")
+    assert bar.label.value == f"2/2: {X}=30, {Y}=1"
+
+
+def test_outside_a_notebook_no_course_package_is_asked_for():
+    assert tradeoff._in_kernel() is False
