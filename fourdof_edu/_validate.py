@@ -132,8 +132,15 @@ def as_statespace(sys, name: str = "sys", *, allow_static: bool = True,
         if not sys.isctime(strict=False):
             ss = control.StateSpace(ss.A, ss.B, ss.C, ss.D, sys.dt)
     elif isinstance(sys, (numbers.Number, np.ndarray, list, tuple)) and allow_static:
+        raw = np.asarray(sys) if not isinstance(sys, numbers.Number) else np.asarray([sys])
+        if np.iscomplexobj(raw) and np.any(np.imag(raw) != 0):
+            # casting to float would silently drop the imaginary part
+            raise TypeError(
+                f"Parameter {name} has complex entries, but a static gain must be "
+                "real (the systems here are real-rational); pass the real system "
+                "it comes from, or its real part explicitly if that is what you mean.")
         try:
-            D = np.asarray(sys, dtype=float)
+            D = np.asarray(np.real(np.asarray(sys)) if np.iscomplexobj(raw) else sys, dtype=float)
         except (TypeError, ValueError):
             raise TypeError(
                 f"Parameter {name} should be a system or a real constant, but "

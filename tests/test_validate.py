@@ -83,3 +83,14 @@ def test_unspecified_sampling_period_named():
         as_statespace(K, "K")
     with pytest.raises(ValueError, match="Parameter K .*dt=True"):
         FourDOF(K, n_r=1, n_y=1, n_a=1, n_u=1)
+
+
+@pytest.mark.parametrize("bad", [np.array([[1 + 1j]]), [[0.5, 2j]], 1j])
+def test_complex_static_gain_rejected(bad):
+    # np.asarray(..., dtype=float) would keep only the real part, silently
+    with pytest.raises(TypeError, match="Parameter G has complex entries|should be a system or a real"):
+        as_statespace(bad, "G")
+
+
+def test_complex_array_with_zero_imaginary_part_is_real():
+    assert as_statespace(np.array([[2.0 + 0j]]), "G").D[0, 0] == 2.0
