@@ -232,8 +232,8 @@ class RealMargin:
         found).
     method : str
         ``'crossings'`` (one real scalar), ``'two-scalars'`` (two real
-        scalars) or ``'mussv'`` (any other structure: upper bound only at the
-        frequencies above, not certified by a sweep).
+        scalars) or ``'mussv'`` (any other structure: mussv's upper bound at
+        the frequencies above).
     certified : bool
         True if the pole sweep confirmed ``mu`` within the tolerance.
     """
@@ -443,6 +443,19 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     return float(np.max(np.where(lam.real > 0, lam.real - slack, lam.real)))
 
 
+def _crossing_frequency(A, B1, C1, D11, sizes, delta):
+    """The frequency at which the pole of the loop closed with ``delta`` (just
+    beyond the sweep's margin) crosses the imaginary axis."""
+    d = np.repeat(np.asarray(delta, float), sizes) * (1 + 1e-9)
+    if A.shape[0] == 0:
+        return np.inf
+    L = np.eye(d.size) - D11 @ np.diag(d)
+    if np.linalg.cond(L) > 1e12 or np.linalg.det(L) <= 0:
+        return np.inf                     # through infinity
+    lam = np.linalg.eigvals(A + B1 @ np.diag(d) @ np.linalg.solve(L, C1))
+    return float(abs(lam[np.argmax(lam.real)].imag))
+
+
 def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     """Smallest scale of the real parameter box at which the closed loop goes unstable.
 
@@ -577,7 +590,11 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
       Brent's method and evaluated), real mu is continuous, and each local
       maximum of the grid is refined by a bounded search;
     * for any other structure, by the upper bound of
-      :func:`fourdof_edu.mu.mussv` at the same frequencies (not certified).
+      :func:`fourdof_edu.mu.mussv` at 0, infinity and the dense grid, for
+      three or more real scalars also at the crossings of each diagonal
+      channel and at the frequency where the sweep's pole crosses; certified
+      only if that bound meets the sweep (complex blocks in the uncertainty
+      cannot be swept: never certified).
 
     The margin is then confirmed by :func:`pole_sweep_margin`: the real
     parameters themselves are closed around the loop, the box is scaled,
@@ -714,6 +731,10 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         vals = [_two_scalars(fr(x)) for x in freqs]
     else:
         method = "mussv"
+        if sizes is not None and all(r == 1 for r in sizes):
+            # where one parameter alone can act (the others at 0)
+            for j in range(len(sizes)):
+                extra += list(_siso_crossings(A, B[:, j:j + 1], C[j:j + 1], D[j:j + 1, j:j + 1], scan))
         freqs = np.unique(np.r_[extra, scan])
         stack = np.array([fr(x) for x in freqs])
         res = mussv(stack, b)
@@ -730,6 +751,13 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         t_max = 1.5 * margin if np.isfinite(margin) else 1e4
         sweep_margin, sweep_delta = pole_sweep_margin(A, B, C, D, sizes, t_max)
         mu_sweep = 1 / sweep_margin if np.isfinite(sweep_margin) else 0.0
+        if method == "mussv" and np.isfinite(sweep_margin):
+            # the bound must hold where the sweep's pole crosses, too: evaluate it there
+            wx = _crossing_frequency(A, B, C, D, sizes, sweep_delta)
+            ux = float(np.atleast_1d(mussv(fr(wx)[None], b).upper)[0])
+            if ux > mu_val:
+                mu_val, freq, margin = ux, wx, 1 / ux
+                extra.append(wx)
         certified = abs(mu_sweep - mu_val) <= rtol * max(mu_val, mu_sweep)
         if not certified:
             msg = (f"Real robust-stability margins disagree: real mu {mu_val:.6g} at "

@@ -233,3 +233,20 @@ def test_limit_at_infinite_frequency_with_a_direct_feedthrough():
     # a static loop has no poles: it fails only by losing well-posedness
     m0 = real_stability_margin(control.ss([], [], [], [[0.8]]), [[-1, 0]], [1.0])
     assert m0.margin == pytest.approx(1.25) and m0.sweep_margin == pytest.approx(1.25, rel=1e-6)
+
+
+def test_repeated_and_three_real_scalars_on_decoupled_loops():
+    # decoupled loops: the margin is the smallest of the single loops' margins,
+    # here the k = 6 loop's 1/3 at its phase crossover sqrt 3 (Routh, above)
+    from fourdof_edu.lti import daug
+    w = np.logspace(-2, 1, 30)
+    rep = real_stability_margin(daug(gain_loop(6), gain_loop(2)), [[-2, 0]], w)
+    assert rep.method == "crossings" and rep.certified
+    assert rep.margin == pytest.approx(1 / 3, rel=1e-9) and rep.frequency == pytest.approx(np.sqrt(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # mussv's power iteration (see report)
+        three = real_stability_margin(daug(gain_loop(6), gain_loop(2), gain_loop(4)),
+                                      [[-1, 0], [-1, 0], [-1, 0]], w)
+    assert three.method == "mussv" and three.certified
+    assert three.margin == pytest.approx(1 / 3, rel=2e-3)
+    assert three.sweep_margin == pytest.approx(1 / 3, rel=1e-6)
