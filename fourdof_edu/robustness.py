@@ -800,8 +800,9 @@ class RealMuResult:
         :func:`real_stability_margin`: evaluated at 0, infinity and where it
         jumps, and confirmed by a sweep of the closed-loop poles.
     stability_complex : float
-        The same with complex blocks, over the grid and the frequencies of
-        ``peak_real_frequency`` and ``stability.frequency``.
+        The same with complex blocks, over the grid, ``omega = 0``, infinity
+        (with a feedthrough) and ``stability.frequency``, so never below the
+        real value.
     stability_real_grid : float
         What a grid evaluation of the real robust-stability mu reports (the
         artefact this module used to return), for comparison.
