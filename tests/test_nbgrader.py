@@ -34,6 +34,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 
 import pytest
 
@@ -295,11 +296,17 @@ def _report(scores, capsys):
         failed = sorted(k for k, (s, m) in w[2].items() if s < m)
         lines.append(f"{nb:42s} {r[0]:4g}/{r[1]:<4g} {w[0]:4g}/{w[1]:<4g}  {', '.join(failed)}")
     took = ", ".join(f"{k} {v:.0f} s" for k, v in scores["seconds"].items())
-    with capsys.disabled():
-        print("\nnbgrader autograde, course/exercises (release: no solutions, no hidden tests)")
-        print("\n".join(lines))
-        print(f"({took}; {2 * len(NOTEBOOKS) + 1} notebooks graded, each in a fresh kernel that "
-              "first imports control, scipy.signal and matplotlib)")
+    lines.insert(0, "nbgrader autograde, course/exercises (release: no solutions, no hidden tests)")
+    lines.append(f"({took}; {2 * len(NOTEBOOKS) + 1} notebooks graded, each in a fresh kernel "
+                 "that first imports control, scipy.signal and matplotlib)")
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # a worker's output never reaches the log; its warnings do (the warnings
+        # summary). A builtin class: xdist re-creates the warning in the controller
+        warnings.warn("not a problem, the grading report:\n" + "\n".join(lines), UserWarning,
+                      stacklevel=1)
+    else:
+        with capsys.disabled():
+            print("\n" + "\n".join(lines))
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS)
