@@ -2144,12 +2144,18 @@ def _check_structure(delta, st, k):
 _PEAK_CANDIDATES = 8
 _PEAK_FRACTION = 0.5
 # Closed-loop poles with damping below _LIGHT_DAMPING (the least damped
-# _PEAK_POLES of them) make resonance peaks narrower than a grid spacing:
-# their frequencies are evaluated, and a bracket of _PEAK_WIDTHS
-# half-widths |Re p| around each is searched.
-_LIGHT_DAMPING = 0.3
-_PEAK_POLES = 16
+# _PEAK_POLES of them) can make peaks narrower than a grid spacing (a
+# damping of 0.3 already hid a 6 % higher peak behind a dip of a 16-point
+# grid): a bracket of _PEAK_WIDTHS half-widths |Re p| around Im p (within a
+# factor 2) is searched for each.
+_LIGHT_DAMPING = 0.7
+_PEAK_POLES = 10
 _PEAK_WIDTHS = 4.0
+# Each bracket is first sampled at _PEAK_SAMPLES log-spaced points and the
+# bounded search runs between the neighbours of the best sample: the upper
+# bound need not be unimodal in a bracket (a flat ridge with two maxima, a
+# resonance bump next to a dip).
+_PEAK_SAMPLES = 7
 # Bounded scalar search (Brent) on log(omega): xatol 1e-8 puts the frequency
 # within 1e-8 relative; the peak value then is within about 1e-8 relative
 # of the maximum even for a resonance of damping 1e-4.
@@ -2337,7 +2343,10 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
             a = b * 1e-6 if a == 0 and b > 0 else a  # log axis: start above 0
         if not 0 < a < b:
             continue
-        xa, xb = np.log(a), np.log(b)
+        xs = np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES)
+        vals = [upper_at(x) for x in xs]
+        k = int(np.argmax(vals))
+        xa, xb = xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]
         res = scipy.optimize.minimize_scalar(
             lambda x: -upper_at(x), bounds=(xa, xb), method="bounded",
             options=dict(xatol=_PEAK_XATOL, maxiter=_PEAK_MAXITER))
