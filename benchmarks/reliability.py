@@ -27,9 +27,9 @@ Tools per solver (``ours`` / ``ref``):
   L-infinity norm, which is checked the same way as a stable norm.
 * hinfsyn: ``fourdof_edu.hinfsyn`` / ``control.hinfsyn`` (SLICOT sb10ad).
   Checks: the closed loop rebuilt independently (python-control's lft) is
-  stable, its norm (ab13dd, and a dense grid) is at most ``gamma * (1 +
-  1e-6)``, gamma is at most ``GAMMA_MARGIN`` above the best independently
-  known optimum (the smaller of an independent Riccati bisection with
+  stable, its norm (evaluated on a dense grid plus ab13dd's peak
+  frequency) is at most ``gamma * (1 + max(1e-6, rounding))``, gamma is
+  at most ``GAMMA_MARGIN`` above the best independently known optimum (the smaller of an independent Riccati bisection with
   scipy's ``solve_continuous_are`` and relative PSD tests, and the norm
   achieved by SLICOT's controller if that is stable), gamma is not below
   the frequency-wise Parrott bound (Riccati-free), and ours' ``gamma_lower``
@@ -734,15 +734,24 @@ def plant_scale(P):
 
 
 def closed_loop_norm(CL):
-    """(stable, norm): norm by SLICOT ab13dd, raised to a dense grid's value
-    if that is higher (an independent lower bound)."""
+    """(stable, norm, rounding, ab13dd's value): the norm is the largest
+    sigma_max evaluated (dense solve) on a dense grid plus the peak frequency
+    that SLICOT ab13dd returns; ab13dd's own number is not used, because on
+    ill-conditioned loops (cond(jwI - A) ~ 1e9 and more) it can be off by
+    1e-5 (seed 691: 15.766468 where every evaluation near its frequency,
+    balanced or refined, gives 15.766389). ``rounding`` = 10 eps
+    cond(jwI - A) at the peak, the accuracy of those evaluations."""
     import control
     A, B, C, D = abcd(CL)
     if not is_stable(A):
-        return False, math.inf
-    v = float(control.linfnorm(CL, tol=1e-10)[0])
-    g = float(sigma_max(freq_resp(A, B, C, D, dense_grid(A))).max())
-    return True, max(v, g)
+        return False, math.inf, 0.0, math.inf
+    v, wv = (float(x) for x in control.linfnorm(CL, tol=1e-10))
+    grid = dense_grid(A, [wv] if np.isfinite(wv) else [])
+    s = sigma_max(freq_resp(A, B, C, D, grid))
+    k = int(np.argmax(s))
+    norm = float(max(s[k], sigma_max(D[None])[0]))
+    rnd = 10 * np.finfo(float).eps * np.linalg.cond(1j * grid[k] * np.eye(A.shape[0]) - A) if A.size else 0.0
+    return True, norm, float(rnd), v
 
 
 def check_hinfsyn(tool, case, res):
@@ -751,15 +760,15 @@ def check_hinfsyn(tool, case, res):
     why, facts = [], {}
     K = _ss(res["K"])
     CL = lft_closed_loop(P, K, nmeas, ncon)
-    stable, norm = closed_loop_norm(CL)
-    facts["stable"], facts["norm"] = stable, norm
+    stable, norm, rnd, v13 = closed_loop_norm(CL)
+    facts["stable"], facts["norm"], facts["rounding"], facts["ab13dd"] = stable, norm, rnd, v13
     g = res["gamma"]
     floor = ABS_FLOOR * plant_scale(P)
     if not np.isfinite(g) or g <= 0:
         why.append(f"gamma {g!r} not a positive number")
     if not stable:
         why.append("closed loop (rebuilt by lft) unstable")
-    elif norm > g * (1 + NORM_TOL) + floor:
+    elif norm > g * (1 + max(NORM_TOL, rnd)) + floor:
         why.append(f"closed-loop norm {norm:.8g} above gamma {g:.8g} ({norm / g - 1:.2e} relative)")
     if tool == "ours" and stable:
         own = _ss(res["CL_own"])
@@ -1522,6 +1531,7 @@ def main(argv=None):
     ap.add_argument("--cases", type=int, default=1000, help="cases per solver (seeds first..first+cases-1)")
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--seed", type=int, help="run this one seed only")
+    ap.add_argument("--seeds", help="run these seeds only (comma-separated, or @FILE with them)")
     ap.add_argument("--verbose", action="store_true", help="print every case")
     ap.add_argument("--jsonl", help="append one JSON line per case to this file")
     ap.add_argument("--summarize", nargs="+", metavar="JSONL",
@@ -1533,6 +1543,9 @@ def main(argv=None):
     print(f"library: {library_version()}; started {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}",
           flush=True)
     seeds = [args.seed] if args.seed is not None else range(args.first, args.first + args.cases)
+    if args.seeds:
+        text = open(args.seeds[1:]).read() if args.seeds.startswith("@") else args.seeds
+        seeds = [int(x) for x in text.replace(",", " ").split()]
     worker = Worker()
     fh = open(args.jsonl, "a") if args.jsonl else None
     table = []
