@@ -2360,13 +2360,17 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
         raise ValueError(
             f"Parameter sys has a pole on the imaginary axis at about "
             f"{best_w!r} rad/s inside the grid's range: mu is infinite there.")
-    if best_w == float(w[k0]):
-        lower = float(np.asarray(result.lower)[k0])
-        best_u = float(up[k0])
-    else:
+    lower = float(np.asarray(result.lower)[k0])
+    if best_w != float(w[k0]):
         at = mussv(sys, blk, np.array([best_w]))
-        best_u = float(at.upper[0])             # the same bound, with its check
-        lower = float(at.lower[0])
+        # the same bound, with its checks; if rounding puts it below the
+        # grid's maximum (a point next to a grid point), the grid's stands
+        if float(at.upper[0]) > float(up[k0]):
+            best_u, lower = float(at.upper[0]), float(at.lower[0])
+        else:
+            best_u, best_w = float(up[k0]), float(w[k0])
+    else:
+        best_u = float(up[k0])
     return MuPeak(upper=best_u, frequency=best_w, lower=lower,
                   grid_upper=float(up[k0]), grid_frequency=float(w[k0]),
                   evaluations=len(cache))
