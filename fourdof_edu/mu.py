@@ -2155,7 +2155,11 @@ _PEAK_WIDTHS = 4.0
 # bounded search runs between the neighbours of the best sample: the upper
 # bound need not be unimodal in a bracket (a flat ridge with two maxima, a
 # resonance bump next to a dip).
-_PEAK_SAMPLES = 7
+_PEAK_SAMPLES = 5
+# A sampled bracket is refined only if its best sample is within this
+# fraction of the best value so far (a bump more than 2 % lower between
+# samples a third of a grid interval apart cannot overtake it).
+_REFINE_FRACTION = 0.98
 # Bounded scalar search (Brent) on log(omega): xatol 1e-8 puts the frequency
 # within 1e-8 relative; the peak value then is within about 1e-8 relative
 # of the maximum even for a resonance of damping 1e-4.
@@ -2338,6 +2342,9 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
         brackets.append((max(wp - _PEAK_WIDTHS * h, lo_w, wp / 2),
                          min(wp + _PEAK_WIDTHS * h, hi_w, 2 * wp)))
     import scipy.optimize
+    # sample every bracket first; then refine, most promising first, those
+    # whose samples come within _REFINE_FRACTION of the best value so far
+    sampled = []
     for a, b in brackets:
         if a <= 0:
             a = b * 1e-6 if a == 0 and b > 0 else a  # log axis: start above 0
@@ -2346,13 +2353,18 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
         xs = np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES)
         vals = [upper_at(x) for x in xs]
         k = int(np.argmax(vals))
-        xa, xb = xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]
+        sampled.append((vals[k], xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]))
+        if vals[k] > best_u:
+            best_u, best_w = vals[k], float(np.exp(xs[k]))
+    sampled.sort(key=lambda item: -item[0])
+    for top, xa, xb in sampled:
+        if top < _REFINE_FRACTION * best_u:
+            break
         res = scipy.optimize.minimize_scalar(
             lambda x: -upper_at(x), bounds=(xa, xb), method="bounded",
             options=dict(xatol=_PEAK_XATOL, maxiter=_PEAK_MAXITER))
-        for x, val in ((res.x, upper_at(res.x)),):
-            if val > best_u:
-                best_u, best_w = val, float(np.exp(x))
+        if -res.fun > best_u:
+            best_u, best_w = -res.fun, float(np.exp(res.x))
     for x, val in cache.items():                 # every evaluated point counts
         if val > best_u:
             best_u, best_w = val, float(np.exp(x))
