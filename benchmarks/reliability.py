@@ -90,6 +90,8 @@ GAMMA_MARGIN = 0.05     # hinfsyn: gamma at most 5 % above the best known optimu
 NORM_TOL = 1e-6         # hinfsyn: achieved norm <= gamma * (1 + NORM_TOL)
 MU_FACTOR = 1.01        # mussv: ours' upper at most 1 % above ab13md's
 MU_VALID_TOL = 1e-7     # an upper bound below a valid lower bound by more: wrong
+MU_ROUND = 1e-8         # lower <= upper, exact values: 10x the rounding the library documents
+                        # for its bounds (D-scales conditioned up to 1e7: about 1e-9)
 DK_TOL = 1e-3           # dkiter: reported peak >= dense peak * (1 - DK_TOL)
 
 
@@ -1046,7 +1048,7 @@ def check_mussv(tool, case, res):
     exact = None
     if "rank1" in case and rank1_mu(*case["rank1"], blk) is not None:
         ex = rank1_mu(*case["rank1"], blk)
-        if up[0] < ex * (1 - 1e-9):
+        if up[0] < ex * (1 - MU_ROUND):
             why.append(f"rank-one M: upper {up[0]:.10g} below mu = {ex:.10g} (exact)")
         elif up[0] > ex * (1 + 1e-5):
             why.append(f"rank-one M: upper {up[0]:.10g} above mu = {ex:.10g} (exact; the D-scale bound is exact here)")
@@ -1056,7 +1058,7 @@ def check_mussv(tool, case, res):
         exact = ("spectral radius", np.max(np.abs(np.linalg.eigvals(M)), axis=-1))
     if exact is not None:
         name, ex = exact
-        bad = np.nonzero(up < ex * (1 - 1e-9))[0]
+        bad = np.nonzero(up < ex * (1 - MU_ROUND))[0]
         if bad.size:
             k = bad[0]
             why.append(f"[{k}] upper {up[k]:.10g} below the {name} {ex[k]:.10g}")
@@ -1076,7 +1078,7 @@ def check_mussv(tool, case, res):
         if not (np.isfinite(lo[k]) and lo[k] >= 0):
             why.append(f"{tag} lower {lo[k]!r} not a nonnegative number")
             continue
-        if lo[k] > up[k] * (1 + 1e-9):
+        if lo[k] > up[k] * (1 + MU_ROUND):
             why.append(f"{tag} lower {lo[k]:.10g} > upper {up[k]:.10g}")
         if lo[k] > 0:
             D = delta[k]
