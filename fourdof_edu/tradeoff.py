@@ -16,7 +16,8 @@ The grid points are independent, so the sweep runs in parallel over the
 machine's cores (one process per core, each with single-threaded BLAS), or
 on any :class:`concurrent.futures.Executor` (``executor=``), for instance a
 Dask cluster's ``Client(...).get_executor()``; the result does not depend on
-where the points ran. A sweep is silent unless asked for progress
+where the points ran (each point is the same computation; numpy and OpenBLAS
+may round the last bit differently in another process). A sweep is silent unless asked for progress
 (``progress=True``: a bar in a notebook, a line per design elsewhere).
 """
 from __future__ import annotations

@@ -13,6 +13,27 @@ X, Y = "Wc1_gain", "Wd_gain"
 XS, YS = [1.0, 5.0, 30.0], [0.3, 1.0, 3.0]
 
 
+#: What a grid point counts (exact in any process) and what it measures.
+COUNTS = ("missed", "false_alarms", "reference_alarms", "controller_order")
+
+
+def assert_same_map(got, expected, where=(slice(None), slice(None))):
+    """Two sweeps agree point for point: the counts exactly, the measured
+    numbers to rounding. Bitwise equality across processes is not something
+    numpy and OpenBLAS promise (their SIMD loops depend on how arrays happen
+    to be aligned in memory): measured in a shared full-suite run, the mu
+    peak of one point differed by one unit in the last place (5.5e-16
+    relative) between the serial run and a worker process."""
+    for key in tradeoff.METRICS:
+        want = expected.metric(key)[where]
+        if key in COUNTS:
+            np.testing.assert_array_equal(got.metric(key), want, err_msg=key)
+        else:
+            np.testing.assert_allclose(got.metric(key), want, rtol=1e-12,
+                                       atol=0, equal_nan=True, err_msg=key)
+    np.testing.assert_array_equal(got.failed, expected.failed[where])
+
+
 @pytest.fixture(scope="module")
 def serial():
     return tradeoff.tradeoff_map(NAME, X, Y, XS, YS, processes=1)
@@ -54,11 +75,7 @@ def test_serial_and_parallel_sweeps_are_identical(serial):
     # the corners of the serial grid, in two worker processes
     par = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS[::2], processes=2)
     assert par.processes == 2
-    corners = np.ix_([0, 2], [0, 2])
-    for key in tradeoff.METRICS:
-        np.testing.assert_array_equal(par.metric(key), serial.metric(key)[corners],
-                                      err_msg=key)
-    np.testing.assert_array_equal(par.failed, serial.failed[corners])
+    assert_same_map(par, serial, np.ix_([0, 2], [0, 2]))
     assert par.marks == serial.marks
 
 
@@ -184,7 +201,7 @@ def test_progress_on_a_process_pool_reports_each_point(serial):
                                 progress=lambda d, t, p, n, m: seen.append((d, t, p[X])))
     assert sorted(d for d, _, _ in seen) == [1, 2] and {t for _, t, _ in seen} == {2}
     assert sorted(x for _, _, x in seen) == XS[::2]
-    np.testing.assert_array_equal(par.metric("mu_peak"), serial.metric("mu_peak")[:1, ::2])
+    assert_same_map(par, serial, np.ix_([0], [0, 2]))
 
 
 def test_any_executor_gives_the_serial_map(serial):
@@ -192,9 +209,7 @@ def test_any_executor_gives_the_serial_map(serial):
     with ThreadPoolExecutor(max_workers=2) as pool:
         m = tradeoff.tradeoff_map(NAME, X, Y, XS[:2], YS[:1], executor=pool)
     assert m.processes == 2
-    for key in tradeoff.METRICS:
-        np.testing.assert_array_equal(m.metric(key), serial.metric(key)[:1, :2],
-                                      err_msg=key)
+    assert_same_map(m, serial, np.ix_([0], [0, 1]))
 
 
 def test_a_dask_cluster_gives_the_serial_map(serial):
@@ -211,11 +226,7 @@ def test_a_dask_cluster_gives_the_serial_map(serial):
         workers = client.scheduler_info()["workers"]
     assert len(workers) == 2 and m.processes == 2
     assert sorted(seen) == [1, 2]
-    cells = np.ix_([1], [0, 2])
-    for key in tradeoff.METRICS:
-        np.testing.assert_array_equal(m.metric(key), serial.metric(key)[cells],
-                                      err_msg=key)
-    np.testing.assert_array_equal(m.failed, serial.failed[cells])
+    assert_same_map(m, serial, np.ix_([1], [0, 2]))
     assert m.messages == ((serial.messages[1][0], serial.messages[1][2]),)
 
 
