@@ -50,9 +50,20 @@ How ``hinfsyn`` works, step by step (each step is one function below):
    loop is stable and that its H-infinity norm, computed independently by
    ``fourdof_edu.norms.hinfnorm`` (and, for an ill-conditioned loop, its
    peak searched again in extended precision, ``_refined_peak``), is at
-   most ``gamma_design * (1 + tol)`` (``_design``). The result's ``gamma``
-   is that verified norm. If no level passes, ``SynthesisError`` is
-   raised: a wrong controller is never returned;
+   most ``gamma_design * (1 + max(tol, _VERIFY_TOL))`` (``_design``).
+   Then the loop is checked in the frequency domain, independently of
+   its state-space product: ``F_l(P(jw), K(jw))`` from the two frequency
+   responses at 0, the peak and the corners of the poles, and the
+   fragility of K (how much the loop moves under a seeded relative
+   perturbation of K's matrices: near the optimum the central controller
+   has a pole that runs off to 1e9, and its loop then depends on the last
+   digits of K). If the disagreement plus eps times the fragility (the
+   "doubt") is above ``_LOOP_TOL`` the level fails as ``'fragile'`` and
+   the next one is tried (``_loop_agreement``). The result's ``gamma`` is
+   the verified norm raised by the doubt. If every level is fragile, the
+   lowest one within 10 times the smallest doubt seen is returned, its
+   gamma raised by its doubt (the history says so). If no level passes,
+   ``SynthesisError`` is raised: a wrong controller is never returned;
 6. a verified norm below a gamma claimed infeasible disproves the claim:
    it is dropped (phase ``'refuted'`` in the history) and the bisection is
    run again below the achieved norm, so ``gamma_lower`` is never
@@ -110,6 +121,9 @@ _NORM_TOL = 1e-10        # relative accuracy of the verifying hinfnorm
 # (I - YX/gamma^2 nearly singular), so the design backs off geometrically
 # and keeps the lowest level whose controller verifies.
 _BACKOFFS = (0.0, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
+# A bisection whose lower end the second opinion finds feasible goes on
+# below it at most this often; then it steps down (_step_down).
+_MAX_FLIPS = 4
 _MAX_ROUNDS = 3          # bisect again at most this often after a refutation
 # An ill-conditioned closed loop (double-precision sigma_max off by more
 # than 1e-12 at its peak) has its peak searched again in extended
@@ -117,6 +131,32 @@ _MAX_ROUNDS = 3          # bisect again at most this often after a refutation
 # many golden-section steps (a bracket of 2 grid steps shrinks by 1e-5).
 _PEAK_GRID = 80
 _PEAK_STEPS = 25
+# A verified controller is also checked in the frequency domain, from P(jw)
+# and K(jw) without the closed-loop state space, at these many points
+# between its poles (plus 0, the peak and the pole corners), and its
+# fragility measured by _FRAGILITY_DRAWS seeded relative perturbations of
+# size _FRAGILITY_DELTA of K's matrices. The doubt on its norm is the
+# disagreement of the two evaluations (relative to the norm) plus eps times
+# the fragility (what rounding K alone can do); it fails as 'fragile' if
+# the doubt is above _LOOP_TOL, and passes with gamma raised by the doubt.
+_CHECK_POINTS = 5
+_FRAGILITY_DRAWS = 2
+_FRAGILITY_DELTA = 1e-12
+_FRAGILITY_SEED = 20261220
+_LOOP_TOL = 1e-5
+# F_l(P(jw), K(jw)) from the responses is itself only accurate to about
+# this many eps times the size of its terms (which cancel near a pole of P
+# on the axis): differences below that are not counted.
+_FORMULA_NOISE = 100
+# If every level is fragile, the lowest level whose doubt is below this and
+# within 10 times the smallest doubt seen is returned (its gamma raised by
+# the doubt) rather than none.
+_FRAGILE_LAST_RESORT = 1e-4
+# The verified norm may exceed the design level by max(tol, this): the
+# rounding level of the norm of a near-optimal (ill-conditioned) loop. A
+# finer bisection tol must not make the verification stricter than it can
+# resolve (before, tol=1e-8 rejected every controller near the optimum).
+_VERIFY_TOL = 1e-5
 
 
 class AssumptionError(ValueError):
@@ -162,7 +202,8 @@ class GammaTrial:
         The failing test: ``'parrott'``, ``'imaginary_axis'``,
         ``'complementarity'``, ``'symmetry'``, ``'positive_semidefinite'``,
         ``'spectral_radius'``, ``'ill_conditioned'``, ``'unstable'``,
-        ``'norm_above_gamma'``, ``'norm_failed'``; None if it passed.
+        ``'norm_above_gamma'``, ``'norm_failed'``, ``'fragile'``; None if
+        it passed.
     detail : str
         One sentence with the numbers behind the verdict.
     """
@@ -212,8 +253,12 @@ class HinfResult:
         What the returned controller achieves, verified: the H-infinity
         norm of ``CL`` computed by ``fourdof_edu.norms.hinfnorm`` after
         checking that ``CL`` is stable, rounded up to the top of that
-        norm's certified bracket (relative accuracy ``1e-10``), so the true
-        ``||CL||_inf`` is never above ``gamma``.
+        norm's certified bracket (relative accuracy ``1e-10``) and raised
+        by the doubt of the frequency-domain check of ``F_l(P, K)`` (its
+        disagreement with ``CL`` plus eps times the controller's
+        fragility, at most ``1e-5`` unless every level was fragile), so
+        the true ``||F_l(P, K)||_inf`` of the returned ``K`` is not above
+        ``gamma``.
     X, Y : numpy.ndarray
         Stabilizing solutions of the control and filter Riccati equations at
         ``gamma_design``, in the state coordinates of ``P``.
@@ -229,7 +274,8 @@ class HinfResult:
         claim that the verified controller disproves is dropped.
     gamma_design : float
         The level the central controller was built for (``gamma`` is at
-        most ``gamma_design * (1 + tol)``, usually a little below it).
+        most ``gamma_design * (1 + max(tol, 1e-5))``, usually a little
+        below it; 1e-5 is the resolution of the verification).
     gamma_riccati : float
         The smallest gamma the Riccati tests accepted, the optimum to
         ``tol``: ``gamma_lower < gamma_opt <= gamma_riccati``. The
@@ -243,6 +289,9 @@ class HinfResult:
         ``hamy``); 1 for a solution taken exactly (zero). Small values mean
         an inaccurate X or Y. (SLICOT's sb10ad returns four numbers, two of
         them for the same solves.)
+    at_gmin : bool
+        True if ``gmin`` was feasible and the controller was designed at
+        it: ``gamma_riccati`` is then ``gmin``, not the optimum.
 
     Notes
     -----
@@ -263,6 +312,7 @@ class HinfResult:
     gamma_design: float = np.nan
     gamma_riccati: float = np.nan
     rcond: np.ndarray = None
+    at_gmin: bool = False
 
     @property
     def backoff(self) -> float:
@@ -289,13 +339,21 @@ class HinfResult:
         trials = ", ".join(f"{v} {k}" for k, v in counts.items())
         rc = ("-" if self.rcond is None else
               ", ".join(f"{x:.2g}" for x in np.ravel(self.rcond)))
+        # enough digits to tell the ends of the bracket apart
+        width = (self.gamma / self.gamma_lower - 1 if self.gamma_lower > 0
+                 else 1.0)
+        digits = 6 if not width < 1e-4 else min(
+            15, 3 + int(np.ceil(-np.log10(max(width, 1e-15)))))
+        design = (f"{_fmt(self.gamma_design, digits)} (gmin, feasible: the "
+                  "optimum is at or below it)" if self.at_gmin else
+                  f"{_fmt(self.gamma_design, digits)} (back-off "
+                  f"{self.backoff:.1e} above the Riccati optimum)")
         return [
-            ("gamma (achieved ||CL||_inf, verified)", _fmt(self.gamma)),
-            ("optimum in", f"({_fmt(self.gamma_lower)}, "
-                           f"{_fmt(min(self.gamma_riccati, self.gamma))}]"),
-            ("designed for gamma", f"{_fmt(self.gamma_design)} "
-                                   f"(back-off {self.backoff:.1e} above the "
-                                   "Riccati optimum)"),
+            ("gamma (achieved ||CL||_inf, verified)",
+             _fmt(self.gamma, digits)),
+            ("optimum in", f"({_fmt(self.gamma_lower, digits)}, "
+                           f"{_fmt(min(self.gamma_riccati, self.gamma), digits)}]"),
+            ("designed for gamma", design),
             ("controller", f"{self.K.nstates} states, {self.K.ninputs} "
                            f"inputs y, {self.K.noutputs} outputs u"),
             ("closed loop", f"{self.CL.nstates} states, stable, "
@@ -1300,11 +1358,61 @@ def _reject_complex(P):
             "for real systems. Build P from real A, B, C, D.")
 
 
+def _controllable_part(A, B, C, tol):
+    """(A, B, C) restricted to the controllable subspace of (A, B), by the
+    orthogonal staircase of ``_uncontrollable_eigenvalues``."""
+    n = A.shape[0]
+    Q = np.eye(n)
+    At, Bk, done = A.copy(), B, 0
+    while done < n and Bk.size:
+        U, sv, _ = np.linalg.svd(Bk, full_matrices=True)
+        r = int(np.sum(sv > tol))
+        if r == 0:
+            break
+        Qi = np.eye(n)
+        Qi[done:, done:] = U
+        At, Q = Qi.T @ At @ Qi, Q @ Qi
+        Bk = At[done + r:, done:done + r]
+        done += r
+    Bt, Ct = Q.T @ B, C @ Q
+    return At[:done, :done], Bt[:done], Ct[:, :done]
+
+
+def _minimal_from_tf(Ptf, S):
+    """A minimal realisation of the transfer function Ptf, from its
+    entry-by-entry realisation S: the uncontrollable, then the
+    unobservable part removed (orthogonal staircases). Returned only if
+    its frequency response equals Ptf's at a few points; else S."""
+    A, B, C, D = (np.asarray(M, float) for M in (S.A, S.B, S.C, S.D))
+    if A.size == 0:
+        return S
+    tol = _PBH_TOL * max(1.0, np.linalg.norm(np.block([[A, B], [C, D]]), 1))
+    A1, B1, C1 = _controllable_part(A, B, C, tol)
+    A2, C2t, B2t = _controllable_part(A1.T, C1.T, B1.T, tol)
+    M = control.StateSpace(A2.T, B2t.T, C2t.T, D)
+    if M.nstates == S.nstates:
+        return S
+    poles = np.abs(np.linalg.eigvals(A))
+    for w in (0.37, 1.9, 13.0, float(np.max(poles)) * 1.3 + 0.1):
+        ref = Ptf(1j * w)
+        got = M(1j * w)
+        if not np.allclose(np.atleast_2d(got), np.atleast_2d(ref),
+                           rtol=1e-8, atol=1e-10 * (1 + np.abs(ref).max())):
+            return S
+    return M
+
+
 def _prepare(P, nmeas, ncon):
     from_tf = isinstance(P, control.TransferFunction) and (
         P.ninputs > 1 or P.noutputs > 1)
     _reject_complex(P)
+    Porig = P
     P = as_statespace(P, "P", allow_static=False)
+    if from_tf:
+        # entry by entry, a pole shared by several entries is copied: the
+        # copies are modes u cannot reach or y cannot see (assumption A1
+        # would fail on a well-posed problem)
+        P = _minimal_from_tf(Porig, P)
     if P.noutputs < 2 or P.ninputs < 2:
         raise ValueError(
             f"Parameter P is {describe(P)}, but a generalized plant needs at "
@@ -1354,7 +1462,8 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     Parameters
     ----------
     P : control.StateSpace or control.TransferFunction
-        The generalized plant, continuous time. The last ``nmeas`` outputs
+        The generalized plant, continuous time (a MIMO transfer function is
+        realised minimally first). The last ``nmeas`` outputs
         are the measurements y and the last ``ncon`` inputs the controls u
         (mu-Tools convention); the other inputs are w, the other outputs z.
     nmeas : int
@@ -1370,8 +1479,12 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     tol : float, optional
         Relative width of the final bracket on the optimum,
         ``1e-10 <= tol < 1``: ``gamma_riccati <= gamma_lower * (1 + tol)``
-        (unless the bracket search stopped at ``gmin``). Note: mu-Tools'
-        ``tol`` is absolute.
+        (unless the bracket search stopped at ``gmin``). Below about
+        ``1e-5`` the achieved ``gamma`` is limited by the verification's
+        resolution (``gap`` about 1e-5 at worst), not by ``tol``; where
+        rounding decides the Riccati tests over a band wider than ``tol``
+        the bisection stops refining and steps down instead, so the number
+        of trials stays bounded. Note: mu-Tools' ``tol`` is absolute.
 
     Returns
     -------
@@ -1389,8 +1502,9 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
         If ``gmax`` is infeasible or no gamma up to a cap is feasible, or
         for bad arguments (checked before any computation).
     SynthesisError
-        If no controller could be verified (closed loop stable and
-        ``hinfnorm(CL) <= gamma_design * (1 + tol)``).
+        If no controller could be verified (closed loop stable,
+        ``hinfnorm(CL) <= gamma_design * (1 + max(tol, 1e-5))``, and the
+        frequency-domain check of ``F_l(P, K)`` agrees).
 
     Notes
     -----
@@ -1437,7 +1551,9 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
             "optimal gamma. Closer to the optimum the Riccati tests are "
             "decided by rounding and the central controller is ill "
             "conditioned, so a finer tol cannot give a better controller. "
-            "Use e.g. tol=1e-3 (the default) or tol=1e-6.")
+            "Use e.g. tol=1e-3 (the default) or tol=1e-5; below "
+            f"{_VERIFY_TOL:g} the achieved gamma is limited by the "
+            "verification's own resolution, not by tol.")
     if gmin is not None:
         gmin = as_positive_float(gmin, "gmin")
     if gmax is not None:
@@ -1491,7 +1607,8 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     hamx, hamy = _hamiltonians(Pl, g)
     return HinfResult(Ksys, CL, achieved, X, Y, hamx, hamy, tuple(history),
                       float(search.lower_bound(below=norm)), float(g),
-                      float(riccati), np.array(sol.rcond, dtype=float))
+                      float(riccati), np.array(sol.rcond, dtype=float),
+                      bool(at_gmin and g == gmin))
 
 
 def _bracket(search, gmin, gmax):
@@ -1552,6 +1669,7 @@ def _bisect(search, glo, best, tol):
     feasible, the bisection goes on below it, from the next lower failed
     gamma. Returns (glo shown infeasible or the Parrott bound, best)."""
     stop = np.sqrt(1 + tol)
+    flips = 0
     while True:
         while glo > 0 and best.gamma > glo * stop:
             g = np.sqrt(glo * best.gamma)
@@ -1566,8 +1684,30 @@ def _bisect(search, glo, best, tol):
         if sol is None:
             return glo, best
         best = sol
+        flips += 1
+        if flips >= _MAX_FLIPS:
+            return _step_down(search, best, tol)
         glo = max([g for g in search.failed + search.infeasible
                    if g < best.gamma] + [search.Pn.parrott])
+
+
+def _step_down(search, best, tol):
+    """The tests flip near the optimum (rounding decides them over a band
+    wider than tol): instead of bisecting on (thousands of trials at
+    tol = 1e-10), step down from the best feasible gamma by 2, 4, 8, ...
+    times tol until a gamma fails twice. At most ~60 steps."""
+    step = max(tol, _EPS)
+    while True:
+        g = best.gamma / (1 + 2 * step)
+        if g <= search.Pn.parrott:
+            return search.Pn.parrott, best
+        sol = search.test(g, "bisection")
+        if sol is None:
+            sol = search.confirm(g)
+            if sol is None:
+                return g, best
+        best = sol
+        step *= 2
 
 
 def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
@@ -1580,6 +1720,7 @@ def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
     levels = [g for g in levels if g <= ceiling] or [base]
     if np.isfinite(ceiling) and levels[-1] < ceiling:
         levels.append(ceiling)
+    spares = []
     for g in levels:
         sol = best if g == base else search.feasible.get(g)
         if sol is None:
@@ -1587,6 +1728,10 @@ def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
             if sol is None:   # not in exact arithmetic: feasibility is monotone
                 continue
         verdict = _design(P, Pl, Pn, sol, tol)
+        if isinstance(verdict, _Fragile):
+            if verdict.doubt <= _FRAGILE_LAST_RESORT:
+                spares.append((verdict, g, sol))
+            verdict = verdict.reason
         if isinstance(verdict, str):
             search.history.append(GammaTrial(float(g), False, "design",
                                              "controller",
@@ -1598,6 +1743,20 @@ def _design_phase(P, Pl, Pn, search, best, tol, ceiling):
             f"closed loop stable, ||CL|| = {norm:.6g} (verified), "
             f"{g / base - 1:.1e} above the Riccati optimum {base:.6g}"))
         return g, sol, Ksys, CL, norm, base
+    if spares:
+        # the plant itself can make every loop fragile (gamma 2e5 on an
+        # ill-posed plant): the lowest level within 10 times the smallest
+        # doubt seen, its gamma raised by its doubt
+        least = min(f.doubt for f, _, _ in spares)
+        frag, g, sol = min((x for x in spares
+                            if x[0].doubt <= max(_LOOP_TOL, 10 * least)),
+                           key=lambda x: x[1])
+        search.history.append(GammaTrial(
+            float(g), True, "design", None, None,
+            f"last resort, every level was fragile: the least fragile "
+            f"controller, ||CL|| = {frag.norm:.6g} including its doubt "
+            f"{frag.doubt:.1g} ({frag.reason})"))
+        return g, sol, frag.K, frag.CL, frag.norm, base
     return None
 
 
@@ -1622,6 +1781,120 @@ def _refined_sigma_max(sysm, w, steps=3):
         return np.inf
     G = C.astype(np.longdouble) @ X.astype(np.clongdouble) + D
     return float(np.linalg.norm(G.astype(complex), 2))
+
+
+def _fastest(A):
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if np.size(A) else 0.0
+
+
+def _refined_response(sysm, w, steps=2):
+    """C (jwI - A)^-1 B + D with the solve refined in extended precision
+    (as in ``_refined_sigma_max``); None if jwI - A is singular."""
+    A, B, C, D = (np.asarray(M, float) for M in sysm)
+    if A.size == 0:
+        return D.astype(complex)
+    n = A.shape[0]
+    M = 1j * w * np.eye(n) - A
+    try:
+        X = np.linalg.solve(M, B.astype(complex))
+        Ml, Bl = M.astype(np.clongdouble), B.astype(np.clongdouble)
+        for _ in range(steps):
+            R = Bl - Ml @ X.astype(np.clongdouble)
+            X = X + np.linalg.solve(M, R.astype(complex))
+    except np.linalg.LinAlgError:
+        return None
+    G = C.astype(np.longdouble) @ X.astype(np.clongdouble) + D
+    return G.astype(complex)
+
+
+def _loop_response(Pl: _Plant, K, w):
+    """F_l(P(jw), K(jw)) = P11 + P12 K (I - P22 K)^-1 P21 from the two
+    frequency responses, without forming the closed-loop state space; None
+    if a response or the loop is singular."""
+    n, m1, m2, p1, p2 = Pl.sizes
+    Pw = _refined_response((Pl.A, np.hstack([Pl.B1, Pl.B2]),
+                            np.vstack([Pl.C1, Pl.C2]),
+                            np.block([[Pl.D11, Pl.D12], [Pl.D21, Pl.D22]])), w)
+    Kw = _refined_response(K, w)
+    if Pw is None or Kw is None:
+        return None
+    P11, P12, P21, P22 = Pw[:p1, :m1], Pw[:p1, m1:], Pw[p1:, :m1], Pw[p1:, m1:]
+    try:
+        KS = Kw @ np.linalg.inv(np.eye(p2) - P22 @ Kw)
+    except np.linalg.LinAlgError:
+        return None
+    F = P11 + P12 @ KS @ P21
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(KS))):
+        return None
+    # the size of the terms that cancel in F: its own rounding level (large
+    # next to a pole of P on or near the imaginary axis, an integrator)
+    terms = _norm2(P11) + _norm2(P12) * _norm2(KS) * _norm2(P21)
+    return F, terms
+
+
+def _check_frequencies(K, CLm, peak):
+    """Where the loop is compared in the frequency domain: 0, the peak,
+    the corners of the controller's fastest and slowest poles and of the
+    closed loop's fastest pole, and a few points between."""
+    ws = [0.0]
+    if np.isfinite(peak):
+        ws.append(float(peak))
+    mags = []
+    for A in (K[0], CLm[0]):
+        if A.size:
+            m = np.abs(np.linalg.eigvals(A))
+            mags.extend(m[m > 0])
+    if mags:
+        lo, hi = min(mags), max(mags)
+        ws.extend([lo, hi])
+        if hi > lo:
+            ws.extend(np.geomspace(lo, hi, _CHECK_POINTS))
+    return sorted(set(float(x) for x in ws))
+
+
+def _loop_agreement(Pl: _Plant, K, CLm, peak, norm):
+    """Frequency-domain check of the closed loop, independent of its
+    state-space product, and the fragility of the controller.
+
+    Returns (disagreement, fragility, where) with
+    ``disagreement = max_w ||F_l(P, K)(jw) - CL(jw)|| / norm`` and
+    ``fragility = max_w ||F_l(P, K + dK)(jw) - F_l(P, K)(jw)|| / (delta
+    norm)`` for a seeded random relative perturbation ``dK`` of size
+    ``delta = _FRAGILITY_DELTA`` of every entry of K's matrices: the
+    relative change of the loop per unit relative change of K. Rounding
+    K to double precision alone changes the loop by about eps times that,
+    which no norm computation can see. (Near the optimum the central
+    controller has a pole that runs off to 1e9: the loop then depends on
+    the last digits of K.)
+    """
+    rng = np.random.default_rng(_FRAGILITY_SEED)
+    Kp = [[np.asarray(M, float) * (1 + _FRAGILITY_DELTA
+                                   * rng.choice([-1.0, 1.0], size=np.shape(M)))
+           for M in K] for _ in range(_FRAGILITY_DRAWS)]
+    disagree, frag, where = 0.0, 0.0, 0.0
+    scale = max(norm, np.finfo(float).tiny)
+    checked = 0
+    for w in _check_frequencies(K, CLm, peak):
+        out = _loop_response(Pl, K, w)
+        G = _refined_response(CLm, w)
+        if out is None or G is None or not np.all(np.isfinite(G)):
+            continue     # a pole of P or K at jw (an integrator at w = 0)
+        F, terms = out
+        # only what exceeds the formula's own rounding counts
+        noise = _FORMULA_NOISE * _EPS * terms
+        d = max(_norm2(F - G) - noise, 0.0) / scale
+        if d > disagree:
+            disagree, where = d, w
+        for Ki in Kp:
+            outi = _loop_response(Pl, Ki, w)
+            if outi is None:
+                return disagree, np.inf, w
+            moved = max(_norm2(outi[0] - F) - noise, 0.0)
+            frag = max(frag, moved / (_FRAGILITY_DELTA * scale))
+        checked += 1
+    if not checked:
+        return np.inf, np.inf, np.nan
+    return disagree, frag, where
 
 
 def _refined_peak(sysm, w, norm):
@@ -1705,10 +1978,42 @@ def _design(P, Pl, Pn, sol, tol):
     exact = _refined_peak(CLm, peak, norm)
     if np.isfinite(exact) and exact > 0:
         norm = max(norm, exact) * (1 + abs(exact - norm) / exact)
-    if not norm <= sol.gamma * (1 + tol):
-        return (f"norm_above_gamma: ||CL|| = {norm:.6g} > gamma (1 + tol) = "
-                f"{sol.gamma * (1 + tol):.6g}")
+    # The state-space product CL and its norm can be exact for the rounded
+    # product and still miss F_l(P, K) of the returned matrices when the
+    # loop is fragile: check it in the frequency domain from P(jw) and
+    # K(jw), and measure how much the loop moves with the last digits of K.
+    disagree, frag, where = _loop_agreement(Pl, K, CLm, peak, norm)
+    doubt = disagree + frag * _EPS
+    if not norm * (1 + doubt) <= sol.gamma * (1 + max(tol, _VERIFY_TOL)):
+        return (f"norm_above_gamma: ||CL|| = {norm:.9g} (+ {doubt:.1g} "
+                "relative for the frequency-domain check) > gamma (1 + "
+                f"max(tol, {_VERIFY_TOL:g})) = "
+                f"{sol.gamma * (1 + max(tol, _VERIFY_TOL)):.9g}")
+    # what the checks could not resolve is added to the bound
+    norm = norm * (1 + doubt)
+    if not doubt <= _LOOP_TOL:
+        why = (f"fragile: the loop F_l(P(jw), K(jw)) evaluated from the "
+               f"frequency responses differs from the state-space product "
+               f"by {disagree:.2g} relative (largest at w = {where:.3g}), "
+               f"and a relative change of the controller's matrices changes "
+               f"the loop by {frag:.2g} times that, so rounding K alone can "
+               f"move ||CL|| by about {frag * _EPS:.1g}: together "
+               f"{doubt:.1g} > {_LOOP_TOL:g} (controller poles up to "
+               f"{_fastest(K[0]):.2g} rad/s)")
+        return _Fragile(why, Ksys, CL, float(norm), doubt)
     return Ksys, CL, float(norm)
+
+
+@dataclass(frozen=True)
+class _Fragile:
+    """A controller that passed every check but the fragility test: kept
+    as a last resort (``_design_phase``)."""
+
+    reason: str
+    K: control.StateSpace
+    CL: control.StateSpace
+    norm: float
+    doubt: float
 
 
 def h2syn(P, nmeas, ncon) -> H2Result:

@@ -373,7 +373,11 @@ def test_random_plant_against_slicot(seed, slicot_hinf):
     assert res.gamma > lower
     # near-optimality by an independent Riccati solver (same theorem)
     assert independent_feasible(P, nmeas, ncon, res.gamma)
-    assert not independent_feasible(P, nmeas, ncon, res.gamma / (1 + 2 * TOL))
+    # (a controller near the optimum that is fragile, whose loop moves with
+    # the last digits of K, is rejected: then the design backs off)
+    fragile = any(t.test == "fragile" for t in res.history)
+    assert not independent_feasible(
+        P, nmeas, ncon, res.gamma / (1 + 2 * TOL) / (1 + (res.backoff if fragile else 0)))
 
     sl = slicot_hinf.get(seed)
     if not sl["ok"]:

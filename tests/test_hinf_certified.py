@@ -22,6 +22,11 @@ What each group proves, and against what:
 * ``gamma`` is the achieved closed-loop norm: never below SLICOT's ab13dd
   norm of a closed loop built by python-control, nor below a dense
   frequency grid; the design level and the back-off are reported.
+* Review findings: a fragile controller (a pole at +2.6e9, its loop moved
+  0.3 % by one ulp of K) is rejected and gamma bounds F_l(P, K) evaluated
+  from the frequency responses; a tiny tol keeps the gap at ~1e-5 with
+  bounded trials; a MIMO TransferFunction P is realised minimally; a
+  feasible gmin is worded as such.
 * The tolerance floor, the message naming Y, bad inputs (complex arrays,
   systems without enough channels), the short printing, the unpacking and
   the stack level of ImaginaryAxisPoleWarning.
@@ -699,3 +704,119 @@ def test_imaginary_axis_warning_points_at_the_callers_line():
         axis = [w for w in caught if issubclass(w.category, ImaginaryAxisPoleWarning)]
         assert len(axis) == 1, call
         assert axis[0].filename == __file__, (call, axis[0].filename)
+
+
+# ---------------------------------------------------------------------------
+# Review findings: fragile controllers, small tol, TransferFunction P, gmin
+# ---------------------------------------------------------------------------
+
+def repro_plant_22():
+    """Plant of /work/shared/repro/repro_hinfsyn_norm_above_gamma.py: at the
+    Riccati optimum the central controller has a pole at +2.6e9 and its
+    loop depends on the last digits of K (gamma was 1.9e-4 below the exact
+    ||F_l(P, K)||)."""
+    A = np.array([[3.5885275930808356, -0.05661450329491811], [0.03611831527093897, 3.5619464675850967]])
+    B = np.array([[-0.1864665589681284, -0.14965820725947204, -0.9163083875866972], [0.08824809465042335, 0.11234383070268639, -0.6124321305694915]])
+    C = np.array([[1.8688624102804132, -0.0629581459681206], [0.1328513871317251, -1.3123179055930323], [0.3438647609612926, -1.7003336744679682]])
+    D = np.array([[-0.0, 0.1947057665913686, 0.13852248166326667], [-0.0, 0.45307613468458263, 1.2599225641365115], [-1.2360347803521254, 0.7087657977015464, 0.8697376908772718]])
+    return control.ss(A, B, C, D)
+
+
+def hand_lft_response(P, K, nmeas, ncon, w):
+    """F_l(P(jw), K(jw)) from the two frequency responses (numpy, no
+    state-space product), the solves refined in long double."""
+    def resp(S):
+        A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (S.A, S.B, S.C, S.D))
+        if S.nstates == 0:
+            return D.astype(complex)
+        M = 1j * w * np.eye(A.shape[0]) - A
+        X = np.linalg.solve(M, B.astype(complex))
+        for _ in range(3):
+            R = B.astype(np.clongdouble) - M.astype(np.clongdouble) @ X.astype(np.clongdouble)
+            X = X + np.linalg.solve(M, R.astype(complex))
+        return (C.astype(np.longdouble) @ X.astype(np.clongdouble) + D).astype(complex)
+    G, Kw = resp(P), resp(K)
+    nz, nw = G.shape[0] - nmeas, G.shape[1] - ncon
+    P11, P12, P21, P22 = G[:nz, :nw], G[:nz, nw:], G[nz:, :nw], G[nz:, nw:]
+    return P11 + P12 @ Kw @ np.linalg.solve(np.eye(nmeas) - P22 @ Kw, P21)
+
+
+def test_fragile_controller_is_rejected_and_gamma_bounds_the_loop():
+    """The returned K is not fragile: a relative change of its matrices
+    (1e-13, scaled to one ulp) moves the loop by less than 3e-5, and gamma
+    bounds F_l(P, K) evaluated from the frequency responses (independent of
+    hinfsyn's state-space product) on a dense grid; the rejected levels say
+    why ('fragile')."""
+    P = repro_plant_22()
+    res = hinfsyn(P, 1, 2)
+    check_controller(P, res, 1, 2)
+    grid = np.concatenate([[0.0], np.logspace(-4, 6, 300)])
+    peak = max(np.linalg.norm(hand_lft_response(P, res.K, 1, 2, w), 2) for w in grid)
+    assert peak <= res.gamma * (1 + 1e-6)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        K2 = control.ss(*(M * (1 + 1e-13 * rng.choice([-1, 1], size=np.shape(M)))
+                          for M in (res.K.A, res.K.B, res.K.C, res.K.D)))
+        moved = max(np.linalg.norm(hand_lft_response(P, K2, 1, 2, w)
+                                   - hand_lft_response(P, res.K, 1, 2, w), 2)
+                    for w in (0.0, 1.0, 100.0))
+        # per unit relative change, times eps: what rounding K alone does
+        # (hinfsyn accepts 1e-5 from two random draws; before: 3e-4, and a
+        # one-ulp change moved the norm by 0.3 %)
+        assert moved / (1e-13 * res.gamma) * np.finfo(float).eps <= 3e-5
+    fragile = [t for t in res.history if t.phase == "design" and t.test == "fragile"]
+    assert fragile and all("fragile" in t.detail for t in fragile)
+    assert np.max(np.abs(res.K.poles())) < 1e8       # the +2.6e9 pole is gone
+    assert res.gamma_lower < res.gamma
+
+
+@pytest.mark.parametrize("tol", [1e-6, 1e-8, 1e-10])
+def test_small_tol_stays_bounded_and_is_not_worse(tol):
+    """S&P Example 2.11: a tiny tol was rejected at the Riccati level by a
+    verification tolerance equal to tol (gap 1e-4 at tol 1e-8, 6556 trials
+    at 1e-10). The gap stays at the verification's resolution (~1e-5), the
+    trials bounded, and the result agrees with the textbook value."""
+    P = mixed_sensitivity("SP2.11")
+    res = hinfsyn(P, 1, 1, tol=tol)
+    check_controller(P, res, 1, 1)
+    assert res.gap <= 2e-5
+    assert len(res.history) <= np.log2(1 / tol) * 3 + 30
+    textbook = 1.3659
+    assert textbook - 5e-5 <= res.gamma <= (textbook + 5e-5) * (1 + 2e-5)
+    # the printout resolves the bracket
+    lo, hi = repr(res).split("optimum in")[1].split("\n")[0].strip(" (]").split(", ")
+    assert float(lo) < float(hi)
+
+
+def test_tol_message_recommends_a_value_that_works():
+    import re
+    with pytest.raises(ValueError, match="tol") as err:
+        hinfsyn(first_order(), 1, 1, tol=1e-12)
+    rec = [float(x) for x in re.findall(r"tol=([0-9.e-]+)", str(err.value))]
+    assert rec
+    P = mixed_sensitivity("SP2.11")
+    for t in rec:
+        res = hinfsyn(P, 1, 1, tol=t)
+        assert res.gap <= max(t, 1e-5) * 1.5
+
+
+def test_transfer_function_plant_is_realised_minimally():
+    """hinfsyn(control.tf(P)) of the docstring example: the entry-by-entry
+    realisation has two copies of the pole at s = 1 (A1 failed); the
+    optimum is sqrt(5) as for the state-space P."""
+    P = first_order()
+    Ptf = control.tf(P)
+    res = hinfsyn(Ptf, 1, 1)
+    assert res.gamma_lower < np.sqrt(5) <= res.gamma <= np.sqrt(5) * (1 + 1e-3)
+    # the closed loop is the loop of the transfer function P with K
+    for w in (0.0, 0.5, 3.0):
+        F = hand_lft_response(control.ss(P.A, P.B, P.C, P.D), res.K, 1, 1, w)
+        G = np.atleast_2d(res.CL(1j * w))
+        assert np.allclose(F, G, rtol=1e-9)
+
+
+def test_feasible_gmin_is_worded_as_gmin():
+    res = hinfsyn(first_order(), 1, 1, gmin=3)
+    assert res.at_gmin and "gmin" in repr(res) and "back-off" not in repr(res)
+    res = hinfsyn(first_order(), 1, 1)
+    assert not res.at_gmin and "back-off" in repr(res)
