@@ -25,7 +25,7 @@ import numpy as np
 
 from fourdof_edu._validate import as_statespace, describe
 from fourdof_edu.diagnosis import alarm_metrics, threshold_from_fault_free
-from fourdof_edu.mu import mussv
+from fourdof_edu.mu import mu_peak, mussv
 from fourdof_edu.reduce import balred, hankel_singular_values
 from fourdof_edu.simulate import Noise, simulate
 from fourdof_edu.uncertainty import lft
@@ -181,7 +181,9 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
         if not stable:
             continue
         mu = mussv(CL, design.blk, design.omega)
-        entry["mu_peak"] = float(np.max(mu.upper))
+        # the same refined peak (between grid points) as the design reports,
+        # so that "keeps mu" compares like with like
+        entry["mu_peak"] = float(mu_peak(CL, design.blk, design.omega, result=mu).upper)
         entry["mu_ok"] = entry["mu_peak"] <= limit or order == full_order
         if not entry["mu_ok"]:
             continue
