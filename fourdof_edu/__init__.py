@@ -39,7 +39,7 @@ from .norms import (hinfnorm, hinfnorm_info, HinfNormInfo, h2norm, sigma,
                     hamiltonian, ImaginaryAxisPoleWarning)
 from .hinf import (hinfsyn, h2syn, HinfResult, H2Result, GammaTrial,
                    AssumptionError, SynthesisError)
-from .mu import mussv, MuResult
+from .mu import mussv, MuResult, mu_peak, MuPeak
 from .dk import (fit_dscale, fit_dscale_info, DScaleFitResult, dkiter, DKResult,
                  DKIteration, scaled_plant)
 from .fourdof import (FourDOF, standard_problem, c_from_k, k_from_c,
@@ -56,11 +56,13 @@ from .diagnosis import (AlarmEpisode, ChannelMetrics, AlarmMetrics,
                         alarm_metrics, threshold_from_fault_free,
                         DecisionResult, decision_logic, observer_gain,
                         observer_residual, residual_response)
-from .designs import Design, DesignResult
+from .designs import Design, DesignResult, Evaluation, DesignFileError
 from . import designs
 from .reduce import (hankel_singular_values, stable_unstable_split, balred,
                      balred_info, ReductionResult, reduction_error)
-from .robustness import real_mu, RealMuResult, direct_search_mu
+from .robustness import (real_mu, RealMuResult, direct_search_mu,
+                         real_stability_margin, RealMargin,
+                         RealMarginMismatch, pole_sweep_margin)
 from .implementation import (reduce_controller, sampling_period,
                              sample_controller, implement)
 from .widgets import explore, weight_explorer
@@ -79,7 +81,7 @@ __all__ = [
     "hamiltonian", "ImaginaryAxisPoleWarning",
     "hinfsyn", "h2syn", "HinfResult", "H2Result", "GammaTrial",
     "AssumptionError", "SynthesisError",
-    "mussv", "MuResult",
+    "mussv", "MuResult", "mu_peak", "MuPeak",
     "fit_dscale", "fit_dscale_info", "DScaleFitResult", "dkiter", "DKResult",
     "DKIteration", "scaled_plant",
     "FourDOF", "standard_problem", "c_from_k", "k_from_c", "closed_loop_maps",
@@ -95,10 +97,11 @@ __all__ = [
     "AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
     "threshold_from_fault_free", "DecisionResult", "decision_logic",
     "observer_gain", "observer_residual", "residual_response",
-    "Design", "DesignResult", "designs",
+    "Design", "DesignResult", "Evaluation", "DesignFileError", "designs",
     "hankel_singular_values", "stable_unstable_split", "balred",
     "balred_info", "ReductionResult", "reduction_error",
-    "real_mu", "RealMuResult", "direct_search_mu",
+    "real_mu", "RealMuResult", "direct_search_mu", "real_stability_margin",
+    "RealMargin", "RealMarginMismatch", "pole_sweep_margin",
     "reduce_controller", "sampling_period", "sample_controller", "implement",
     "explore", "weight_explorer", "tradeoff_map", "plot_tradeoff",
     "implementation", "robustness", "widgets", "tradeoff",
