@@ -871,7 +871,10 @@ COURSE = pathlib.Path(__file__).resolve().parents[1] / "course"
 INLINE = {"00_start_here": "my_answer = None", "01_monitoring_and_diagnosis": "my_poles = None",
           "03_norms": "my_answer = None", "04_small_gain_and_uncertainty": "Delta_a = None",
           "05_hinf_synthesis": "P_ex = None", "07_article_example": "my_mu_prediction = None",
-          "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None"}
+          "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None",
+          "11_beyond_the_thesis": "my_std = None"}
+# the chapters whose navigation links this work added
+NAV = sorted(set(INLINE) | {"06_mu_and_dk_iteration", "09_numerator_denominator"})
 
 
 @pytest.mark.parametrize("name", sorted(INLINE))
@@ -886,7 +889,7 @@ def test_chapter_exercise_starts_unattempted_and_is_judged_by_a_checker(name):
     assert "fourdof_edu.exercises import" in "\n".join(code), f"{name}: no checker"
 
 
-@pytest.mark.parametrize("name", sorted(INLINE))
+@pytest.mark.parametrize("name", NAV)
 def test_chapter_links_to_its_neighbours_and_its_exercise(name):
     cells = json.loads((COURSE / f"{name}.ipynb").read_text())["cells"]
     nav = ["".join(c["source"]) for c in cells if c.get("id") in ("nav-top", "nav-bottom")]
