@@ -1402,6 +1402,43 @@ def _minimal_from_tf(Ptf, S):
     return M
 
 
+def _without_stable_hidden_modes(P):
+    """P with its uncontrollable and unobservable modes removed, when all of
+    them are stable; else P itself.
+
+    A generalized plant built by stacking systems (or by ``control.append``
+    and feedback by hand) duplicates their modes. The copies are modes that
+    no input reaches or no output sees: the transfer function, and so the
+    optimal gamma, does not depend on them, but the Riccati equations and
+    the central controller do, and become ill-conditioned near the optimum
+    (a stacked distillation column plant gave gamma 1.44 for an optimum of
+    1.18). A removed mode is a closed-loop pole whatever the controller, so
+    only stable ones may go: an unstable hidden mode stays, and assumption
+    A1 then names it. The reduction is kept only if it reproduces P's
+    frequency response (checked in :func:`_minimal_from_tf`).
+    """
+    if P.nstates == 0:
+        return P
+    M = _minimal_from_tf(P, P)
+    if M.nstates == P.nstates:
+        return P
+    full = list(np.linalg.eigvals(np.asarray(P.A, float)))
+    for lam in np.linalg.eigvals(np.asarray(M.A, float)):
+        full.pop(int(np.argmin(np.abs(np.asarray(full) - lam))))
+    removed = np.asarray(full)
+    scale = max(1.0, float(np.max(np.abs(np.linalg.eigvals(np.asarray(P.A, float))))))
+    if removed.size and np.max(removed.real) < -_HIDDEN_MODE_MARGIN * scale:
+        return control.StateSpace(M.A, M.B, M.C, M.D, P.dt if P.dt else 0)
+    return P
+
+
+#: A hidden mode is removed only if it is this far (relative to the fastest
+#: mode) inside the left half plane: one on or near the axis is not
+#: "stable" in any sense a closed loop could rely on, so it stays and the
+#: assumption check speaks about it.
+_HIDDEN_MODE_MARGIN = 1e-8
+
+
 def _prepare(P, nmeas, ncon):
     from_tf = isinstance(P, control.TransferFunction) and (
         P.ninputs > 1 or P.noutputs > 1)
@@ -1413,6 +1450,8 @@ def _prepare(P, nmeas, ncon):
         # copies are modes u cannot reach or y cannot see (assumption A1
         # would fail on a well-posed problem)
         P = _minimal_from_tf(Porig, P)
+    else:
+        P = _without_stable_hidden_modes(P)
     if P.noutputs < 2 or P.ninputs < 2:
         raise ValueError(
             f"Parameter P is {describe(P)}, but a generalized plant needs at "

@@ -240,7 +240,9 @@ def slicot_hinf():
 @pytest.fixture(scope="module")
 def slicot_h2():
     plants = [random_plant(1000 + seed, d11=False) for seed in range(N_H2)]
-    runner = SlicotRunner(plants, "h2")
+    # sb10hd has never been seen to hang; a short limit only measures how
+    # busy the machine is (seeds 0 and 1 "timed out" under a parallel run)
+    runner = SlicotRunner(plants, "h2", timeout=120.0)
     yield runner
     runner.close()
 

@@ -820,3 +820,48 @@ def test_feasible_gmin_is_worded_as_gmin():
     assert res.at_gmin and "gmin" in repr(res) and "back-off" not in repr(res)
     res = hinfsyn(first_order(), 1, 1)
     assert not res.at_gmin and "back-off" in repr(res)
+
+
+# ---------------------------------------------------------------------------
+# A non-minimal realisation must not change the answer
+# ---------------------------------------------------------------------------
+
+def _with_hidden_copy(P, shift=0.0):
+    """P with a copy of its own modes (A + shift I) that the outputs do not
+    see: what stacking systems by hand produces. Same transfer function."""
+    A, B, C, D = P.A, P.B, P.C, P.D
+    n = A.shape[0]
+    A2 = np.block([[A, np.zeros((n, n))], [np.zeros((n, n)), A + shift * np.eye(n)]])
+    B2 = np.vstack([B, B])
+    C2 = np.hstack([C, np.zeros_like(C)])
+    return control.ss(A2, B2, C2, D)
+
+
+def test_duplicated_stable_modes_do_not_change_gamma():
+    # The distillation column of Skogestad and Postlethwaite 8.12.4 built
+    # block by block: 16 states for a 6-state problem. The copies are stable
+    # modes that no input reaches or no output sees, so the optimum is the
+    # minimal plant's; before, they made every central controller near the
+    # optimum fragile (1.44 for 1.18, then no verified controller at all).
+    from test_mu_certified import distillation_minimal, distillation_stacked
+    P, Pm = distillation_stacked(), distillation_minimal()
+    assert (P.nstates, Pm.nstates) == (16, 6)
+    w = np.logspace(-3, 3, 7)
+    assert np.allclose(P(1j * w), Pm(1j * w))           # same transfer function
+    ref, res = hinfsyn(Pm, 2, 2), hinfsyn(P, 2, 2)
+    assert abs(res.gamma / ref.gamma - 1) <= 2 * TOL
+    check_controller(P, res, 2, 2)                      # verified on P as given
+    # an easy textbook case stays as it was
+    Q = mixed_sensitivity("SP2.11")
+    assert abs(hinfsyn(_with_hidden_copy(Q), 1, 1).gamma / hinfsyn(Q, 1, 1).gamma - 1) <= 2 * TOL
+
+
+def test_unstable_hidden_mode_is_not_removed():
+    # an unobservable unstable copy is a closed-loop pole whatever K does:
+    # no stabilising controller exists, and A1 must say so
+    P = mixed_sensitivity("double_lag")
+    Pn = _with_hidden_copy(P, shift=1.5)               # copies at -1 + 1.5 = +0.5
+    assert np.max(np.linalg.eigvals(Pn.A).real) > 0.4
+    with pytest.raises(fd.AssumptionError) as err:
+        hinfsyn(Pn, 1, 1)
+    assert err.value.assumption == "A1"
