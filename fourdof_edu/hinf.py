@@ -148,6 +148,10 @@ _LOOP_TOL = 1e-5
 # this many eps times the size of its terms (which cancel near a pole of P
 # on the axis): differences below that are not counted.
 _FORMULA_NOISE = 100
+#: A closed loop below this fraction of the size of the terms that cancel
+#: in it (P11 against P12 K (I - P22 K)^-1 P21) is zero to working
+#: precision; the frequency-domain check then measures against the terms.
+_ZERO_LOOP_REL = 1e-9
 # If every level is fragile, the lowest level whose doubt is below this and
 # within 10 times the smallest doubt seen is returned (its gamma raised by
 # the doubt) rather than none.
@@ -1911,13 +1915,24 @@ def _loop_agreement(Pl: _Plant, K, CLm, peak, norm):
                                    * rng.choice([-1.0, 1.0], size=np.shape(M)))
            for M in K] for _ in range(_FRAGILITY_DRAWS)]
     disagree, frag, where = 0.0, 0.0, 0.0
-    scale = max(norm, np.finfo(float).tiny)
-    checked = 0
+    points = []
     for w in _check_frequencies(K, CLm, peak):
         out = _loop_response(Pl, K, w)
         G = _refined_response(CLm, w)
         if out is None or G is None or not np.all(np.isfinite(G)):
             continue     # a pole of P or K at jw (an integrator at w = 0)
+        points.append((w, out, G))
+    if not points:
+        return np.inf, np.inf, np.nan
+    # Relative to the norm, unless the loop is (nearly) zero: where the
+    # optimum is 0 (square D12 and D21: K cancels P11 exactly) the norm is
+    # rounding, 1e-15, and "relative to it" would call every controller
+    # fragile. Below _ZERO_LOOP_REL of the terms that cancel, the loop is
+    # measured against those terms instead.
+    scale = max(norm, _ZERO_LOOP_REL * max(out[1] for _, out, _ in points),
+                np.finfo(float).tiny)
+    checked = 0
+    for w, out, G in points:
         F, terms = out
         # only what exceeds the formula's own rounding counts
         noise = _FORMULA_NOISE * _EPS * terms

@@ -865,3 +865,25 @@ def test_unstable_hidden_mode_is_not_removed():
     with pytest.raises(fd.AssumptionError) as err:
         hinfsyn(Pn, 1, 1)
     assert err.value.assumption == "A1"
+
+
+def test_optimum_zero_is_not_called_fragile():
+    # Square, invertible D12 and D21 with minimum-phase P12 and P21: the
+    # controller can cancel P11 exactly, the optimum is 0 and the achieved
+    # norm is rounding (1e-15). The frequency-domain check must measure that
+    # against the size of the cancelling terms, not relative to 1e-15 (which
+    # called every controller fragile: "No verified controller").
+    rng = np.random.default_rng(7)
+    A = -np.diag([1.0, 2.0])
+    B1, B2 = 0.3 * rng.standard_normal((2, 2)), 0.3 * rng.standard_normal((2, 1))
+    C1, C2 = 0.3 * rng.standard_normal((1, 2)), 0.3 * rng.standard_normal((2, 2))
+    assert np.max(np.linalg.eigvals(A - B2 @ C1).real) < 0      # P12 minimum phase
+    assert np.max(np.linalg.eigvals(A - B1 @ C2).real) < 0      # P21 minimum phase
+    D = np.block([[np.array([[0.8, -0.5]]), np.eye(1)], [np.eye(2), np.zeros((2, 1))]])
+    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, C2]), D)
+    res = hinfsyn(P, 2, 1)
+    CL = python_control_loop(P, res.K, 2, 1)
+    assert np.max(CL.poles().real) < 0
+    assert res.gamma <= 1e-8                  # the optimum is zero
+    w = np.logspace(-3, 3, 25)
+    assert np.max(np.abs(CL(1j * w))) <= res.gamma * (1 + 1e-6) + 1e-14
