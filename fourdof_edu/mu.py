@@ -2353,6 +2353,22 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
         xs = np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES)
         vals = [upper_at(x) for x in xs]
         k = int(np.argmax(vals))
+        # a best sample at the end of its bracket says the maximum lies
+        # beyond it (two resonances close together: RELIAB dkiter seed 695
+        # stopped at 51.10 rad/s on the slope of a peak at 50.88): walk
+        # outwards, one spacing at a time, until the values fall again
+        step = xs[1] - xs[0]
+        lo_x, hi_x = np.log(max(lo_w, a * 1e-12)), np.log(hi_w)
+        while k in (0, xs.size - 1) and step > 0:
+            x_new = xs[0] - step if k == 0 else xs[-1] + step
+            if not lo_x - 1e-12 <= x_new <= hi_x + 1e-12:
+                break
+            v_new = upper_at(x_new)
+            if k == 0:
+                xs, vals = np.r_[x_new, xs], [v_new] + vals
+            else:
+                xs, vals = np.r_[xs, x_new], vals + [v_new]
+            k = int(np.argmax(vals))
         sampled.append((vals[k], xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]))
         if vals[k] > best_u:
             best_u, best_w = vals[k], float(np.exp(xs[k]))

@@ -383,3 +383,25 @@ def test_fit_dscale_wide_but_accepted_range_fits():
     assert 7 < span < 12
     sys = fit_dscale(w, d, 2)
     np.testing.assert_allclose(np.abs(response(sys, w)[:, 0, 0]), d, rtol=1e-4)
+
+
+def test_mu_peak_walks_past_the_end_of_a_pole_bracket():
+    # Two resonances close together (50.9 and 54.2 rad/s, damping 0.03 and
+    # 0.014) on a 16-point grid: the best sample of the second pole's
+    # bracket was its first one, on the slope of the first peak, and the
+    # search stopped there (1.1884 reported, 1.1988 true). The seeded case
+    # is the reliability benchmark's dkiter seed 695.
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "reliability.py"
+    spec = importlib.util.spec_from_file_location("reliability_695", path)
+    R = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(R)
+    c = R.case_dkiter(695)
+    res = dkiter(c["P"], c["nmeas"], c["ncon"], c["blk"], c["omega"],
+                 iterations=c["iterations"], order=c["order"])
+    poles = np.linalg.eigvals(res.CL.A)
+    light = poles[(poles.imag > 0) & (-poles.real / np.abs(poles) < 0.1)]
+    dense = np.unique(np.concatenate([np.linspace(p.imag - 3, p.imag + 3, 301) for p in light]))
+    truth = float(np.max(mussv(res.CL, c["blk"], dense).upper))
+    assert res.mu_peak >= truth * (1 - 1e-5), (res.mu_peak, truth)
