@@ -356,3 +356,30 @@ def test_scores_table(course, capsys):
     _, scores, _ = course
     _report(scores, capsys)
     assert all(scores["right", nb][0] == scores["right", nb][1] for nb in NOTEBOOKS)
+
+
+def _hidden_lines(nb):
+    lines = []
+    for cell in json.loads((SOURCE / f"{nb}.ipynb").read_text())["cells"]:
+        src = "".join(cell["source"])
+        for block in re.findall(r"### BEGIN HIDDEN TESTS(.*?)### END HIDDEN TESTS", src, re.S):
+            lines += [ln.strip() for ln in block.splitlines()
+                      if len(ln.strip()) > 12 and not ln.strip().startswith("#")]
+    return lines
+
+
+@pytest.mark.parametrize("nb", NOTEBOOKS)
+def test_feedback_shows_no_hidden_test(course, nb):
+    # the feedback goes to the students: nbgrader's default keeps the hidden
+    # tests in it (exercise 03's would show the closed form of the answer),
+    # and a failed cell's traceback quotes them too
+    root, _, _ = course
+    hidden = _hidden_lines(nb)
+    assert hidden, f"{nb}: found no hidden test to look for"
+    for student in ("wrong", "right", "blank"):
+        page = root / "feedback" / student / ASSIGNMENT / f"{nb}.html"
+        if not page.exists():
+            continue                      # 'blank' handed in one notebook only
+        text = html.unescape(re.sub(r"<[^>]+>", "", page.read_text()))
+        leaked = [ln for ln in hidden if ln in text]
+        assert not leaked, f"{nb}: {student}'s feedback shows hidden-test lines {leaked[:3]}"

@@ -49,3 +49,26 @@ c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
 
 # the exercises synthesise and simulate designs: allow a few minutes per cell
 c.Execute.timeout = 600
+
+# Feedback goes to the students: it must not show the hidden tests. nbgrader's
+# default feedback keeps them (its preprocessors are GetGrades and the HTML
+# header only), so they are removed from the cells, and a failed check shows
+# its error message (the checker's explanation) without the traceback, which
+# would quote the hidden lines.
+from nbconvert.preprocessors import CSSHTMLHeaderPreprocessor  # noqa: E402
+from nbgrader.preprocessors import ClearHiddenTests, GetGrades, NbGraderPreprocessor  # noqa: E402
+
+
+class HideTracebacks(NbGraderPreprocessor):
+    """Replace the traceback of a failed graded cell by its last line."""
+
+    def preprocess_cell(self, cell, resources, index):
+        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("grade"):
+            for out in cell.get("outputs", []):
+                if out.get("output_type") == "error":
+                    out["traceback"] = [f"{out.get('ename')}: {out.get('evalue')}"]
+        return cell, resources
+
+
+c.GenerateFeedback.preprocessors = [GetGrades, ClearHiddenTests, HideTracebacks,
+                                    CSSHTMLHeaderPreprocessor]
