@@ -1406,6 +1406,16 @@ def check_pendulum_upright(sim, *, bound: float = 0.1, angle: int = 0) -> Feedba
                                "is no longer finite): the loop is unstable.")
     k = int(np.argmax(np.abs(th)))
     peak = float(abs(th[k]))
+    if peak > 10 * np.pi:
+        # five turns and more: not a pendulum that fell over but a loop that
+        # diverges; the weights are not the first suspect, the loop itself is
+        k = int(np.argmax(np.abs(th) > 10 * np.pi))
+        return Feedback(False, (
+            f"the loop is unstable: the pendulum angle grows without bound (past five "
+            f"turns at t = {t[k]:.3g} s). Check that the controller you simulate still "
+            "stabilises the loop it runs in: a sampling period too long for the loop's "
+            "crossover, a controller reduced to too few states, or a sign or channel "
+            "mix-up in how it is connected."))
     if peak > np.pi / 2:
         return Feedback(False, (
             f"the pendulum fell: its angle reaches {np.degrees(peak):.0f} degrees at "

@@ -538,6 +538,11 @@ def test_upright_checker():
     assert not fell.passed and "fell" in fell.message
     blew = check_pendulum_upright(pendulum_run(np.where(T8 > 20, np.nan, 0.0)))
     assert not blew.passed and "blew up" in blew.message
+    # a diverging loop (a sampling period too long): no absurd angle, and the
+    # advice is about the loop, not about the weights
+    diverged = check_pendulum_upright(pendulum_run(1e-3 * np.exp(T8)))
+    assert not diverged.passed and "unstable" in diverged.message
+    assert "sampling period" in diverged.message and "degrees" not in diverged.message
 
 
 def test_upright_checker_validates_its_arguments():
