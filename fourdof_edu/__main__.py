@@ -53,6 +53,8 @@ import numpy as np
 import fourdof_edu
 from fourdof_edu import designs
 from fourdof_edu.implementation import implement
+from fourdof_edu.hinf import AssumptionError, SynthesisError
+from fourdof_edu.simulate import SimulationError
 
 #: Significant digits of the numbers in summary.json: enough for every
 #: quantity reported, and no binary noise such as 115.60000000000001.
@@ -164,6 +166,9 @@ def _units(design, sim) -> dict:
                            "noise.bandwidth": "rad/s"},
         "run_time": "s",
         "simulation.csv": columns,
+        # the reduced and sampled runs are the same signals, so the same columns
+        "simulation_reduced.csv": columns,
+        "simulation_sampled.csv": columns,
         "numbering": "alarms, faults and channels count from 1, as in the CSV "
                      "columns (a1 is the first alarm, f1 the first fault)",
     }
@@ -468,7 +473,16 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         for n in chosen:
-            reproduce(n, args.out, force=args.force, design=built[n], command=command)
+            try:
+                reproduce(n, args.out, force=args.force, design=built[n], command=command)
+            except (SynthesisError, AssumptionError, SimulationError) as e:
+                # a design that cannot be computed is a result to report, not a
+                # crash: one line naming the design, and no empty folder left
+                folder = Path(args.out) / n
+                if folder.is_dir() and not any(folder.iterdir()):
+                    folder.rmdir()
+                print(f"{prog}: error: design {n}: {type(e).__name__}: {e}", file=sys.stderr)
+                return 1
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

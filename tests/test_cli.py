@@ -197,3 +197,20 @@ def test_reproduce_writes_conventional_files(tmp_path, capsys):
     # a second run into the same folder is refused without --force
     assert main(["reproduce", NAME, "--out", str(out)]) == 2
     assert "--force" in one_line_error(capsys.readouterr().err)
+
+
+def test_a_design_that_cannot_be_synthesised_is_one_line_and_leaves_no_folder(
+        tmp_path, capsys, monkeypatch):
+    # the checks pass, then the synthesis fails (here forced): the user gets
+    # the design's name and the reason in one line, exit status 1, and no
+    # empty output folder
+    from fourdof_edu.hinf import SynthesisError
+
+    def fails(self, *args, **kwargs):
+        raise SynthesisError("No verified controller: every design level failed")
+    monkeypatch.setattr(Design, "synthesize", fails)
+    out = tmp_path / "out"
+    assert main(["reproduce", NAME, "--out", str(out)]) == 1
+    line = one_line_error(capsys.readouterr().err)
+    assert NAME in line and "SynthesisError" in line and "No verified controller" in line
+    assert not (out / NAME).exists()
