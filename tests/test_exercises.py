@@ -879,7 +879,9 @@ INLINE = {"00_start_here": "my_answer = None", "01_monitoring_and_diagnosis": "m
           "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None",
           "11_beyond_the_thesis": "my_std = None"}
 # the chapters whose navigation links this work added
-NAV = sorted(set(INLINE) | {"06_mu_and_dk_iteration", "09_numerator_denominator"})
+NAV = sorted(set(INLINE) | {"02_four_dof_controller", "06_mu_and_dk_iteration",
+                            "09_numerator_denominator", "A_mutools_in_python",
+                            "B_complete_design"})
 
 
 @pytest.mark.parametrize("name", sorted(INLINE))
@@ -907,6 +909,7 @@ def test_chapter_links_to_its_neighbours_and_its_exercise(name):
             assert (COURSE / t).exists(), f"{name}: broken link {t}"
         if k > 0:
             assert f"({order[k - 1]}.ipynb)" in text and "previous" in text
-        assert f"({order[k + 1]}.ipynb)" in text and "next" in text
+        if k + 1 < len(order):
+            assert f"({order[k + 1]}.ipynb)" in text and "next" in text
         ex = f"exercises/{name}_exercise.ipynb"
         assert ex in targets or ((COURSE / ex).exists() is False and "exercises/README.md" in targets)
