@@ -1812,18 +1812,8 @@ def _refined_sigma_max(sysm, w, steps=3):
     A, B, C, D = sysm
     if not np.isfinite(w) or A.size == 0:
         return float(np.linalg.norm(D, 2)) if D.size else 0.0
-    n = A.shape[0]
-    M = 1j * w * np.eye(n) - A
-    try:
-        X = np.linalg.solve(M, B.astype(complex))
-        Ml, Bl = M.astype(np.clongdouble), B.astype(np.clongdouble)
-        for _ in range(steps):
-            R = Bl - Ml @ X.astype(np.clongdouble)
-            X = X + np.linalg.solve(M, R.astype(complex))
-    except np.linalg.LinAlgError:
-        return np.inf
-    G = C.astype(np.longdouble) @ X.astype(np.clongdouble) + D
-    return float(np.linalg.norm(G.astype(complex), 2))
+    G = _refined_response(sysm, w, steps)
+    return np.inf if G is None else float(np.linalg.norm(G, 2))
 
 
 def _fastest(A):
