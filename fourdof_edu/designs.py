@@ -53,6 +53,7 @@ and are not read.
 """
 from __future__ import annotations
 
+import dataclasses
 import html
 import inspect
 import json
@@ -64,6 +65,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from fourdof_edu import cache as _cache
 from fourdof_edu._validate import as_statespace, describe
 from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.dk import dkiter
@@ -557,7 +559,8 @@ class Design:
 
     # -- synthesis -----------------------------------------------------
     def synthesize(self, method: str = "dk", *, iterations=None, order=None,
-                   progress: bool = False, callback=None) -> "DesignResult":
+                   progress: bool = False, callback=None,
+                   cache: bool = True) -> "DesignResult":
         """Design the 4DOF controller.
 
         Parameters
@@ -575,7 +578,13 @@ class Design:
             Show the DK progress bar.
         callback : callable, optional
             Passed to :func:`~fourdof_edu.dk.dkiter` (called once per
-            iteration with its record) where dkiter supports it.
+            iteration with its record) where dkiter supports it. A design
+            with a callback is always computed, never read from the cache.
+        cache : bool
+            Look the result up in, and store it into, the design cache
+            (:mod:`fourdof_edu.cache`; ``FOURDOF_EDU_CACHE=off`` switches it
+            off everywhere). The key holds everything that decides the
+            result, so a cached result equals a computed one.
 
         Returns
         -------
@@ -584,10 +593,46 @@ class Design:
         if method not in ("dk", "hinf", "h2"):
             raise ValueError(f"Parameter method should be 'dk', 'hinf' or 'h2', "
                              f"but got {method!r}.")
+        if not isinstance(cache, bool):
+            raise TypeError(f"Parameter cache should be True or False, but got "
+                            f"{describe(cache)}.")
+        settings = {}
         if method == "dk":
             dk = self.spec["dk"]
-            it = dk["iterations"] if iterations is None else iterations
-            od = dk["order"] if order is None else order
+            settings = {"iterations": dk["iterations"] if iterations is None else iterations,
+                        "order": dk["order"] if order is None else order}
+        # a callback watches the iterations happen, so it gets a computation;
+        # otherwise the result is looked up by everything that decides it
+        mem = _cache.memory() if cache and callback is None else None
+        if mem is None:
+            return self._synthesize(method, settings, progress, callback)
+        key = _cache.design_key(self, method, settings)
+        result = mem.cache(_synthesis, ignore=["design"])(key, self, method, settings)
+        # the cached result was built from an equal design; hand back this one
+        return dataclasses.replace(result, design=self)
+
+    def cache_key(self, method: str = "dk", *, iterations=None, order=None) -> str:
+        """The key under which :meth:`synthesize` caches this design's result.
+
+        Everything that decides the result is in it (see
+        :mod:`fourdof_edu.cache`): two designs with the same key have the
+        same result, and changing any weight changes the key.
+
+        Examples
+        --------
+        >>> build('pendulum-input').cache_key('hinf') == build('pendulum-input', Wn=0.002).cache_key('hinf')
+        False
+        """
+        settings = {}
+        if method == "dk":
+            dk = self.spec["dk"]
+            settings = {"iterations": dk["iterations"] if iterations is None else iterations,
+                        "order": dk["order"] if order is None else order}
+        return _cache.design_key(self, method, settings)
+
+    def _synthesize(self, method, settings, progress=False, callback=None):
+        if method == "dk":
+            it, od = settings["iterations"], settings["order"]
             # dkiter's reporting keywords are changing (a progress bar, then a
             # callback): pass each only where this dkiter has it
             params = inspect.signature(dkiter).parameters
@@ -906,6 +951,12 @@ class DesignResult:
                        f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
                        for k, v in self._lines())
         return f"<table><caption>DesignResult</caption>{rows}</table>"
+
+
+def _synthesis(key, design, method, settings):
+    # what the design cache stores: ``key`` (from fourdof_edu.cache) decides
+    # the result, so joblib hashes it and ignores the design object
+    return design._synthesize(method, settings)
 
 
 def _linear_plant(name: str, options: dict) -> control.StateSpace:
