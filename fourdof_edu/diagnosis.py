@@ -41,10 +41,35 @@ Definitions used by the scoring (all on the sample grid ``t``):
   the previous sample by more than ``1e-9 max|r|``;
 * the run is taken to start from rest: a nonzero first sample of ``r`` or
   ``f`` counts as a change at ``t[0]``.
+
+Crossing a threshold is not yet tracking a fault: an alarm can cross it with
+the wrong sign or a shape that has little to do with the fault (thesis 5.1,
+the incomplete article setup). When the *ideal alarm* of each fault is known
+(what a perfect alarm shows, ``W_d f`` in the thesis' setups; see the
+``ideal`` argument of :func:`alarm_metrics`), every alarm that tracks a fault
+is also compared with it over its *fault window*, the samples from
+``window`` seconds before the fault first becomes nonzero to the last sample
+where it is present (the lead-in makes a step's onset part of the shape):
+
+* ``correlation``: Pearson's correlation of the alarm and the ideal alarm over
+  the window (0 for an alarm that is constant there);
+* ``relative_error``: ``||a - a_ideal||_2 / ||a_ideal||_2`` over the window (1
+  for an alarm that stays at zero);
+* ``sign_consistent``: the alarm's first detection has the sign of the ideal
+  alarm at the ideal alarm's own first threshold crossing in the window (at
+  its largest magnitude if it never crosses);
+* ``tracking``: detected, sign consistent, ``correlation >=``
+  :data:`TRACKING_MIN_CORRELATION` and ``relative_error <=``
+  :data:`TRACKING_MAX_RELATIVE_ERROR`.
+
+Where the ideal alarm is unknown (not given, no tracked fault, or the fault
+does not occur) the two measures are NaN and the two flags False, and the
+results say "not judged".
 """
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -60,7 +85,8 @@ from fourdof_edu._validate import (as_positive_float, as_real_vector,
 __all__ = ["AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
            "threshold_from_fault_free", "DecisionResult", "decision_logic",
            "observer_gain", "observer_residual", "residual_response",
-           "DetectionCheck", "check_detection"]
+           "DetectionCheck", "check_detection",
+           "TRACKING_MIN_CORRELATION", "TRACKING_MAX_RELATIVE_ERROR"]
 
 #: A sample counts as nonzero (a fault) or as a change when it exceeds this
 #: fraction of the signal's largest magnitude: exact zeros in simulated fault
@@ -76,6 +102,16 @@ _DEFAULT_SPEEDUP = 3.0
 _PBH_RTOL = 1e-9
 #: A pole is stable when Re(p) < -_STAB_TOL max(1, |p|).
 _STAB_TOL = 1e-10
+#: An alarm *tracks* its fault only if its Pearson correlation with the ideal
+#: alarm over the fault window is at least this. Why 0.7: its square is about
+#: 0.5, so the ideal alarm's shape explains at least half of the alarm's
+#: variation there; below it, more of what the alarm shows is something else
+#: (another fault, the reference, the loop's own transient) than the fault.
+TRACKING_MIN_CORRELATION = 0.7
+#: ... and its relative L2 error against the ideal alarm over the fault window
+#: is at most this. Why 1: an alarm that stays at zero has relative error
+#: exactly 1, so an alarm above it is farther from the ideal than silence.
+TRACKING_MAX_RELATIVE_ERROR = 1.0
 
 
 # ----------------------------------------------------------------------------
@@ -83,23 +119,26 @@ _STAB_TOL = 1e-10
 # ----------------------------------------------------------------------------
 
 def _columns(value, name: str, N: int) -> np.ndarray:
-    """An (N, k) float array from a signal given as (N,) or (N, k)."""
+    """An (N, k) float array from a signal given as (N,) or (N, k).
+
+    ``name`` is the signal's name in the messages (``'sim.a'``).
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(
-            f"Parameter sim.{name} should be an array of real numbers, but "
+            f"Parameter {name} should be an array of real numbers, but "
             f"got {describe(value)}.") from None
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] != N:
         raise ValueError(
-            f"Parameter sim.{name} has shape {arr.shape} but should be "
+            f"Parameter {name} has shape {arr.shape} but should be "
             f"({N}, n) with one row per time sample (len(sim.t) = {N}); "
             "store one signal per column.")
     if not np.all(np.isfinite(arr)):
         raise ValueError(
-            f"Parameter sim.{name} contains NaN or infinite entries; check the "
+            f"Parameter {name} contains NaN or infinite entries; check the "
             "simulation that produced it.")
     return arr
 
@@ -124,12 +163,12 @@ def _read_run(sim, *, need_fault: bool = True):
             f"Parameter sim.t should be strictly increasing, but "
             f"t[{k + 1}] = {t[k + 1]!r} <= t[{k}] = {t[k]!r}.")
     N = t.size
-    r = _columns(sim.r, "r", N)
-    a = _columns(sim.a, "a", N)
+    r = _columns(sim.r, "sim.r", N)
+    a = _columns(sim.a, "sim.a", N)
     if a.shape[1] == 0:
         raise ValueError("Parameter sim.a has no columns: there is no alarm "
                          "signal to evaluate.")
-    f = _columns(sim.f, "f", N) if need_fault else None
+    f = _columns(sim.f, "sim.f", N) if need_fault else None
     locations = getattr(sim, "fault_locations", None)
     if locations is not None and f is not None:
         locations = tuple(tuple(loc) if isinstance(loc, (list, tuple)) else loc
@@ -275,6 +314,10 @@ class AlarmEpisode:
                     peak=self.peak, kind=self.kind)
 
 
+def _fmt_num(x: float) -> str:
+    return f"{x:.3g}"
+
+
 @dataclass(frozen=True)
 class ChannelMetrics:
     """How one alarm channel behaved in one run (see :func:`alarm_metrics`).
@@ -302,6 +345,23 @@ class ChannelMetrics:
         Largest ``|a|`` over the run, over the samples where the tracked fault
         is present, and over the samples where it is absent (0.0 when there
         are no such samples).
+    correlation : float
+        Pearson correlation of the alarm with its ideal alarm over the fault
+        window (module docstring); NaN where the ideal alarm is unknown or
+        constant over the window.
+    relative_error : float
+        ``||a - a_ideal||_2 / ||a_ideal||_2`` over the fault window; NaN
+        where the ideal alarm is unknown or zero there.
+    sign_consistent : bool
+        The first detection has the ideal alarm's sign (False when not
+        detected or not judged).
+    tracking : bool
+        Detected, sign consistent, ``correlation >=``
+        :data:`TRACKING_MIN_CORRELATION` and ``relative_error <=``
+        :data:`TRACKING_MAX_RELATIVE_ERROR`. False when not judged.
+    judged : bool
+        Whether the tracking measures could be computed (an ideal alarm was
+        given, the channel tracks a fault, and that fault occurs).
     """
 
     channel: int
@@ -315,13 +375,86 @@ class ChannelMetrics:
     peak: float
     peak_while_fault: float
     peak_without_fault: float
+    correlation: float = math.nan
+    relative_error: float = math.nan
+    sign_consistent: bool = False
+    tracking: bool = False
+    judged: bool = False
 
     @property
     def n_false_alarms(self) -> int:
         """False alarms of both kinds (``false`` and ``reference``)."""
         return len(self.false_alarms) + len(self.reference_alarms)
 
+    @property
+    def detected(self) -> bool:
+        """The tracked fault occurs and a detection episode follows its onset."""
+        return self.detection_delay is not None
+
+    def _tracking_reasons(self) -> list:
+        """Why a judged channel does not track (empty when it does)."""
+        why = []
+        if not self.detected:
+            why.append("not detected")
+        elif not self.sign_consistent:
+            why.append("wrong sign")
+        if not self.correlation >= TRACKING_MIN_CORRELATION:
+            why.append(f"correlation {_fmt_num(self.correlation)} < "
+                       f"{TRACKING_MIN_CORRELATION:g}")
+        if not self.relative_error <= TRACKING_MAX_RELATIVE_ERROR:
+            why.append(f"relative error {_fmt_num(self.relative_error)} > "
+                       f"{TRACKING_MAX_RELATIVE_ERROR:g}")
+        return why
+
+    def verdict(self) -> str:
+        """One line in words, alarms and faults counted from 1.
+
+        A detection that does not track reads as such, never as a success.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from types import SimpleNamespace
+        >>> t = np.arange(0, 10, 0.5)
+        >>> f = (t >= 5) * 1.0
+        >>> run = SimpleNamespace(t=t, r=0 * t, f=f, a=-f)
+        >>> print(alarm_metrics(run, 0.5, ideal=f).channels[0].verdict())
+        alarm 1 crosses its threshold 0 s after fault 1 starts but does not \
+track it (wrong sign, correlation -1 < 0.7, relative error 2 > 1)
+        """
+        k = self.channel + 1
+        extra = ""
+        if self.n_false_alarms:
+            extra = f"; {self.n_false_alarms} false alarm" + \
+                ("s" if self.n_false_alarms != 1 else "")
+        if self.fault is None:
+            return f"alarm {k} tracks no fault" + extra
+        j = self.fault + 1
+        if self.missed:
+            return (f"alarm {k} misses fault {j} (peak "
+                    f"{_fmt_num(self.peak_while_fault)} while it is present, "
+                    f"threshold {_fmt_num(self.threshold)})" + extra)
+        if not self.detected:
+            return f"alarm {k}: fault {j} does not occur in this run" + extra
+        delay = f"{self.detection_delay:.3g} s"
+        if not self.judged:
+            return (f"alarm {k} crosses its threshold {delay} after fault {j} "
+                    "starts; tracking not judged (no ideal alarm given)" + extra)
+        if self.tracking:
+            return (f"alarm {k} detects and tracks fault {j} after {delay} "
+                    f"(correlation {_fmt_num(self.correlation)}, relative "
+                    f"error {_fmt_num(self.relative_error)})" + extra)
+        return (f"alarm {k} crosses its threshold {delay} after fault {j} "
+                f"starts but does not track it "
+                f"({', '.join(self._tracking_reasons())})" + extra)
+
+    def __repr__(self) -> str:
+        return f"<ChannelMetrics: {self.verdict()}>"
+
     def as_dict(self) -> dict:
+        """A JSON-serialisable dict; NaN (not judged) becomes None."""
+        def num(x):
+            return None if math.isnan(x) else float(x)
         return dict(
             channel=self.channel, fault=self.fault, threshold=self.threshold,
             detection_delay=self.detection_delay, missed=self.missed,
@@ -329,12 +462,16 @@ class ChannelMetrics:
             false_alarms=[e.as_dict() for e in self.false_alarms],
             reference_alarms=[e.as_dict() for e in self.reference_alarms],
             peak=self.peak, peak_while_fault=self.peak_while_fault,
-            peak_without_fault=self.peak_without_fault)
+            peak_without_fault=self.peak_without_fault,
+            correlation=num(self.correlation),
+            relative_error=num(self.relative_error),
+            sign_consistent=self.sign_consistent, tracking=self.tracking,
+            tracking_judged=self.judged)
 
 
 @dataclass(frozen=True)
 class AlarmMetrics:
-    """Detection, false alarms and isolation of all alarms of one run.
+    """Detection, false alarms, tracking and isolation of all alarms of one run.
 
     Attributes
     ----------
@@ -349,11 +486,17 @@ class AlarmMetrics:
         and at least one fault occurs alone.
     tested : numpy.ndarray of bool, shape (n_f,)
         Which faults occur alone somewhere in the run (the columns of
-        ``isolation`` that mean something).
+        ``isolation`` that say anything).
     window : float
-        The window (seconds) used after reference and fault changes.
+        The window (s) used for reference changes and fault changes.
     fault_locations : tuple or None
         ``sim.fault_locations`` when the run had it.
+    ideal_known : bool
+        Whether an ideal alarm was given, so that tracking could be judged.
+    correlation, relative_error : numpy.ndarray of float, shape (n_a,)
+        Per alarm, see :class:`ChannelMetrics` (NaN where not judged).
+    sign_consistent, tracking : numpy.ndarray of bool, shape (n_a,)
+        Per alarm, see :class:`ChannelMetrics` (False where not judged).
     """
 
     channels: tuple
@@ -362,11 +505,39 @@ class AlarmMetrics:
     tested: np.ndarray
     window: float
     fault_locations: tuple | None = None
+    ideal_known: bool = False
 
     @property
     def n_false_alarms(self) -> int:
         """All false alarms of all channels (including reference ones)."""
         return sum(c.n_false_alarms for c in self.channels)
+
+    @property
+    def correlation(self) -> np.ndarray:
+        return np.array([c.correlation for c in self.channels], dtype=float)
+
+    @property
+    def relative_error(self) -> np.ndarray:
+        return np.array([c.relative_error for c in self.channels], dtype=float)
+
+    @property
+    def sign_consistent(self) -> np.ndarray:
+        return np.array([c.sign_consistent for c in self.channels], dtype=bool)
+
+    @property
+    def tracking(self) -> np.ndarray:
+        return np.array([c.tracking for c in self.channels], dtype=bool)
+
+    def verdicts(self) -> list:
+        """One line per alarm (:meth:`ChannelMetrics.verdict`)."""
+        return [c.verdict() for c in self.channels]
+
+    def __repr__(self) -> str:
+        head = (f"{len(self.channels)} alarm(s), {self.n_false_alarms} false "
+                f"alarm(s), isolated {self.isolated}")
+        if not self.ideal_known:
+            head += "; tracking not judged (no ideal alarm given: pass ideal=)"
+        return f"<AlarmMetrics: {head}; " + "; ".join(self.verdicts()) + ">"
 
     def as_dict(self) -> dict:
         """A JSON-serialisable summary (for ``summary.json``).
@@ -391,16 +562,163 @@ class AlarmMetrics:
                     isolation=self.isolation.tolist(),
                     isolated=self.isolated, tested=self.tested.tolist(),
                     window=self.window, n_false_alarms=self.n_false_alarms,
-                    fault_locations=locs)
+                    fault_locations=locs, ideal_known=self.ideal_known,
+                    tracking_criteria=dict(
+                        min_correlation=TRACKING_MIN_CORRELATION,
+                        max_relative_error=TRACKING_MAX_RELATIVE_ERROR))
 
 
 # ----------------------------------------------------------------------------
 # scoring
 # ----------------------------------------------------------------------------
 
-def alarm_metrics(sim, threshold, *, alarm_for=None, window=None
+def _check_alarm_metrics_args(sim, threshold, alarm_for, window, ideal):
+    """Validated run, thresholds, tracked faults, window and ideal alarms."""
+    t, r, f, a, locations = _read_run(sim)
+    n_a, n_f = a.shape[1], f.shape[1]
+    thr = _thresholds(threshold, n_a)
+    tracks = _alarm_for(alarm_for, n_a, n_f)
+    if window is None:
+        window = _DEFAULT_WINDOW_FRACTION * (t[-1] - t[0])
+    else:
+        window = as_positive_float(window, "window")
+    ideal = _ideal_alarms(sim, ideal, t, f)
+    return t, r, f, a, locations, thr, tracks, float(window), ideal
+
+
+def _ideal_alarms(sim, ideal, t, f):
+    """The (N, n_f) ideal alarms from ``ideal`` (or ``sim.ideal``), or None."""
+    name = "ideal"
+    if ideal is None:
+        ideal, name = getattr(sim, "ideal", None), "sim.ideal"
+    if ideal is None:
+        return None
+    if callable(ideal):
+        ideal, name = ideal(t, f), f"{name}(t, f)"
+    out = _columns(ideal, name, t.size)
+    if out.shape[1] != f.shape[1]:
+        raise ValueError(
+            f"Parameter {name} has {out.shape[1]} column(s) but sim.f has "
+            f"{f.shape[1]} fault column(s); give the ideal alarm of each fault "
+            "column (e.g. Design.ideal_alarm(sim.t, sim.f)).")
+    return out
+
+
+def _episodes(t, magnitude, thr, fs, last_reference, window, k):
+    """The episodes of alarm ``k`` sorted by kind (see :func:`alarm_metrics`)."""
+    present = fs.present if fs is not None else np.zeros(t.size, dtype=bool)
+    episodes = {"detection": [], "false": [], "reference": []}
+    for first, last in _runs(magnitude > thr):
+        ts = t[first]
+        recent_ref = ts - last_reference[first] <= window
+        # a fault that is changing right now has its last change at ts,
+        # so it always wins against an earlier reference change
+        if recent_ref and (fs is None
+                           or last_reference[first] > fs.last_change[first]):
+            kind = "reference"
+        elif present[first]:
+            kind = "detection"
+        else:
+            kind = "false"
+        episodes[kind].append(AlarmEpisode(
+            channel=k, start=float(ts), stop=float(t[last]),
+            peak=float(magnitude[first:last + 1].max()), kind=kind))
+    return episodes
+
+
+def _fault_window(t, fs, window) -> np.ndarray:
+    """From ``window`` s before the fault's onset to its last present sample."""
+    last = t[np.flatnonzero(fs.present)[-1]]
+    return (t >= fs.onset - window) & (t <= last)
+
+
+def _tracking(t, a_k, ideal_j, fs, thr, window, first_detection) -> dict:
+    """Correlation, relative error, sign consistency of one alarm (a dict)."""
+    unknown = dict(correlation=math.nan, relative_error=math.nan,
+                   sign_consistent=False, judged=False)
+    if ideal_j is None or fs is None or not fs.occurs:
+        return unknown
+    inside = _fault_window(t, fs, window)
+    x, y = a_k[inside], ideal_j[inside]
+    norm_y = np.linalg.norm(y)
+    if norm_y == 0:
+        return unknown
+    error = float(np.linalg.norm(x - y) / norm_y)
+    dx, dy = x - x.mean(), y - y.mean()
+    sx, sy = np.linalg.norm(dx), np.linalg.norm(dy)
+    if sy == 0:
+        corr = math.nan            # a constant ideal alarm has no shape
+    elif sx == 0:
+        corr = 0.0                 # a constant alarm shares none of it
+    else:
+        corr = float(np.clip(dx @ dy / (sx * sy), -1.0, 1.0))
+    sign = False
+    if first_detection is not None:
+        # the sign a perfect alarm would announce the fault with: at its own
+        # first crossing of the same threshold after the onset (its largest
+        # magnitude if it never crosses)
+        after = inside & (t >= fs.onset)
+        idx = np.flatnonzero(after & (np.abs(ideal_j) > thr))
+        ref = idx[0] if idx.size else np.flatnonzero(after)[
+            np.argmax(np.abs(ideal_j[after]))]
+        k0 = int(np.searchsorted(t, first_detection.start))
+        sign = bool(np.sign(a_k[k0]) == np.sign(ideal_j[ref]) != 0)
+    return dict(correlation=corr, relative_error=error,
+                sign_consistent=sign, judged=True)
+
+
+def _channel(t, a_k, thr_k, j, fs, last_reference, window, k, ideal):
+    """The :class:`ChannelMetrics` of alarm ``k`` tracking fault ``j``."""
+    magnitude = np.abs(a_k)
+    present = fs.present if fs is not None else np.zeros(t.size, dtype=bool)
+    episodes = _episodes(t, magnitude, thr_k, fs, last_reference, window, k)
+    delay, missed, first = None, False, None
+    if fs is not None and fs.occurs:
+        after = [e for e in episodes["detection"] if e.start >= fs.onset]
+        if after:
+            first = after[0]
+            delay = float(first.start - fs.onset)
+        else:
+            missed = True
+    ideal_j = None if ideal is None or j is None else ideal[:, j]
+    tr = _tracking(t, a_k, ideal_j, fs, thr_k, window, first)
+    tracking = bool(tr["judged"] and delay is not None and tr["sign_consistent"]
+                    and tr["correlation"] >= TRACKING_MIN_CORRELATION
+                    and tr["relative_error"] <= TRACKING_MAX_RELATIVE_ERROR)
+    return ChannelMetrics(
+        channel=k, fault=j, threshold=float(thr_k),
+        detection_delay=delay, missed=missed,
+        detections=tuple(episodes["detection"]),
+        false_alarms=tuple(episodes["false"]),
+        reference_alarms=tuple(episodes["reference"]),
+        peak=float(magnitude.max()),
+        peak_while_fault=float(magnitude[present].max(initial=0.0)),
+        peak_without_fault=float(magnitude[~present].max(initial=0.0)),
+        tracking=tracking, **tr)
+
+
+def _isolation(t, magnitude, thr, faults, tracks):
+    """Isolation matrix, tested faults and the isolated verdict."""
+    n_a, n_f = magnitude.shape[1], len(faults)
+    firing = magnitude > thr[None, :]
+    present_all = np.array([fs.present for fs in faults]).reshape(n_f, t.size)
+    isolation = np.zeros((n_a, n_f), dtype=bool)
+    tested = np.zeros(n_f, dtype=bool)
+    for j in range(n_f):
+        others = np.delete(present_all, j, axis=0).any(axis=0)
+        alone = present_all[j] & ~others
+        tested[j] = bool(alone.any())
+        isolation[:, j] = firing[alone].any(axis=0)
+    expected = np.array([[tracks[k] == j for j in range(n_f)]
+                         for k in range(n_a)], dtype=bool).reshape(n_a, n_f)
+    isolated = bool(tested.any()
+                    and np.all(isolation[:, tested] == expected[:, tested]))
+    return isolation, tested, isolated
+
+
+def alarm_metrics(sim, threshold, *, alarm_for=None, window=None, ideal=None
                   ) -> AlarmMetrics:
-    """Detection delays, false alarms and isolation of a run's alarms.
+    """Detection delays, false alarms, tracking and isolation of a run's alarms.
 
     An alarm fires where ``|a_k| > threshold_k``; each run of firing samples
     is an episode and gets one kind, decided at its first sample (the module
@@ -414,12 +732,17 @@ def alarm_metrics(sim, threshold, *, alarm_for=None, window=None
     2. the tracked fault is present: ``'detection'``;
     3. otherwise: ``'false'`` (also when another fault caused it).
 
+    With ``ideal`` each alarm is also compared with the ideal alarm of its
+    fault (correlation, relative error, sign, and the verdict ``tracking``;
+    the module docstring defines them): an alarm that crosses its threshold
+    with the wrong sign or shape is a detection that does not track.
+
     Parameters
     ----------
     sim : object with attributes ``t, r, f, a``
         A simulation result (e.g. ``fourdof_edu.simulate.SimResult``) or any
         object with ``t (N,)``, ``r (N, n_r)``, ``f (N, n_f)``, ``a (N, n_a)``
-        and optionally ``fault_locations``.
+        and optionally ``fault_locations`` and ``ideal``.
     threshold : float or array_like
         One threshold (> 0) for all alarms or one per alarm channel.
     alarm_for : sequence of int or None, optional
@@ -428,20 +751,27 @@ def alarm_metrics(sim, threshold, *, alarm_for=None, window=None
         for ``k >= n_f``).
     window : float, optional
         Seconds after a reference change (and after a fault change) during
-        which the change is taken as the cause of an alarm. Default: 10 % of
-        the run length, ``0.1 (t[-1] - t[0])``.
+        which the change is taken as the cause of an alarm, and the lead-in
+        of the fault window. Default: 10 % of the run length,
+        ``0.1 (t[-1] - t[0])``.
+    ideal : array_like (N, n_f) or callable, optional
+        The ideal alarm of each fault column (what a perfect alarm tracking
+        that fault shows, ``W_d f``), or a function ``ideal(t, f)`` returning
+        it, such as ``Design.ideal_alarm``. Default: ``sim.ideal`` if the run
+        has it, else tracking is not judged (NaN and False).
 
     Returns
     -------
     AlarmMetrics
-        Per channel: detection delay, missed detection, episodes by kind and
-        peaks; and the isolation matrix.
+        Per channel: detection delay, missed detection, episodes by kind,
+        peaks and tracking; and the isolation matrix.
 
     Raises
     ------
     TypeError, ValueError
         If ``sim`` lacks a field or its shapes disagree, the threshold is not
-        positive or has the wrong length, or ``alarm_for`` is malformed.
+        positive or has the wrong length, ``alarm_for`` is malformed, or
+        ``ideal`` does not have one finite column per fault.
 
     Examples
     --------
@@ -458,75 +788,29 @@ def alarm_metrics(sim, threshold, *, alarm_for=None, window=None
     1.0
     >>> [(e.start, e.kind) for e in m.channels[0].false_alarms]
     [(2.0, 'false')]
+
+    Against the ideal alarm (here the fault itself) it detects but lags
+    too much to track:
+
+    >>> c = alarm_metrics(run, 0.5, ideal=run.f).channels[0]
+    >>> bool(c.tracking), round(c.correlation, 2), round(c.relative_error, 2)
+    (False, 0.52, 0.45)
     """
-    t, r, f, a, locations = _read_run(sim)
-    n_a, n_f = a.shape[1], f.shape[1]
-    thr = _thresholds(threshold, n_a)
-    tracks = _alarm_for(alarm_for, n_a, n_f)
-    if window is None:
-        window = _DEFAULT_WINDOW_FRACTION * (t[-1] - t[0])
-    else:
-        window = as_positive_float(window, "window")
-
-    faults = [_FaultState(t, f[:, j], window) for j in range(n_f)]
+    t, r, f, a, locations, thr, tracks, window, ideal = \
+        _check_alarm_metrics_args(sim, threshold, alarm_for, window, ideal)
+    faults = [_FaultState(t, f[:, j], window) for j in range(f.shape[1])]
     last_reference = _last_event_time(t, _change_mask(r))
-    magnitude = np.abs(a)
+    channels = tuple(
+        _channel(t, a[:, k], thr[k], tracks[k],
+                 None if tracks[k] is None else faults[tracks[k]],
+                 last_reference, window, k, ideal)
+        for k in range(a.shape[1]))
+    isolation, tested, isolated = _isolation(t, np.abs(a), thr, faults, tracks)
+    return AlarmMetrics(channels=channels, isolation=isolation,
+                        isolated=isolated, tested=tested, window=window,
+                        fault_locations=locations,
+                        ideal_known=ideal is not None)
 
-    channels = []
-    for k in range(n_a):
-        j = tracks[k]
-        fs = faults[j] if j is not None else None
-        present = fs.present if fs is not None else np.zeros(t.size, dtype=bool)
-        episodes = {"detection": [], "false": [], "reference": []}
-        for first, last in _runs(magnitude[:, k] > thr[k]):
-            ts = t[first]
-            recent_ref = ts - last_reference[first] <= window
-            # a fault that is changing right now has its last change at ts,
-            # so it always wins against an earlier reference change
-            if recent_ref and (fs is None
-                               or last_reference[first] > fs.last_change[first]):
-                kind = "reference"
-            elif present[first]:
-                kind = "detection"
-            else:
-                kind = "false"
-            episodes[kind].append(AlarmEpisode(
-                channel=k, start=float(ts), stop=float(t[last]),
-                peak=float(magnitude[first:last + 1, k].max()), kind=kind))
-        delay, missed = None, False
-        if fs is not None and fs.occurs:
-            after = [e for e in episodes["detection"] if e.start >= fs.onset]
-            if after:
-                delay = float(after[0].start - fs.onset)
-            else:
-                missed = True
-        col = magnitude[:, k]
-        channels.append(ChannelMetrics(
-            channel=k, fault=j, threshold=float(thr[k]),
-            detection_delay=delay, missed=missed,
-            detections=tuple(episodes["detection"]),
-            false_alarms=tuple(episodes["false"]),
-            reference_alarms=tuple(episodes["reference"]),
-            peak=float(col.max()),
-            peak_while_fault=float(col[present].max(initial=0.0)),
-            peak_without_fault=float(col[~present].max(initial=0.0))))
-
-    firing = magnitude > thr[None, :]
-    present_all = np.array([fs.present for fs in faults]).reshape(n_f, t.size)
-    isolation = np.zeros((n_a, n_f), dtype=bool)
-    tested = np.zeros(n_f, dtype=bool)
-    for j in range(n_f):
-        others = np.delete(present_all, j, axis=0).any(axis=0)
-        alone = present_all[j] & ~others
-        tested[j] = bool(alone.any())
-        isolation[:, j] = firing[alone].any(axis=0)
-    expected = np.array([[tracks[k] == j for j in range(n_f)]
-                         for k in range(n_a)], dtype=bool).reshape(n_a, n_f)
-    isolated = bool(tested.any()
-                    and np.all(isolation[:, tested] == expected[:, tested]))
-    return AlarmMetrics(channels=tuple(channels), isolation=isolation,
-                        isolated=isolated, tested=tested, window=float(window),
-                        fault_locations=locations)
 
 
 def threshold_from_fault_free(sim, *, margin=2.0, floor=0.0) -> np.ndarray:

@@ -235,7 +235,9 @@ def test_as_dict_is_json_and_complete():
     assert ch["detection_delay"] == pytest.approx(m.channels[1].detection_delay)
     assert set(ch) >= {"channel", "fault", "threshold", "detection_delay",
                        "missed", "false_alarms", "reference_alarms", "peak",
-                       "peak_while_fault", "peak_without_fault"}
+                       "peak_while_fault", "peak_without_fault",
+                       "correlation", "relative_error", "sign_consistent",
+                       "tracking", "tracking_judged"}
 
 
 # ----------------------------------------------------------------------------
@@ -764,3 +766,187 @@ def test_decision_logic_rejects_a_bad_hold(bad):
                           a=np.zeros((t.size, 2)))
     with pytest.raises(ValueError, match="Parameter hold should be a time"):
         decision_logic(run, 0.5, [[1, 1], [0, 1]], hold=bad)
+
+
+# ----------------------------------------------------------------------------
+# tracking: the alarm against the ideal alarm over the fault window
+# ----------------------------------------------------------------------------
+
+def _band_pass_step(t, t0, a=0.5, b=2.0, height=3.0):
+    """Step response from t0 of height (b - a) s / ((s + a)(s + b)): a pulse
+    that rises and decays to zero, like W_d f for a band-pass W_d."""
+    tau = np.clip(t - t0, 0.0, None)
+    return height * (np.exp(-a * tau) - np.exp(-b * tau))
+
+
+def _tracking_run(alarm_of_ideal, t0=20.0):
+    t = np.arange(0.0, 60.0, 0.05)
+    f = (t >= t0) * 1.0
+    ideal = _band_pass_step(t, t0)
+    return Run(t, 0 * t, f, alarm_of_ideal(t, ideal)), ideal
+
+
+def _fault_window_mask(t, t0, window):
+    # independent of the library: the lead-in before the onset, then to the
+    # end of the run (the fault stays on)
+    return t >= t0 - window
+
+
+def test_an_alarm_equal_to_the_ideal_one_tracks_exactly():
+    run, ideal = _tracking_run(lambda t, i: i.copy())
+    c = alarm_metrics(run, 0.3, ideal=ideal).channels[0]
+    assert c.detected and c.sign_consistent and c.tracking and c.judged
+    assert c.correlation == pytest.approx(1.0, abs=1e-12)
+    assert c.relative_error == 0.0
+    assert "detects and tracks fault 1" in c.verdict()
+
+
+def test_the_negative_of_the_ideal_alarm_is_detected_but_does_not_track():
+    run, ideal = _tracking_run(lambda t, i: -i)
+    m = alarm_metrics(run, 0.3, ideal=ideal)
+    c = m.channels[0]
+    assert c.detected and c.detections and not c.missed
+    assert not c.sign_consistent and not c.tracking
+    assert c.correlation == pytest.approx(-1.0, abs=1e-12)
+    assert c.relative_error == pytest.approx(2.0, rel=1e-12)    # ||-2 i|| / ||i||
+    # a detection that does not track never reads as a success
+    text = c.verdict()
+    assert "does not track" in text and "wrong sign" in text
+    assert "detects" not in text
+    assert "does not track" in repr(m)
+    assert m.tracking.tolist() == [False] and m.sign_consistent.tolist() == [False]
+
+
+def test_a_scaled_copy_has_the_scale_as_its_error():
+    run, ideal = _tracking_run(lambda t, i: 0.5 * i)
+    c = alarm_metrics(run, 0.3, ideal=ideal).channels[0]
+    assert c.relative_error == pytest.approx(0.5, rel=1e-12)
+    assert c.correlation == pytest.approx(1.0, abs=1e-12)
+    assert c.tracking      # right shape and sign, half the size: within 1
+
+
+@pytest.mark.parametrize("lag", [0.5, 2.0, 6.0])
+def test_a_delayed_copy_has_numpys_correlation_and_error(lag):
+    t0, window = 20.0, 5.0
+    run, ideal = _tracking_run(lambda t, i: _band_pass_step(t, 20.0 + lag), t0)
+    m = alarm_metrics(run, 0.3, ideal=ideal, window=window)
+    c = m.channels[0]
+    inside = _fault_window_mask(run.t, t0, window)
+    x, y = run.a[inside], ideal[inside]
+    assert c.correlation == pytest.approx(np.corrcoef(x, y)[0, 1], rel=1e-10)
+    assert c.relative_error == pytest.approx(
+        np.sqrt(np.sum((x - y) ** 2) / np.sum(y ** 2)), rel=1e-10)
+    assert c.sign_consistent          # a delay does not flip the sign
+    # the longer the lag, the worse the match, and the verdict follows the
+    # named constants exactly
+    from fourdof_edu.diagnosis import (TRACKING_MAX_RELATIVE_ERROR,
+                                       TRACKING_MIN_CORRELATION)
+    assert c.tracking == (c.correlation >= TRACKING_MIN_CORRELATION
+                          and c.relative_error <= TRACKING_MAX_RELATIVE_ERROR)
+    assert m.correlation[0] == c.correlation
+
+
+def test_tracking_degrades_with_the_lag():
+    corr, err = [], []
+    for lag in (0.0, 1.0, 3.0, 9.0):
+        run, ideal = _tracking_run(lambda t, i: _band_pass_step(t, 20.0 + lag))
+        c = alarm_metrics(run, 0.3, ideal=ideal).channels[0]
+        corr.append(c.correlation)
+        err.append(c.relative_error)
+    assert np.all(np.diff(corr) < 0) and np.all(np.diff(err) > 0)
+    assert corr[0] == pytest.approx(1.0) and err[-1] > 1.0
+
+
+def test_sign_is_judged_at_the_ideal_alarms_own_first_crossing():
+    # a biphasic ideal alarm (a positive lobe, then a negative one); the alarm
+    # is the same shape 1.5 s later, so when it first crosses, the ideal alarm
+    # is already in its negative lobe: the rule compares with the sign the
+    # ideal alarm announced the fault with (positive), so it is consistent
+    t = np.arange(0.0, 40.0, 0.01)
+    t0, thr = 10.0, 0.2
+
+    def biphasic(start):
+        tau = np.clip(t - start, 0.0, None)
+        return 4.0 * tau * np.exp(-tau) * (1 - tau)
+
+    ideal = biphasic(t0)
+    a = biphasic(t0 + 1.5)
+    k = int(np.argmax(np.abs(a) > thr))
+    assert a[k] > 0 and ideal[k] < 0       # the situation described above
+    run = Run(t, 0 * t, (t >= t0) * 1.0, a)
+    c = alarm_metrics(run, thr, ideal=ideal).channels[0]
+    assert c.sign_consistent
+    assert not alarm_metrics(Run(t, 0 * t, run.f, -a), thr,
+                             ideal=ideal).channels[0].sign_consistent
+
+
+def test_tracking_not_judged_without_an_ideal_alarm():
+    run, ideal = _tracking_run(lambda t, i: i.copy())
+    m = alarm_metrics(run, 0.3)
+    c = m.channels[0]
+    assert c.detected and not c.judged and not m.ideal_known
+    assert np.isnan(c.correlation) and np.isnan(c.relative_error)
+    assert not c.sign_consistent and not c.tracking
+    assert "not judged" in repr(m) and "pass ideal=" in repr(m)
+    assert "tracking not judged" in c.verdict()
+    d = json.loads(json.dumps(m.as_dict(), allow_nan=False))
+    ch = d["channels"][0]
+    assert ch["correlation"] is None and ch["relative_error"] is None
+    assert ch["tracking"] is False and ch["tracking_judged"] is False
+    assert d["ideal_known"] is False
+
+
+def test_tracking_arrays_have_one_entry_per_alarm_and_nan_where_unknown():
+    # alarm 1 tracks fault 1, alarm 2 tracks no fault, alarm 3 tracks fault 2
+    # which never occurs
+    run, ideal = _tracking_run(lambda t, i: i.copy())
+    t = run.t
+    f = np.column_stack([run.f, 0 * t])
+    a = np.column_stack([ideal, 0 * t, 0 * t])
+    m = alarm_metrics(Run(t, 0 * t, f, a), 0.3, alarm_for=[0, None, 1],
+                      ideal=np.column_stack([ideal, 0 * t]))
+    assert m.ideal_known
+    assert m.tracking.tolist() == [True, False, False]
+    assert m.sign_consistent.tolist() == [True, False, False]
+    assert m.correlation[0] == pytest.approx(1.0) and np.isnan(m.correlation[1:]).all()
+    assert m.relative_error[0] == 0.0 and np.isnan(m.relative_error[1:]).all()
+    assert [c.judged for c in m.channels] == [True, False, False]
+
+
+def test_a_missed_fault_is_judged_and_does_not_track():
+    run, ideal = _tracking_run(lambda t, i: 0.05 * i)
+    c = alarm_metrics(run, 0.3, ideal=ideal).channels[0]
+    assert c.missed and c.judged and not c.tracking and not c.sign_consistent
+    assert c.relative_error == pytest.approx(0.95, rel=1e-12)
+    assert "misses fault 1" in c.verdict()
+
+
+def test_ideal_as_a_function_or_a_field_of_the_run():
+    run, ideal = _tracking_run(lambda t, i: 0.8 * i)
+    calls = []
+
+    def ideal_alarm(t, f):
+        calls.append((t.shape, f.shape))
+        return _band_pass_step(t, 20.0)[:, None] * f.any(axis=0)[None, :]
+
+    direct = alarm_metrics(run, 0.3, ideal=ideal).channels[0]
+    by_function = alarm_metrics(run, 0.3, ideal=ideal_alarm).channels[0]
+    field = SimpleNamespace(t=run.t, r=run.r, f=run.f, a=run.a, ideal=ideal)
+    by_field = alarm_metrics(field, 0.3).channels[0]
+    assert calls == [(run.t.shape, (run.t.size, 1))]
+    for c in (by_function, by_field):
+        assert c.relative_error == pytest.approx(direct.relative_error, rel=1e-14)
+        assert c.correlation == pytest.approx(direct.correlation, rel=1e-14)
+        assert c.tracking == direct.tracking
+
+
+@pytest.mark.parametrize("ideal, match", [
+    (np.zeros((10, 1)), r"ideal has shape \(10, 1\)"),
+    (np.zeros((11, 3)), "ideal has 3 column"),
+    (np.full((11, 2), np.nan), "ideal contains NaN"),
+    ([["x"] * 2] * 11, "ideal should be an array"),
+    (lambda t, f: np.zeros((t.size, 1)), r"ideal\(t, f\) has 1 column"),
+])
+def test_alarm_metrics_rejects_a_bad_ideal_alarm(ideal, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        alarm_metrics(GOOD, 1.0, ideal=ideal)
