@@ -8,6 +8,8 @@ in a notebook the figure is displayed as the cell's result.
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 import matplotlib.pyplot as plt
 
@@ -15,17 +17,46 @@ from fourdof_edu._validate import as_real_vector, as_statespace, describe
 from fourdof_edu.norms import _balanced, _ExactResponse, hamiltonian, sigma
 
 __all__ = ["plot_sigma", "plot_weights", "plot_hamiltonian_eigenvalues",
-           "plot_mu", "plot_simulation", "plot_scenario"]
+           "plot_mu", "plot_simulation", "plot_scenario", "plot_implementation",
+           "design_weights", "suptitle"]
 
-# Figure 22 of the thesis tells weights apart by line style
+# line styles for curves the thesis does not name, after solid and dashed
 _STYLES = ["-", "--", "-.", ":"]
+_MORE_STYLES = [":", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)), (0, (1, 3))]
+# Figure 22 of the thesis names these: W_a dash-dotted, W_c dashed, W_d solid
+_THESIS_WEIGHT_STYLES = {"wa": "-.", "wc": "--", "wd": "-"}
+# a lower bound this close to the upper draws on top of it, so it gets a word
+_BOUNDS_EQUAL_RTOL = 1e-3
 
 
-def _figure(ax):
+def _figure(ax, figsize=(6.4, 4.0)):
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        # constrained layout keeps axis labels, titles and a suptitle on the
+        # canvas (a fixed layout clipped the x-label once a suptitle was added)
+        fig, ax = plt.subplots(figsize=figsize, layout="constrained")
         return fig, ax
     return ax.figure, ax
+
+
+def suptitle(fig, text, fontsize=9, **kwargs):
+    """A figure title wrapped to the figure's width, so that it stays on the canvas.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    text : str
+    fontsize : float
+    **kwargs
+        Passed to ``fig.suptitle``.
+
+    Returns
+    -------
+    matplotlib.text.Text
+    """
+    # an average character is about 0.55 em wide; keep a margin of 10 %
+    width = fig.get_figwidth() * 72.0 * 0.9 / (0.55 * fontsize)
+    return fig.suptitle(textwrap.fill(str(text), max(20, int(width))),
+                        fontsize=fontsize, **kwargs)
 
 
 def _as_list(systems, name):
@@ -136,11 +167,65 @@ def plot_sigma(sys_or_list, omega=None, ax=None, labels=None):
     return fig
 
 
+def _weight_style(label, index):
+    """Line style of a weight: the thesis' where Figure 22 names it.
+
+    Figure 22 draws W_a dash-dotted, W_c dashed and W_d solid; a label that
+    starts with one of these names (``Wa``, ``W_a``, ``Wc (pendulum
+    angle)``) gets that style, any other weight a style of its own.
+    """
+    key = str(label).replace("_", "").replace("$", "").replace("{", "")[:2].lower()
+    if key in _THESIS_WEIGHT_STYLES:
+        return _THESIS_WEIGHT_STYLES[key]
+    return _MORE_STYLES[index % len(_MORE_STYLES)]
+
+
+def design_weights(design) -> dict:
+    """A design's weights by the label a reader expects, constants included.
+
+    A weight given per channel (the pendulum's ``Wc`` weighs the angle and
+    the arm position differently) is labelled with the channel's name from
+    the design file's ``output_labels`` (``'Wc (pendulum angle)'``), not with
+    an index.
+
+    Parameters
+    ----------
+    design : fourdof_edu.designs.Design
+
+    Returns
+    -------
+    dict
+        Label -> SISO ``control.StateSpace``, in the design file's order.
+
+    Examples
+    --------
+    >>> from fourdof_edu import designs
+    >>> list(design_weights(designs.build('pendulum-input')))[2:4]
+    ['Wc (pendulum angle)', 'Wc (arm position)']
+    """
+    names = design.spec.get("output_labels") or [
+        f"output {k + 1}" for k in range(design.n_y)]
+    out = {}
+    for name, W in design.weights.items():
+        if not isinstance(W, list):
+            out[name] = W
+            continue
+        # a per-channel weight has one entry per output (Wc, a sensor Wf)
+        channels = (names if len(W) == len(names)
+                    else [f"channel {k + 1}" for k in range(len(W))])
+        out.update({f"{name} ({channels[k]})": Wk for k, Wk in enumerate(W)})
+    return out
+
+
 def plot_weights(weights, omega=None, ax=None, labels=None):
     """Magnitude of SISO or diagonal weights, as in Figure 22 of the thesis.
 
-    Each weight is drawn in black with its own line style (solid, dashed,
-    dash-dotted, dotted). For a diagonal MIMO weight every distinct diagonal
+    The line styles are the thesis': W_a dash-dotted, W_c dashed, W_d solid
+    (a label starting with ``Wa``, ``Wc`` or ``Wd``, with or without the
+    underscore); other weights get dotted and other patterns. Every curve
+    has its own colour, so that two weights with the same style (the two
+    channels of the pendulum's W_c) stay apart. A constant weight is a
+    horizontal line. For a diagonal MIMO weight every distinct diagonal
     entry is drawn; equal entries (the usual case, e.g. the same weight on
     both channels) are drawn once.
 
@@ -148,7 +233,7 @@ def plot_weights(weights, omega=None, ax=None, labels=None):
     ----------
     weights : system, list of systems or dict {label: system}
         Continuous-time weights (stable and proper, thesis 4.2.2), SISO or
-        diagonal.
+        diagonal, or constants.
     omega : array_like, optional
         Positive frequencies in rad/s (default: from the weights' poles).
     ax : matplotlib Axes, optional
@@ -172,13 +257,14 @@ def plot_weights(weights, omega=None, ax=None, labels=None):
     >>> Wa = control.tf([1, 5e-7], [1, 1])       # high pass
     >>> fig = plot_weights({'W_c': Wc, 'W_a': Wa})
     >>> [line.get_linestyle() for line in fig.axes[0].lines]
-    ['-', '--']
+    ['--', '-.']
     """
     systems, dict_labels = _as_list(weights, "weights")
     systems = [as_statespace(s, f"weights[{i}]") for i, s in enumerate(systems)]
     labels = _labels(labels, len(systems), dict_labels)
     omega = _omega(omega, systems)
     fig, ax = _figure(ax)
+    count = 0
     for i, W in enumerate(systems):
         A, B, C, D = _balanced(W)
         G = _ExactResponse(A, B, C, D)(omega)       # (N, p, m)
@@ -200,14 +286,16 @@ def plot_weights(weights, omega=None, ax=None, labels=None):
         for k, mag in enumerate(curves):
             name = labels[i] if labels else None
             if name is not None and len(curves) > 1:
-                name = f"{name}[{k}]"
-            ax.loglog(omega, mag, color="k",
-                      ls=_STYLES[(i + k) % len(_STYLES)], label=name)
+                name = f"{name}, channel {k + 1}"
+            style = _weight_style(name if name is not None else "", i)
+            ax.loglog(omega, mag, color=f"C{count % 10}", ls=style, label=name,
+                      lw=1.5)
+            count += 1
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel("magnitude")
     ax.grid(True, which="both", alpha=0.3)
     if labels:
-        ax.legend()
+        ax.legend(fontsize=8)
     return fig
 
 
@@ -269,7 +357,10 @@ def plot_mu(results, ax=None, labels=None):
     """mu bounds over frequency, from :func:`fourdof_edu.mu.mussv` results.
 
     The upper bound is drawn solid, the lower bound dotted in the same
-    colour; a horizontal line marks mu = 1 (robust performance).
+    colour; a horizontal grey line marks mu = 1 (robust performance). Where
+    the lower bound equals the upper one (within 0.1 % everywhere, as for a
+    single full block) it would hide under it, so it is drawn with hollow
+    markers and its legend entry says that the bounds coincide.
 
     Parameters
     ----------
@@ -301,21 +392,31 @@ def plot_mu(results, ax=None, labels=None):
                 f"Parameter results[{i}] has no frequency grid (omega is None): "
                 "compute mu over frequencies, mussv(sys, blk, omega), to plot it.")
         name = labels[i] if labels else None
-        line, = ax.semilogx(res.omega, res.upper, ls="-",
-                            label=f"{name} upper" if name else "upper bound")
-        ax.semilogx(res.omega, res.lower, ls=":", color=line.get_color(),
-                    label=f"{name} lower" if name else "lower bound")
-    ax.axhline(1.0, color="0.5", lw=0.8)
+        upper, lower = np.asarray(res.upper, float), np.asarray(res.lower, float)
+        line, = ax.semilogx(res.omega, upper, ls="-",
+                            label=f"{name} upper bound" if name else "upper bound")
+        equal = bool(np.all(np.abs(upper - lower)
+                            <= _BOUNDS_EQUAL_RTOL * np.maximum(np.abs(upper), 1e-300)))
+        text = f"{name} lower bound" if name else "lower bound"
+        if equal:
+            ax.semilogx(res.omega, lower, ls=":", color=line.get_color(),
+                        marker="o", mfc="none", ms=4,
+                        markevery=max(1, len(lower) // 12),
+                        label=text + " (equal to the upper)")
+        else:
+            ax.semilogx(res.omega, lower, ls=":", color=line.get_color(), label=text)
+    ax.axhline(1.0, color="0.5", lw=0.8, label="mu = 1")
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel("mu")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     return fig
 
 
 def _two_axes(ax):
     if ax is None:
-        fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
+        fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
+                                 layout="constrained")
         return fig, axes
     axes = list(ax) if isinstance(ax, (list, tuple, np.ndarray)) else None
     if axes is None or len(axes) != 2:
@@ -324,14 +425,42 @@ def _two_axes(ax):
     return axes[0].figure, axes
 
 
+def _channel_style(k):
+    """Colour and line style of signal ``k`` of a kind (output, alarm, fault).
+
+    The first two are black solid and black dashed, as the thesis draws
+    them (Figure 29: angle solid, arm position dashed); later ones get a
+    colour too, so that no two entries of a legend look alike.
+    """
+    return ("k" if k < 2 else f"C{(k - 2) % 10}"), _STYLES[k % 2]
+
+
+def _threshold_lines(ax, threshold, label="threshold"):
+    """Grey dashed lines at +-threshold, with one legend entry."""
+    if threshold is None:
+        return
+    values = np.unique(np.abs(np.atleast_1d(np.asarray(threshold, float))))
+    for j, th in enumerate(values):
+        text = (f"{label} \u00b1{th:.3g}" if values.size == 1
+                else f"{label} {j + 1}: \u00b1{th:.3g}")
+        color = "0.6" if j == 0 else f"C{(j + 4) % 10}"
+        ax.axhline(th, color=color, ls="--", lw=0.8, label=text)
+        ax.axhline(-th, color=color, ls="--", lw=0.8)
+
+
 def plot_simulation(sim, ax=None, output_scale=None, output_labels=None,
                     threshold=None):
     """Outputs on top and alarms below, as in Figures 24, 27 and 29 to 35.
 
+    The first output is solid and the second dashed, in black (as the
+    thesis draws the pendulum angle and the arm position); the alarms
+    likewise. The threshold is a pair of grey dashed lines with its own
+    legend entry.
+
     Parameters
     ----------
     sim : fourdof_edu.simulate.SimResult
-        A simulation (fields ``t``, ``y``, ``a``).
+        A simulation (fields ``t`` in seconds, ``y``, ``a``).
     ax : pair of matplotlib Axes, optional
     output_scale : sequence of float, optional
         A factor per output, e.g. ``(1000, 1)`` to show the pendulum angle
@@ -354,25 +483,27 @@ def plot_simulation(sim, ax=None, output_scale=None, output_labels=None,
              else [f"output {k + 1}" for k in range(y.shape[1])])
     for k in range(y.shape[1]):
         lab = names[k] + (f" x {scale[k]:g}" if scale[k] != 1 else "")
-        top.plot(t, scale[k] * y[:, k], color="k", ls=_STYLES[k % 4], label=lab)
+        color, ls = _channel_style(k)
+        top.plot(t, scale[k] * y[:, k], color=color, ls=ls, label=lab)
     top.set_ylabel("outputs")
-    top.legend(loc="best")
+    top.legend(loc="best", fontsize=8)
     top.grid(True, alpha=0.3)
     for k in range(a.shape[1]):
-        bottom.plot(t, a[:, k], color="k", ls=_STYLES[k % 4], label=f"alarm {k + 1}")
-    if threshold is not None:
-        for th in np.unique(np.atleast_1d(np.asarray(threshold, float))):
-            bottom.axhline(th, color="0.6", ls="--", lw=0.8)
-            bottom.axhline(-th, color="0.6", ls="--", lw=0.8)
+        color, ls = _channel_style(k)
+        bottom.plot(t, a[:, k], color=color, ls=ls, label=f"alarm {k + 1}")
+    _threshold_lines(bottom, threshold)
     bottom.set_ylabel("alarms")
     bottom.set_xlabel("time (s)")
-    bottom.legend(loc="best")
+    bottom.legend(loc="best", fontsize=8)
     bottom.grid(True, alpha=0.3)
     return fig
 
 
 def plot_scenario(sim, ax=None):
     """References (dash-dotted) and faults (solid) of a simulation (Figure 23).
+
+    The first reference and the first fault are black, later ones coloured,
+    so that two references (or two faults) stay apart.
 
     Parameters
     ----------
@@ -386,10 +517,88 @@ def plot_scenario(sim, ax=None):
     fig, ax = _figure(ax)
     t = np.asarray(sim.t)
     for k in range(np.shape(sim.r)[1]):
-        ax.plot(t, np.asarray(sim.r)[:, k], color="k", ls="-.", label=f"reference {k + 1}")
+        color = "k" if k == 0 else f"C{(k - 1) % 10}"
+        ax.plot(t, np.asarray(sim.r)[:, k], color=color, ls="-.",
+                label=f"reference {k + 1}")
     for j in range(np.shape(sim.f)[1]):
-        ax.plot(t, np.asarray(sim.f)[:, j], color="k", ls="-", label=f"fault {j + 1}")
+        color = "k" if j == 0 else f"C{(j - 1) % 10}"
+        ax.plot(t, np.asarray(sim.f)[:, j], color=color, ls="-", label=f"fault {j + 1}")
     ax.set_xlabel("time (s)")
+    ax.set_ylabel("references and faults")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def plot_implementation(runs, output_scale=None, output_labels=None,
+                        threshold=None, fig=None):
+    """Several runs of one scenario, one row per output and per alarm.
+
+    Used for the full, the reduced and the sampled controller of
+    :mod:`fourdof_edu.implementation`: every output and every alarm has its
+    own axes (nothing hidden, e.g. alarm 2's false alarms), and the runs are
+    told apart by line style and colour.
+
+    Parameters
+    ----------
+    runs : dict {label: SimResult}
+        The simulations, all with the same outputs and alarms.
+    output_scale : sequence of float, optional
+        A factor per output, as in :func:`plot_simulation`.
+    output_labels : sequence of str, optional
+    threshold : float or dict {label: float}, optional
+        Alarm threshold (one for all runs, or one per run label), drawn at
+        +-threshold.
+    fig : matplotlib Figure, optional
+        An empty figure to draw into; a new one is made if omitted.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not isinstance(runs, dict) or not runs:
+        raise ValueError("Parameter runs should be a non-empty dict {label: "
+                         f"SimResult}}, but got {describe(runs)}.")
+    sims = list(runs.values())
+    n_y, n_a = np.shape(sims[0].y)[1], np.shape(sims[0].a)[1]
+    scale = np.ones(n_y) if output_scale is None else np.asarray(output_scale, float)
+    if scale.shape != (n_y,):
+        raise ValueError(f"Parameter output_scale has {scale.size} entries but "
+                         f"the simulations have {n_y} outputs.")
+    names = (list(output_labels) if output_labels is not None
+             else [f"output {k + 1}" for k in range(n_y)])
+    rows = n_y + n_a
+    if fig is None:
+        fig = plt.figure(figsize=(6.4, 1.9 * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    styles = [("k", "-"), ("C0", "--"), ("C3", ":"), ("C2", "-.")]
+    for j, (label, sim) in enumerate(runs.items()):
+        color, ls = styles[j % len(styles)]
+        y, a = np.asarray(sim.y), np.asarray(sim.a)
+        for k in range(n_y):
+            axes[k].plot(sim.t, scale[k] * y[:, k], color=color, ls=ls, label=label)
+        for k in range(n_a):
+            axes[n_y + k].plot(sim.t, a[:, k], color=color, ls=ls, label=label)
+    for k in range(n_y):
+        axes[k].set_ylabel(names[k] + (f" x {scale[k]:g}" if scale[k] != 1 else ""),
+                           fontsize=8)
+    if threshold is not None:
+        values = threshold if isinstance(threshold, dict) else {"": threshold}
+        colors = ["0.6", "C1", "C4", "C5"]
+        for k in range(n_a):
+            for j, (label, th) in enumerate(values.items()):
+                th = np.abs(np.atleast_1d(np.asarray(th, float)))
+                th = float(th[k] if th.size == n_a else th.max())   # per alarm or one
+                text = f"threshold{', ' + label if label else ''} \u00b1{th:.3g}"
+                axes[n_y + k].axhline(th, color=colors[j % 4], ls="--", lw=0.8,
+                                      label=text)
+                axes[n_y + k].axhline(-th, color=colors[j % 4], ls="--", lw=0.8)
+    for k in range(n_a):
+        axes[n_y + k].set_ylabel(f"alarm {k + 1}", fontsize=8)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    if threshold is not None:
+        axes[n_y].legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("time (s)")
     return fig
