@@ -216,8 +216,9 @@ def write_figures(design, result, evaluation, folder: Path) -> list[str]:
     from fourdof_edu import plotting
     sim = evaluation.sim
     figs = {
-        "weights.png": plotting.plot_weights(
-            {k: W for k, W in design.siso_weights().items() if W.nstates > 0}),
+        # constants too (drawn flat), each labelled by its channel's name
+        "weights.png": plotting.plot_weights(plotting.design_weights(design),
+                                             omega=design.omega),
         "mu.png": plotting.plot_mu({design.name: result.mu}),
         "scenario.png": plotting.plot_scenario(sim),
         "simulation.png": plotting.plot_simulation(
@@ -226,32 +227,27 @@ def write_figures(design, result, evaluation, folder: Path) -> list[str]:
             threshold=evaluation.threshold),
     }
     for fname, fig in figs.items():
-        fig.suptitle(f"{design.name}: {design.title}", fontsize=9)
+        plotting.suptitle(fig, f"{design.name}: {design.title}")
         fig.savefig(folder / fname, dpi=110)
         plt.close(fig)
     return list(figs)
 
 
 def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
-    """Full, reduced and sampled-with-noise runs on one figure."""
+    """Full, reduced and sampled-with-noise runs: every output and every alarm."""
     import matplotlib.pyplot as plt
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
-    scale = np.asarray(design.spec.get("output_scale") or [1] * design.n_y, float)
-    runs = (("full", evaluation.sim, "-"),
-            (f"reduced ({impl.reduced.order} states)", impl.reduced.sim, "--"),
-            (f"sampled, Ts = {impl.Ts:.3g} s, noise", impl.sim_sampled, ":"))
-    for label, sim, ls in runs:
-        top.plot(sim.t, scale[0] * sim.y[:, 0], color="k", ls=ls, label=label)
-        if sim.y.shape[1] > 1:
-            top.plot(sim.t, scale[1] * sim.y[:, 1], color="C0", ls=ls)
-        bottom.plot(sim.t, sim.a[:, 0], color="k", ls=ls, label=label)
-    top.set_ylabel(f"output 1 x {scale[0]:g} (black), output 2 (blue)", fontsize=8)
-    bottom.set_ylabel("alarm 1")
-    bottom.set_xlabel("time (s)")
-    top.legend(fontsize=8)
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{design.name}: full, reduced and sampled controllers", fontsize=9)
+    from fourdof_edu import plotting
+    runs = {"full": evaluation.sim,
+            f"reduced ({impl.reduced.order} states)": impl.reduced.sim,
+            f"sampled, Ts = {impl.Ts:.3g} s, noise": impl.sim_sampled}
+    threshold = {"": evaluation.threshold}
+    # the sampled run is scored against its own threshold (noise raises it)
+    if not np.allclose(impl.threshold, evaluation.threshold):
+        threshold["sampled"] = impl.threshold
+    fig = plotting.plot_implementation(
+        runs, output_scale=design.spec.get("output_scale"),
+        output_labels=design.spec.get("output_labels"), threshold=threshold)
+    plotting.suptitle(fig, f"{design.name}: full, reduced and sampled controllers")
     fig.savefig(folder / "implementation.png", dpi=110)
     plt.close(fig)
     return "implementation.png"
