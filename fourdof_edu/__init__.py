@@ -11,8 +11,9 @@ returns python-control systems or numpy arrays. One module per idea:
 ``mu``            mussv (structured singular value bounds, thesis 4.4.1)
 ``dk``            fit_dscale, dkiter (D-scale fitting and DK-iteration, 4.4.2)
 ``fourdof``       FourDOF, c_from_k, k_from_c, closed_loop_maps (thesis ch. 3)
-``uncertainty``   lft, input/output multiplicative, numerator_denominator
-``plants``        tyler_morari, the rotary pendulum (thesis 5.1, 6.1)
+``uncertainty``   lft, input/output multiplicative, additive (thesis 4.2)
+``plants``        tyler_morari, the rotary pendulum and its numerator-
+                  denominator uncertainty (thesis 5.1, 6.1, 6.3)
 ``simulate``      Scenario, Fault, Noise, step, ramp, simulate
 ``diagnosis``     alarm_metrics, thresholds, decision logic, observer residuals
 ``designs``       every design of the thesis as data: designs.build(name)
@@ -45,10 +46,10 @@ from .dk import (fit_dscale, fit_dscale_info, DScaleFitResult, dkiter, DKResult,
 from .fourdof import (FourDOF, standard_problem, c_from_k, k_from_c,
                       closed_loop_maps, is_stabilising)
 from .uncertainty import (lft, WellPosednessError, input_multiplicative,
-                          output_multiplicative, additive,
-                          numerator_denominator, numerator_denominator_blk)
+                          output_multiplicative, additive)
 from .plants import (tyler_morari, PendulumParameters, pendulum_linear,
-                     pendulum_rhs, pendulum_jacobian, pendulum_nonlinear)
+                     pendulum_rhs, pendulum_jacobian, pendulum_nonlinear,
+                     numerator_denominator, numerator_denominator_blk)
 from .simulate import (PiecewiseLinear, step, ramp, constant, Fault, Noise,
                        Scenario, NonlinearPlant, SimResult, simulate,
                        SimulationError, UnstableLoopWarning)

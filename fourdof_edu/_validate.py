@@ -1,19 +1,62 @@
-"""Input checking shared by every module.
+"""Input checking and the shared building blocks (layer 1 of ARCHITECTURE.md).
 
 Every public function of the library passes its arguments through these
 helpers first, so that a wrong argument fails at once with a message that
 names the argument, says what was expected, what was given and what to do,
-instead of a traceback from deep inside numpy or python-control.
+instead of a traceback from deep inside numpy or python-control. The same
+mistake is therefore rejected in the same words everywhere.
+
+Besides the checks, this module holds the few numerical building blocks that
+every layer above needs, so that each exists exactly once:
+
+* :data:`STAB_TOL` and :func:`unstable_poles` -- the one stability test;
+* :func:`freqresp` (and :class:`ExactResponse` behind it) -- the one
+  frequency-response evaluator, ``(N, p, m)`` arrays, ``inf`` at a pole;
+* :func:`lower_lft` and :func:`check_well_posed` -- the one lower LFT
+  (python-control's ``StateSpace.lft`` after our well-posedness test);
+* :func:`check_count` -- the one check of a number of signals;
+* :func:`indexed_labels` and :func:`unique_labels` -- the one label helper;
+* :func:`as_matrix` -- the one check of a constant matrix;
+* :func:`balance_states` -- the diagonal state scaling done before any
+  eigenvalue or Schur computation.
+
+These names have no leading underscore: they are public to the package
+(other modules import them) but not exported from ``fourdof_edu``.
 """
 
 from __future__ import annotations
 
 import numbers
+import operator
 
 import numpy as np
+import scipy.linalg
+import scipy.linalg.lapack
+import scipy.signal
 import control
 
-__all__ = ["as_statespace", "as_real_vector", "as_positive_float", "describe"]
+__all__ = ["as_statespace", "as_real_vector", "as_positive_float", "as_matrix",
+           "describe", "check_count", "indexed_labels", "unique_labels",
+           "STAB_TOL", "unstable_poles", "freqresp", "ExactResponse",
+           "largest_singular_values", "balance_states", "lower_lft",
+           "check_well_posed", "WellPosednessError", "WELL_POSED_TOL"]
+
+#: A pole ``p`` of a continuous-time system is stable when
+#: ``Re(p) < -STAB_TOL * max(1, |p|)``, of a discrete-time one when
+#: ``|p| < 1 - STAB_TOL``. The margin is relative, because an eigenvalue of
+#: size ``|p|`` carries a rounding error of order ``eps * |p|``; a pole closer
+#: to the boundary than that is not called stable.
+STAB_TOL = 1e-10
+
+#: A loop ``I - D1 D2`` counts as singular (not well posed) when its smallest
+#: singular value is below ``WELL_POSED_TOL * (1 + ||D1 D2||)``: the closed
+#: loop would have gains of order 1e12 or more (sysic's algebraic-loop test
+#: uses the same bound).
+WELL_POSED_TOL = 1e-12
+
+# G(jw) at N frequencies by batched dense solves while N * n is below this,
+# otherwise through a Schur form of A computed once (crossover measured).
+_DENSE_MAX_WORK = 1500
 
 
 def describe(value) -> str:
@@ -71,8 +114,6 @@ def _realise_tf(sys: control.TransferFunction) -> control.StateSpace:
     and the entries are stacked: the realisation is not minimal for MIMO
     systems, but it is exact, which is what a weight or a plant needs here.
     """
-    import scipy.signal
-
     p, m = sys.noutputs, sys.ninputs
     blocks_A, blocks_B, blocks_C = [], [], []
     D = np.zeros((p, m))
@@ -107,7 +148,6 @@ def _realise_tf(sys: control.TransferFunction) -> control.StateSpace:
             blocks_C.append(cc)
     if not blocks_A:
         return _static(D)
-    import scipy.linalg
     A = scipy.linalg.block_diag(*blocks_A)
     B = np.vstack(blocks_B)
     C = np.hstack(blocks_C)
@@ -220,3 +260,429 @@ def as_positive_float(value, name: str, *, allow_zero: bool = False) -> float:
         bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"Parameter {name} should be finite and {bound}, but got {x!r}.")
     return x
+
+
+def as_matrix(value, name: str, *, allow_complex: bool = True,
+              shape=None) -> np.ndarray:
+    """Return a number or 1-D/2-D array as a finite 2-D float (or complex) matrix.
+
+    A 1-D array is a row, as in MATLAB. ``shape`` (a pair, ``None`` for any
+    size in that dimension) is checked when given. Raises a ``TypeError`` or
+    ``ValueError`` that names the argument.
+    """
+    if isinstance(value, bool) or not isinstance(
+            value, (numbers.Number, np.ndarray, list, tuple)):
+        raise TypeError(
+            f"Parameter {name} should be a number or a matrix (a numpy array "
+            f"or nested lists), but got {describe(value)}.")
+    try:
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "biufc":
+            raise TypeError
+    except (TypeError, ValueError):
+        raise TypeError(f"Parameter {name} should hold numbers, but got "
+                        f"{describe(value)}.") from None
+    if arr.dtype.kind == "c" and not allow_complex:
+        if np.any(arr.imag != 0):
+            raise TypeError(
+                f"Parameter {name} has complex entries, but a real matrix is "
+                "expected here; pass its real part explicitly if that is what "
+                "you mean.")
+        arr = arr.real
+    arr = arr.astype(complex if arr.dtype.kind == "c" else float)
+    if arr.ndim > 2:
+        raise ValueError(f"Parameter {name} has shape {arr.shape} but a constant "
+                         "must be a scalar, a vector or a matrix (at most 2-D).")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"Parameter {name} contains NaN or infinite entries.")
+    arr = np.atleast_2d(arr)
+    if shape is not None:
+        want = tuple("any" if k is None else k for k in shape)
+        if any(k is not None and k != got for k, got in zip(shape, arr.shape)):
+            raise ValueError(
+                f"Parameter {name} has shape {arr.shape} but should have shape "
+                f"({want[0]}, {want[1]}).")
+    return arr
+
+
+# ----------------------------------------------------------------------------
+# counts and labels
+# ----------------------------------------------------------------------------
+
+def check_count(value, name: str, what: str, *, low: int = 1, high=None,
+                hint: str = "") -> int:
+    """Return ``value`` as an int in ``[low, high]`` (a number of signals, ...).
+
+    Parameters
+    ----------
+    value : int
+        The count to check (``bool`` is refused: ``True`` is not a count).
+    name : str
+        The argument's name, as the caller's signature spells it.
+    what : str
+        What the number counts, e.g. ``"the measurements, the last outputs
+        of P"``; it goes into the message.
+    low, high : int, optional
+        The allowed range (``high=None``: no upper bound).
+    hint : str, optional
+        A sentence added to a range error: why the range is what it is and
+        what to do.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an integer.
+    ValueError
+        If it lies outside ``[low, high]``; when the range is empty
+        (``high < low``, e.g. a plant with one output has no room for both a
+        measurement and an error signal) the message says that no value can
+        work instead of "between 1 and 0".
+    """
+    if isinstance(value, bool):
+        n = None
+    else:
+        try:
+            n = operator.index(value)
+        except TypeError:
+            n = None
+    if n is None:
+        raise TypeError(f"Parameter {name} should be an integer ({what}), but "
+                        f"got {describe(value)}.")
+    extra = f" {hint}" if hint else ""
+    if high is not None and high < low:
+        raise ValueError(
+            f"Parameter {name} is {n}, but no value can work here: {what} "
+            f"must be at least {low} and at most {high}.{extra}")
+    if n < low or (high is not None and n > high):
+        if high is None:
+            bound = f"at least {low}"
+        elif high == low:
+            bound = f"exactly {low}"
+        else:
+            bound = f"between {low} and {high}"
+        raise ValueError(f"Parameter {name} is {n} but should be {bound} "
+                         f"({what}).{extra}")
+    return int(n)
+
+
+def indexed_labels(base: str, width: int) -> list[str]:
+    """Signal names of a channel: ``'r'`` for one signal, ``'n[0]', 'n[1]'`` for several.
+
+    This is how ``sysic`` and python-control name the signals of a vector
+    channel.
+    """
+    return [base] if width == 1 else [f"{base}[{k}]" for k in range(width)]
+
+
+def unique_labels(labels) -> list[str]:
+    """Make repeated labels distinct: ``['x', 'x', 'x']`` -> ``['x', 'x#2', 'x#3']``.
+
+    python-control silently merges repeated signal names, which would corrupt
+    the labels of a system; the k-th occurrence of a name gets ``#k``.
+    """
+    seen: dict[str, int] = {}
+    out = []
+    for label in labels:
+        label = str(label)
+        seen[label] = seen.get(label, 0) + 1
+        out.append(label if seen[label] == 1 else f"{label}#{seen[label]}")
+    return out
+
+
+# ----------------------------------------------------------------------------
+# stability
+# ----------------------------------------------------------------------------
+
+def unstable_poles(sys) -> np.ndarray:
+    """The poles of ``sys`` (a StateSpace, or a square matrix A) that are not stable.
+
+    Continuous time: ``Re(p) >= -STAB_TOL * max(1, |p|)``; discrete time
+    (a StateSpace with ``dt > 0``): ``|p| >= 1 - STAB_TOL``. A pole on the
+    boundary counts as unstable. An empty array means stable.
+    """
+    discrete = isinstance(sys, control.StateSpace) and not sys.isctime(strict=False)
+    A = sys.A if isinstance(sys, control.StateSpace) else np.asarray(sys, float)
+    if A.size == 0:
+        return np.zeros(0, dtype=complex)
+    p = np.linalg.eigvals(A)
+    if discrete:
+        return p[np.abs(p) >= 1 - STAB_TOL]
+    return p[p.real >= -STAB_TOL * np.maximum(1.0, np.abs(p))]
+
+
+# ----------------------------------------------------------------------------
+# frequency response
+# ----------------------------------------------------------------------------
+
+def balance_states(sys):
+    """``A, B, C, D`` of ``sys`` with the states scaled so that A is balanced.
+
+    LAPACK ``dgebal`` scales by powers of 2 (no rounding), so that rows and
+    columns of A have similar norms. A diagonal similarity leaves G(s)
+    unchanged and makes the eigenvalue, Schur and linear-system computations
+    that follow far better conditioned when the poles span many decades.
+    Accepts a StateSpace or a tuple ``(A, B, C, D)``; returns new arrays.
+    """
+    if isinstance(sys, (tuple, list)):
+        A, B, C, D = (np.array(x, dtype=float) for x in sys)
+    else:
+        A, B, C, D = (np.array(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
+    if A.shape[0] == 0:
+        return A, B, C, D
+    _, _, _, scale, info = scipy.linalg.lapack.dgebal(A, scale=1, permute=0)
+    if info != 0:                                       # pragma: no cover
+        raise np.linalg.LinAlgError(f"LAPACK dgebal failed (info={info}).")
+    A = A * scale[None, :] / scale[:, None]
+    return A, B / scale[:, None], C * scale[None, :], D
+
+
+def largest_singular_values(G) -> np.ndarray:
+    """sigma_max of each matrix of an (N, p, m) stack.
+
+    The largest eigenvalue of the (small) Gram matrix G^H G is sigma_max^2
+    to full relative accuracy, and eigvalsh is much cheaper than an SVD per
+    frequency.
+    """
+    _, p, m = G.shape
+    if p == 1 or m == 1:
+        return np.sqrt((G.real ** 2 + G.imag ** 2).sum(axis=(1, 2)))
+    Gh = G.conj().transpose(0, 2, 1)
+    gram = Gh @ G if m <= p else G @ Gh
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0))
+
+
+class ExactResponse:
+    """``G(s) = C (sI - A)^-1 B + D`` on the imaginary axis, backward stable.
+
+    ``ExactResponse(A, B, C, D)(omega)`` is the (N, p, m) complex array of
+    ``G(j omega)`` (``G(exp(j omega dt))`` when ``dt`` is given). A few
+    frequencies use one batched dense solve. For many, ``A`` is reduced once
+    to complex Schur form ``A = Z T Z^H`` (``T`` upper triangular); each
+    frequency then costs a triangular solve, done by back substitution for
+    all frequencies at once. (The Schur form costs about as much as ten
+    dense solves.)
+
+    Where ``s`` is exactly a pole of the realisation (the solve is singular)
+    every entry at that frequency is ``inf``: infinite, never an exception
+    and never NaN, so that callers test ``np.isfinite`` and report the pole
+    in their own words.
+    """
+
+    def __init__(self, A, B, C, D, dt=0):
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.dt = dt
+        self.n = A.shape[0]
+        self._eye = np.eye(self.n)
+        self._schur = None
+        self._minus_A = self._B_complex = None      # for _sigma_max_at
+
+    def _points(self, omega):
+        if self.dt:
+            dt = 1.0 if self.dt is True else float(self.dt)   # True: unspecified
+            return np.exp(1j * omega * dt)
+        return 1j * omega
+
+    def __call__(self, omega):
+        """Return the (N, p, m) complex array of G at ``omega``."""
+        omega = np.asarray(omega, dtype=float).reshape(-1)
+        N = omega.size
+        p, m = self.D.shape
+        if self.n == 0:
+            return np.broadcast_to(self.D.astype(complex), (N, p, m)).copy()
+        s = self._points(omega)
+        if self._schur is None and (N <= 10 or N * self.n <= _DENSE_MAX_WORK):
+            M = s[:, None, None] * self._eye - self.A
+            try:
+                return self.C @ np.linalg.solve(M, self.B) + self.D
+            except np.linalg.LinAlgError:
+                # s hit a pole exactly somewhere: G is infinite there
+                G = np.full((N, p, m), np.inf, dtype=complex)
+                for k in range(N):
+                    try:
+                        G[k] = self.C @ np.linalg.solve(M[k], self.B) + self.D
+                    except np.linalg.LinAlgError:
+                        pass
+                return G
+        if self._schur is None:
+            T, Z = scipy.linalg.schur(self.A, output="real", check_finite=False)
+            T, Z = scipy.linalg.rsf2csf(T, Z, check_finite=False)
+            self._schur = (T, Z.conj().T @ self.B, self.C @ Z)
+        T, Bt, Ct = self._schur
+        n = self.n
+        pivots = s[:, None] - np.diag(T)[None, :]           # (N, n)
+        at_pole = np.any(pivots == 0, axis=1)
+        pivots[at_pole] = 1.0                   # those frequencies are set below
+        # row i of (sI - T) X = Bt:  X_i = (Bt_i + sum_{k>i} T_ik X_k) / (s - T_ii)
+        X = np.empty((n, N * m), dtype=complex)
+        for i in range(n - 1, -1, -1):
+            rhs = np.tile(Bt[i], N)
+            if i < n - 1:
+                rhs += T[i, i + 1:] @ X[i + 1:]
+            X[i] = rhs / np.repeat(pivots[:, i], m)
+        G = (Ct @ X).reshape(p, N, m).transpose(1, 0, 2) + self.D
+        G[at_pole] = np.inf
+        return G
+
+    def sigma_max(self, omega):
+        """Largest singular value of G at each frequency of ``omega``."""
+        omega = np.asarray(omega, dtype=float).reshape(-1)
+        if (omega.size == 1 and self.n and min(self.D.shape)
+                and self._schur is None and not self.dt):
+            return np.array([self._sigma_max_at(float(omega[0]))])
+        return largest_singular_values(self(omega))
+
+    def _sigma_max_at(self, w):
+        """sigma_max(G(jw)) at one frequency, by LAPACK directly.
+
+        A search (hinfnorm's climb and level tests) often needs a single
+        value; numpy's batched solve and eigvalsh cost several times more
+        for one matrix.
+        """
+        if self._minus_A is None:
+            self._minus_A = -self.A.astype(complex)
+            self._B_complex = np.asfortranarray(self.B, dtype=complex)
+        M = self._minus_A.copy()
+        M.flat[::self.n + 1] += 1j * w
+        _, _, X, info = scipy.linalg.lapack.zgesv(M, self._B_complex)
+        if info > 0:                    # j*w is a pole: G is infinite there
+            return np.inf
+        G = self.C @ X + self.D
+        _, s, _, info = scipy.linalg.lapack.zgesdd(G, compute_uv=0)
+        if info != 0:                   # the SVD did not converge (rare)
+            return float(np.linalg.svd(G, compute_uv=False)[0])
+        return float(s[0])
+
+
+def _tf_response(sys: control.TransferFunction, s: np.ndarray) -> np.ndarray:
+    """A TransferFunction at the points ``s``, from its polynomials (no realisation)."""
+    p, m = sys.noutputs, sys.ninputs
+    G = np.empty((s.size, p, m), dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(p):
+            for j in range(m):
+                num = np.polyval(np.asarray(sys.num[i][j], dtype=float), s)
+                den = np.polyval(np.asarray(sys.den[i][j], dtype=float), s)
+                G[:, i, j] = np.where(den != 0, num / np.where(den != 0, den, 1),
+                                      np.inf)
+    G[~np.all(np.isfinite(G), axis=(1, 2))] = np.inf
+    return G
+
+
+def freqresp(sys, omega, name: str = "sys") -> np.ndarray:
+    """Frequency response ``G(j omega)`` as an ``(len(omega), p, m)`` complex array.
+
+    The one frequency-response evaluator of the package (python-control's
+    ``frequency_response`` returns ``(p, m, N)`` and may need slycot; this
+    needs numpy and scipy only).
+
+    * Axis order: frequency first, ``G[k]`` is the ``p x m`` matrix at
+      ``omega[k]`` (the order of a numpy stack; transpose with
+      ``np.moveaxis(G, 0, -1)`` for python-control's order).
+    * A pole on the axis: where ``j omega`` is exactly a pole of the
+      realisation every entry at that frequency is ``inf`` (never an
+      exception, never NaN); a caller that must refuse it tests
+      ``np.isfinite`` and names the pole in its own message.
+    * Discrete time (``dt > 0``): evaluated at ``exp(j omega dt)``.
+    * A TransferFunction is evaluated from its polynomials; anything else
+      :func:`as_statespace` accepts (a StateSpace, a constant) from its
+      state-space matrices after :func:`balance_states`.
+
+    Parameters
+    ----------
+    sys : StateSpace, TransferFunction, number or array_like
+        The system.
+    omega : float or array_like of float
+        Frequencies in rad/s (finite; 0 is allowed).
+    name : str, optional
+        The caller's name of ``sys``, for error messages.
+    """
+    omega = as_real_vector(omega, "omega")
+    if isinstance(sys, control.TransferFunction):
+        dt = 0 if sys.isctime(strict=False) else sys.dt
+        s = (np.exp(1j * omega * (1.0 if dt is True else float(dt)))
+             if dt else 1j * omega)
+        return _tf_response(sys, s)
+    ss = as_statespace(sys, name, allow_discrete=True)
+    dt = 0 if ss.isctime(strict=False) else ss.dt
+    return ExactResponse(*balance_states(ss), dt=dt)(omega)
+
+
+# ----------------------------------------------------------------------------
+# lower LFT
+# ----------------------------------------------------------------------------
+
+class WellPosednessError(ValueError):
+    """``I - D1 D2`` (a loop at infinite frequency) is singular: the loop has no solution."""
+
+
+def check_well_posed(D1, D2, where: str) -> None:
+    """Raise :class:`WellPosednessError` if ``I - D1 @ D2`` is (numerically) singular.
+
+    ``D1`` and ``D2`` are the feedthrough matrices around a loop; ``where``
+    names the loop for the message (e.g. ``"lft: I - P11 Delta"``).
+    """
+    loop = np.asarray(D1) @ np.asarray(D2)
+    if loop.size == 0:
+        return
+    smin = np.linalg.svd(np.eye(loop.shape[0]) - loop, compute_uv=False).min()
+    scale = 1.0 + np.linalg.norm(loop, 2)
+    if smin <= WELL_POSED_TOL * scale:
+        raise WellPosednessError(
+            f"{where}: the interconnection is not well posed: the loop matrix "
+            f"is singular at infinite frequency (smallest singular value "
+            f"{smin:.2g} relative to {scale:.3g}), so the loop equations have "
+            "no unique solution. The direct feedthrough around the loop must "
+            "not have an eigenvalue 1: make one of the two systems strictly "
+            "proper (no D matrix) or change the connection.")
+
+
+def lower_lft(P, K, nmeas: int, ncon: int, *, name: str = "P",
+              kname: str = "K", where=None) -> control.StateSpace:
+    """``F_l(P, K)``: close ``u = K y`` around the last inputs and outputs of ``P``.
+
+    Positive feedback, measurements ``y`` the last ``nmeas`` outputs and
+    controls ``u`` the last ``ncon`` inputs of ``P`` (mu-Tools' order)::
+
+        F_l(P, K) = P11 + P12 K (I - P22 K)^-1 P21
+
+    The states are ``[x_P; x_K]``. After the checks below, the algebra is
+    python-control's ``StateSpace.lft``.
+
+    Parameters
+    ----------
+    P : StateSpace or TransferFunction
+        The generalised plant.
+    K : StateSpace, TransferFunction or matrix
+        The controller, ``ncon`` outputs and ``nmeas`` inputs.
+    nmeas, ncon : int
+        Numbers of measurements and controls (at least 1, at most the
+        outputs and inputs of ``P``).
+    name, kname : str, optional
+        The caller's names of ``P`` and ``K`` for the messages.
+    where : str, optional
+        What the loop is, for the well-posedness message (default
+        ``"lower_lft(P, K)"``).
+
+    Raises
+    ------
+    TypeError, ValueError
+        A wrong argument, named.
+    WellPosednessError
+        If ``I - D22 D_K`` is singular (the loop has no solution).
+    """
+    P = as_statespace(P, name, allow_discrete=True)
+    K = as_statespace(K, kname, allow_discrete=True)
+    nmeas = check_count(nmeas, "nmeas", f"the measurements, the last outputs of {name}",
+                        high=P.noutputs,
+                        hint=f"{name} has {P.noutputs} outputs.")
+    ncon = check_count(ncon, "ncon", f"the controls, the last inputs of {name}",
+                       high=P.ninputs, hint=f"{name} has {P.ninputs} inputs.")
+    if (K.ninputs, K.noutputs) != (nmeas, ncon):
+        raise ValueError(
+            f"Parameter {kname} has {K.ninputs} inputs and {K.noutputs} outputs "
+            f"but should map the nmeas={nmeas} measurements to the ncon={ncon} "
+            f"controls of {name}: give a controller with {nmeas} inputs and "
+            f"{ncon} outputs, or correct nmeas and ncon.")
+    check_well_posed(P.D[P.noutputs - nmeas:, P.ninputs - ncon:], K.D,
+                     where or f"lower_lft({name}, {kname})")
+    return P.lft(K, ncon, nmeas)

@@ -34,15 +34,15 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import control
 
-from ._validate import as_statespace, describe
+from ._validate import (as_statespace, describe, freqresp, lower_lft,
+                        unstable_poles)
 
 __all__ = ["FourDOF", "standard_problem", "c_from_k", "k_from_c",
            "closed_loop_maps", "is_stabilising"]
 
-#: A pole counts as stable when ``Re(p) < -_STAB_TOL * max(1, |p|)``.
-_STAB_TOL = 1e-10
 #: ``is_2dof``: the alarm rows count as zero when their frequency response is
 #: below this fraction of the largest response of the whole controller.
 _ZERO_RTOL = 1e-9
@@ -66,55 +66,6 @@ def _select(sys: control.StateSpace, rows, cols) -> control.StateSpace:
     """Subsystem from output indices ``rows`` to input indices ``cols``."""
     rows, cols = np.asarray(rows, dtype=int), np.asarray(cols, dtype=int)
     return _ss(sys.A, sys.B[:, cols], sys.C[rows, :], sys.D[np.ix_(rows, cols)])
-
-
-def _unstable_poles(sys: control.StateSpace) -> np.ndarray:
-    if sys.nstates == 0:
-        return np.zeros(0, dtype=complex)
-    p = np.linalg.eigvals(sys.A)
-    return p[p.real >= -_STAB_TOL * np.maximum(1.0, np.abs(p))]
-
-
-def _lft(P: control.StateSpace, K: control.StateSpace, nmeas: int, ncon: int,
-         what: str) -> control.StateSpace:
-    """Lower LFT with positive feedback: ``z = P11 w + P12 u``,
-    ``y = P21 w + P22 u``, ``u = K y``; measurements and controls are the
-    last ``nmeas`` outputs and ``ncon`` inputs of ``P`` (mu-Tools order)."""
-    nz, nw = P.noutputs - nmeas, P.ninputs - ncon
-    A, B1, B2 = P.A, P.B[:, :nw], P.B[:, nw:]
-    C1, C2 = P.C[:nz, :], P.C[nz:, :]
-    D11, D12 = P.D[:nz, :nw], P.D[:nz, nw:]
-    D21, D22 = P.D[nz:, :nw], P.D[nz:, nw:]
-    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-    F = np.eye(ncon) - Dk @ D22
-    if np.linalg.cond(F) > 1e12:
-        raise ValueError(
-            f"The loop in {what} is not well posed: I - D_K D_G is singular "
-            f"(condition number {np.linalg.cond(F):.3g}), so the algebraic "
-            "loop through the feedthrough matrices has no unique solution. "
-            "Make the controller or the plant strictly proper.")
-    M = np.linalg.inv(F)
-    n, nk = A.shape[0], Ak.shape[0]
-    # u = Ux x + Uk xi + Uw w solves the algebraic loop once
-    Ux, Uk, Uw = M @ Dk @ C2, M @ Ck, M @ Dk @ D21
-    Yx, Yk, Yw = C2 + D22 @ Ux, D22 @ Uk, D21 + D22 @ Uw
-    Acl = np.block([[A + B2 @ Ux, B2 @ Uk], [Bk @ Yx, Ak + Bk @ Yk]])
-    Bcl = np.vstack([B1 + B2 @ Uw, Bk @ Yw])
-    Ccl = np.hstack([C1 + D12 @ Ux, D12 @ Uk])
-    Dcl = D11 + D12 @ Uw
-    return _ss(Acl.reshape(n + nk, n + nk), Bcl, Ccl, Dcl)
-
-
-def _freqresp(sys: control.StateSpace, omega) -> np.ndarray:
-    """Frequency response as an array of shape (len(omega), p, m)."""
-    out = np.empty((len(omega), sys.noutputs, sys.ninputs), dtype=complex)
-    eye = np.eye(sys.nstates)
-    for k, w in enumerate(omega):
-        if sys.nstates:
-            out[k] = sys.C @ np.linalg.solve(1j * w * eye - sys.A, sys.B) + sys.D
-        else:
-            out[k] = sys.D
-    return out
 
 
 def _as_size(value, name: str) -> int:
@@ -229,7 +180,7 @@ class FourDOF:
             lo = mags.min() / 100 if mags.size else 1e-3
             hi = mags.max() * 100 if mags.size else 1e3
             omega = np.logspace(np.log10(lo), np.log10(hi), 300)
-            resp = np.concatenate([K.D[None, :, :], _freqresp(K, omega)])
+            resp = np.concatenate([K.D[None, :, :], freqresp(K, omega)])
         scale = np.abs(resp).max(initial=0.0)
         alarm = np.abs(resp[:, :self.n_a, :]).max(initial=0.0)
         return bool(alarm <= _ZERO_RTOL * scale)
@@ -260,7 +211,7 @@ def _as_fourdof(K, G: control.StateSpace, name: str) -> FourDOF:
 
 
 def _require_stable(G: control.StateSpace, func: str):
-    bad = _unstable_poles(G)
+    bad = unstable_poles(G)
     if bad.size:
         text = ", ".join(f"{p.real:.6g}" if abs(p.imag) <= 1e-12 * abs(p)
                          else f"{p.real:.6g}{p.imag:+.6g}j" for p in bad)
@@ -284,7 +235,8 @@ def _loop_through_g(k: FourDOF, G: control.StateSpace, sign: float,
     Dout = np.vstack([Din, Din[n_a:, :]])
     P = _ss(K.A, Bin, Cout, Dout)
     Gs = _ss(G.A, G.B, sign * G.C, sign * G.D)
-    return FourDOF(_lft(P, Gs, n_u, n_y, what), n_r, n_y, n_a, n_u)
+    return FourDOF(lower_lft(P, Gs, n_u, n_y, where=f"the loop of {what}"),
+                   n_r, n_y, n_a, n_u)
 
 
 def c_from_k(K, G) -> FourDOF:
@@ -411,7 +363,8 @@ def _closed_loop(G: control.StateSpace, k: FourDOF) -> control.StateSpace:
     C = np.vstack([G.C, np.zeros((n_a + n_u + n_r, n)), G.C])
     D = np.vstack([Dy, E["a"], Uu, E["r"], Dym])
     P = _ss(G.A, B.reshape(n, nin), C.reshape(nout, n), D)
-    return _lft(P, k.K, n_r + n_y, n_a + n_u, "closed_loop_maps")
+    return lower_lft(P, k.K, n_r + n_y, n_a + n_u,
+                     where="the loop of closed_loop_maps")
 
 
 def is_stabilising(G, K) -> bool:
@@ -446,7 +399,7 @@ def is_stabilising(G, K) -> bool:
     """
     G = as_statespace(G, "G")
     k = _as_fourdof(K, G, "K")
-    return _unstable_poles(_closed_loop(G, k)).size == 0
+    return unstable_poles(_closed_loop(G, k)).size == 0
 
 
 def closed_loop_maps(G, K) -> dict:
@@ -591,7 +544,6 @@ def standard_problem(G11, G12, G21, G22, *, n_r: int, n_a: int
         Bd, Bu = g11.B, g12.B
         Cz, Cy = g11.C, g21.C
     else:
-        import scipy.linalg
         A = scipy.linalg.block_diag(g11.A, g12.A, g21.A, g22.A)
         ns = [g.nstates for g in (g11, g12, g21, g22)]
         off = np.cumsum([0] + ns)

@@ -66,8 +66,12 @@ def _as_gain(gain, name: str = "gain") -> float:
     return value
 
 
-def _series(systems) -> control.StateSpace:
+def cascade(systems, gain: float = 1.0) -> control.StateSpace:
     """Series connection: ``systems[0]`` acts first, ``systems[-1]`` last.
+
+    Public to the package (``weights`` and ``mutools`` build on it), not
+    exported. ``gain`` scales the output, after all sections (``C`` and
+    ``D`` of the result).
 
     Written out (rather than calling ``control.series``) so that the state
     ordering is the cascade order, which makes the structure easy to see::
@@ -83,7 +87,7 @@ def _series(systems) -> control.StateSpace:
         B = np.vstack([B, s.B @ D])
         C = np.hstack([s.D @ C, s.C])
         D = s.D @ D
-    return control.StateSpace(A, B, C, D, 0)
+    return control.StateSpace(A, B, gain * C, gain * D, 0)
 
 
 # ----------------------------------------------------------------------------
@@ -344,9 +348,8 @@ def zp2sys(zeros, poles, gain=1.0) -> control.StateSpace:
     sections += [_section([], None, [], p) for p in pc]
     sections += [_section([], None, [p], None) for p in pr]
 
-    G = _series(sections)
     # The gain scales the output, after all sections.
-    return control.StateSpace(G.A, G.B, gain * G.C, gain * G.D, 0)
+    return cascade(sections, gain)
 
 
 # ----------------------------------------------------------------------------

@@ -52,7 +52,7 @@ import scipy.linalg
 import control
 
 from ._validate import as_statespace, as_real_vector, as_positive_float, describe
-from .lti import nd2sys, zp2sys, daug, _series
+from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
 from fourdof_edu.norms import h2norm as _h2norm
 from ._mutools_mu import mu, unwrapd, musynfit
@@ -348,7 +348,7 @@ def mmult(*mats):
         out = functools.reduce(lambda X, Y: np.einsum("ijk,jlk->ilk", X, Y), mats_only)
         return _FRD(scale * out, omega)
     # The last argument acts first: it is the first section of the series.
-    return _scaled(_series(mats_only[::-1]), scale)
+    return _scaled(cascade(mats_only[::-1]), scale)
 
 
 def _sum(mats, signs, fname):

@@ -41,16 +41,15 @@ import scipy.linalg.lapack
 
 from control import StateSpace
 
-from fourdof_edu._validate import (as_positive_float, as_real_vector,
-                                   as_statespace, describe)
+from fourdof_edu._validate import (ExactResponse, as_positive_float,
+                                   as_real_vector, as_statespace,
+                                   balance_states, describe,
+                                   largest_singular_values)
 
 __all__ = ["hinfnorm", "hinfnorm_info", "HinfNormInfo", "h2norm", "sigma",
            "hamiltonian", "ImaginaryAxisPoleWarning"]
 
 _EPS = np.finfo(float).eps
-# G(jw) at N frequencies by batched dense solves while N * n is below this,
-# otherwise through a Schur form of A computed once (crossover measured).
-_DENSE_MAX_WORK = 1500
 # From this order on, hinfnorm searches with the modal form (when its
 # eigenvectors are well conditioned); below it exact solves are as cheap.
 _MODAL_MIN_ORDER = 25
@@ -118,104 +117,13 @@ class HinfNormInfo:
 
 
 # --------------------------------------------------------------------------
-# frequency response evaluation
+# frequency response evaluation (the exact one is _validate.ExactResponse)
 # --------------------------------------------------------------------------
 
-def _largest_singular_values(G):
-    """sigma_max of each matrix of an (N, p, m) stack.
-
-    The largest eigenvalue of the (small) Gram matrix G^H G is sigma_max^2
-    to full relative accuracy, and eigvalsh is much cheaper than an SVD per
-    frequency.
-    """
-    _, p, m = G.shape
-    if p == 1 or m == 1:
-        return np.sqrt((G.real ** 2 + G.imag ** 2).sum(axis=(1, 2)))
-    Gh = G.conj().transpose(0, 2, 1)
-    gram = Gh @ G if m <= p else G @ Gh
-    return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0))
-
-
-class _ExactResponse:
-    """``G(jw) = C (jwI - A)^-1 B + D``, backward stable at each frequency.
-
-    A few frequencies use one batched dense solve. For many, ``A`` is
-    reduced once to complex Schur form ``A = Z T Z^H`` (``T`` upper
-    triangular); each frequency then costs a triangular solve, done by back
-    substitution for all frequencies at once. (The Schur form costs about as
-    much as ten dense solves.)
-    """
-
-    def __init__(self, A, B, C, D):
-        self.A, self.B, self.C, self.D = A, B, C, D
-        self.n = A.shape[0]
-        self._eye = np.eye(self.n)
-        self._schur = None
-        self._minus_A = self._B_complex = None      # for _sigma_max_at
-
-    def __call__(self, omega):
-        """Return the (N, p, m) complex array of G(j*omega)."""
-        omega = np.asarray(omega, dtype=float)
-        N = omega.size
-        p, m = self.D.shape
-        if self.n == 0:
-            return np.broadcast_to(self.D.astype(complex), (N, p, m)).copy()
-        if self._schur is None and (N <= 10 or N * self.n <= _DENSE_MAX_WORK):
-            M = (1j * omega)[:, None, None] * self._eye - self.A
-            try:
-                return self.C @ np.linalg.solve(M, self.B) + self.D
-            except np.linalg.LinAlgError:
-                # j*omega hit a pole exactly somewhere: G is infinite there
-                G = np.full((N, p, m), np.inf, dtype=complex)
-                for k in range(N):
-                    try:
-                        G[k] = self.C @ np.linalg.solve(M[k], self.B) + self.D
-                    except np.linalg.LinAlgError:
-                        pass
-                return G
-        if self._schur is None:
-            T, Z = scipy.linalg.schur(self.A, output="real", check_finite=False)
-            T, Z = scipy.linalg.rsf2csf(T, Z, check_finite=False)
-            self._schur = (T, Z.conj().T @ self.B, self.C @ Z)
-        T, Bt, Ct = self._schur
-        n, s = self.n, 1j * omega
-        # row i of (sI - T) X = Bt:  X_i = (Bt_i + sum_{k>i} T_ik X_k) / (s - T_ii)
-        X = np.empty((n, N * m), dtype=complex)
-        for i in range(n - 1, -1, -1):
-            rhs = np.tile(Bt[i], N)
-            if i < n - 1:
-                rhs += T[i, i + 1:] @ X[i + 1:]
-            X[i] = rhs / np.repeat(s - T[i, i], m)
-        G = (Ct @ X).reshape(p, N, m).transpose(1, 0, 2)
-        return G + self.D
-
-    def sigma_max(self, omega):
-        omega = np.asarray(omega, dtype=float)
-        if (omega.size == 1 and self.n and min(self.D.shape)
-                and self._schur is None):
-            return np.array([self._sigma_max_at(float(omega[0]))])
-        return _largest_singular_values(self(omega))
-
-    def _sigma_max_at(self, w):
-        """sigma_max(G(jw)) at one frequency, by LAPACK directly.
-
-        The climb and the level tests often need a single value; numpy's
-        batched solve and eigvalsh cost several times more for one matrix.
-        """
-        if self._minus_A is None:
-            self._minus_A = -self.A.astype(complex)
-            self._B_complex = np.asfortranarray(self.B, dtype=complex)
-        M = self._minus_A.copy()
-        M.flat[::self.n + 1] += 1j * w
-        _, _, X, info = scipy.linalg.lapack.zgesv(M, self._B_complex)
-        if info > 0:                    # j*w is a pole: G is infinite there
-            return np.inf
-        G = self.C @ X + self.D
-        _, s, _, info = scipy.linalg.lapack.zgesdd(G, compute_uv=0)
-        if info != 0:                   # the SVD did not converge (rare)
-            return float(np.linalg.svd(G, compute_uv=False)[0])
-        return float(s[0])
-
+# TRANSITION (remove when plotting.py imports from _validate): the old
+# private names, kept so that `import fourdof_edu` works meanwhile.
+_balanced = balance_states
+_ExactResponse = ExactResponse
 
 class _ModalResponse:
     """Fast ``G(jw) = sum_k c_k b_k^T / (jw - lambda_k) + D``, for searching.
@@ -250,7 +158,7 @@ class _ModalResponse:
     def sigma_max(self, omega):
         r = self._resolvent(omega)
         G = (self.Ct[None, :, :] * r[:, None, :]) @ self.Bt + self.D
-        return _largest_singular_values(G)
+        return largest_singular_values(G)
 
     def margin(self, omega, smax):
         """Relative error allowance of the values ``smax`` at ``omega``.
@@ -264,20 +172,6 @@ class _ModalResponse:
         near = self.A_norm * r.max(axis=1)
         return 100 * _EPS * self.cond * (1 + near) * terms / np.maximum(
             smax, np.finfo(float).tiny)
-
-
-def _balanced(ss):
-    """A, B, C, D with the states scaled so that A is balanced.
-
-    A diagonal similarity leaves G(s) unchanged and makes the eigenvalue and
-    linear-system computations that follow better conditioned.
-    """
-    A, B, C, D = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
-    if A.shape[0] == 0:
-        return A, B, C, D
-    _, _, _, scale, _ = scipy.linalg.lapack.dgebal(A, scale=1, permute=0)
-    A = A * scale[None, :] / scale[:, None]
-    return A, B / scale[:, None], C * scale[None, :], D
 
 
 def _axis_tolerance(A):
@@ -677,7 +571,7 @@ class _Norm:
     def __init__(self, A, B, C, D, poles, V, tol):
         self.tol = tol
         self.hamiltonian = _HamiltonianParts(A, B, C, D)
-        self.exact = _ExactResponse(A, B, C, D)
+        self.exact = ExactResponse(A, B, C, D)
         self.search = self.exact
         if A.shape[0] >= _MODAL_MIN_ORDER:
             # for small systems exact dense solves are as cheap as the modal
@@ -887,7 +781,7 @@ def _hinfnorm(sys, tol, method, stacklevel):
     ss = _as_real_system(sys, "sys")
     tol = _check_tol(tol)
     method = _check_method(method)
-    A, B, C, D = _balanced(ss)
+    A, B, C, D = balance_states(ss)
     if A.shape[0] == 0:
         return _sigma_max_static(D), 0.0, "static", None
     if A.shape[0] >= _MODAL_MIN_ORDER:
@@ -1024,7 +918,7 @@ def h2norm(sys):
     inf
     """
     ss = _as_real_system(sys, "sys")
-    A, B, C, D = _balanced(ss)
+    A, B, C, D = balance_states(ss)
     if A.shape[0]:
         poles = np.linalg.eigvals(A)
         axis_tol = _axis_tolerance(A)
@@ -1071,12 +965,12 @@ def sigma(sys, omega):
     """
     ss = _as_real_system(sys, "sys")
     omega = as_real_vector(omega, "omega")
-    A, B, C, D = _balanced(ss)
+    A, B, C, D = balance_states(ss)
     p, m = D.shape
     out = np.zeros((omega.size, min(p, m)))
     if omega.size == 0 or min(p, m) == 0:
         return out
-    response = _ExactResponse(A, B, C, D)
+    response = ExactResponse(A, B, C, D)
     # chunks keep the memory of the batched solves bounded; at a pole the
     # solve breaks down (inf or nan) and the singular values are infinite
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -2,8 +2,10 @@
 
 The rotary inverted pendulum of chapter 6 (``PendulumParameters``,
 ``pendulum_linear``, ``pendulum_rhs``) lives here too, with the analytic
-Jacobian of its nonlinear model (``pendulum_jacobian``) and the plant object
-for the simulator (``pendulum_nonlinear``). Its parameters are read from
+Jacobian of its nonlinear model (``pendulum_jacobian``), the plant object
+for the simulator (``pendulum_nonlinear``) and its numerator-denominator
+uncertainty model of thesis 6.3 (``numerator_denominator``, with its block
+structure ``numerator_denominator_blk``). Its parameters are read from
 ``data/pendulum.json``; ``data/README.md`` says where they come from.
 """
 from __future__ import annotations
@@ -21,7 +23,8 @@ from ._validate import as_positive_float, describe
 from .simulate import NonlinearPlant
 
 __all__ = ["tyler_morari", "PendulumParameters", "pendulum_linear",
-           "pendulum_rhs", "pendulum_jacobian", "pendulum_nonlinear"]
+           "pendulum_rhs", "pendulum_jacobian", "pendulum_nonlinear",
+           "numerator_denominator", "numerator_denominator_blk"]
 
 
 def tyler_morari() -> control.StateSpace:
@@ -581,3 +584,113 @@ def pendulum_nonlinear(p=None):
 
     return NonlinearPlant(rhs=rhs, output=output, n_states=4, n_u=1, n_y=2,
                           jacobian=jacobian, name="pendulum")
+
+
+# ---------------------------------------------------------------------------
+# numerator-denominator uncertainty of the pendulum (thesis 6.3)
+# ---------------------------------------------------------------------------
+
+def numerator_denominator(p=None, relative=0.3) -> control.StateSpace:
+    """The pendulum with ``b_u = m l_p / J_p`` uncertain in numerator and denominator.
+
+    Thesis 6.3: the pendulum angle is ``theta = b_u / (s^2 - a_g) u`` with
+    ``b_u = m l_p / J_p`` and ``a_g = m g l_p / J_p = g b_u``, and the
+    combined parameter is perturbed to ``b' = b_u (1 + relative * delta)``,
+    ``|delta| <= 1``, in *both* places::
+
+        theta = b' / (s^2 - g b') u.
+
+    One scalar is enough. Multiplying out, ``s^2 theta = b' (u + g theta)``:
+    the uncertain parameter multiplies a single signal, ``u + g theta``. That
+    is the role of the block ``g`` of thesis Figure 33: it feeds ``g theta``
+    back to the input of the uncertain gain so that numerator and
+    denominator see the same perturbation. So the uncertainty channel is
+    1-by-1 (no repeated scalar)::
+
+        pertout = relative * b_u * (u + g theta)
+        theta'' = a_g theta + b_u u + pertin,      pertin = delta * pertout
+        phi''   = u / l_a                           (the arm is not perturbed)
+
+    and :func:`fourdof_edu.uncertainty.lft` ``(Pu, delta)`` is the pendulum with ``b'``. ``delta`` is physically
+    real (:func:`numerator_denominator_blk` gives the block structure).
+
+    Parameters
+    ----------
+    p : PendulumParameters, optional
+        Default: ``PendulumParameters.from_json()``.
+    relative : float, optional
+        Relative size of the perturbation of ``b_u``; the thesis uses 0.3
+        (30 %). Must lie in (0, 1) so that ``b'`` stays positive.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``'pertin', 'u'``; outputs ``'pertout', 'theta', 'phi'``;
+        states ``theta, theta_dot, phi, phi_dot`` as in
+        :func:`pendulum_linear` (with ``delta = 0`` it is
+        that system exactly).
+
+    Examples
+    --------
+    >>> Pu = numerator_denominator()
+    >>> Pu.input_labels, Pu.output_labels
+    (['pertin', 'u'], ['pertout', 'theta', 'phi'])
+    >>> from fourdof_edu.uncertainty import lft
+    >>> G = lft(Pu, 1.0)                  # b' = 1.3 b_u
+    >>> pp = PendulumParameters.from_json()
+    >>> bool(abs(max(G.poles().real) - (1.3 * pp.a_g) ** 0.5) < 1e-9)
+    True
+    """
+    p = _parameters(p)
+    if isinstance(relative, bool):
+        raise TypeError(f"Parameter relative should be a number in (0, 1), but got "
+                        f"{describe(relative)}.")
+    relative = as_positive_float(relative, "relative")
+    if relative >= 1:
+        raise ValueError(
+            f"Parameter relative is {relative!r} but should be below 1: with "
+            "delta = -1 the parameter m l_p / J_p would become "
+            f"{1 - relative:g} times its nominal value, i.e. zero or negative, "
+            "which no pendulum has.")
+    G = pendulum_linear(p)
+    w = relative * p.b_u
+    B = np.hstack([[[0.0], [1.0], [0.0], [0.0]], G.B])
+    C = np.vstack([[[w * p.g, 0.0, 0.0, 0.0]], G.C])
+    D = np.array([[0.0, w], [0.0, 0.0], [0.0, 0.0]])
+    return control.ss(G.A, B, C, D, inputs=["pertin", "u"],
+                      outputs=["pertout", "theta", "phi"],
+                      states=list(G.state_labels), name="pendulum_nd")
+
+
+def numerator_denominator_blk(real=False) -> np.ndarray:
+    """Block structure of the uncertainty of :func:`numerator_denominator`.
+
+    One scalar, since ``b_u`` enters the model through the single signal
+    ``u + g theta`` (see :func:`numerator_denominator`): ``[[-1, 0]]`` for
+    the real scalar the parameter really is, or ``[[1, 1]]`` for a complex
+    one, which is what the thesis could use (mu-Tools at the time had no
+    real blocks, thesis 4.5) and is more conservative. The convention is
+    that of :func:`fourdof_edu.mu.mussv`; stack it with the performance
+    block for robust performance, e.g. ``np.vstack([blk, [[4, 4]]])``.
+
+    Parameters
+    ----------
+    real : bool, optional
+        ``True`` for the real scalar, ``False`` (default, as in the thesis)
+        for a complex 1-by-1 block.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (1, 2)
+
+    Examples
+    --------
+    >>> numerator_denominator_blk()
+    array([[1, 1]])
+    >>> numerator_denominator_blk(real=True)
+    array([[-1,  0]])
+    """
+    if not isinstance(real, (bool, np.bool_)):
+        raise TypeError(f"Parameter real should be True or False, but got "
+                        f"{describe(real)}.")
+    return np.array([[-1, 0]]) if real else np.array([[1, 1]])

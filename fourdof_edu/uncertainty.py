@@ -19,9 +19,9 @@ a controller is closed around a plant. The models:
 * :func:`output_multiplicative` -- ``(I + W Delta) G``: the uncertain sensor
   gain of 6.2.3;
 * :func:`additive` -- ``G + Delta W`` (thesis 4.2.1, Figure 14);
-* :func:`numerator_denominator` -- the pendulum with ``m l_p / J_p``
-  perturbed in numerator and denominator at once (thesis 6.3, Figure 33),
-  with a single scalar uncertainty (:func:`numerator_denominator_blk`).
+* the pendulum with ``m l_p / J_p`` perturbed in numerator and denominator
+  at once (thesis 6.3, Figure 33) is a model of one plant, so it lives with
+  the plants: :func:`fourdof_edu.plants.numerator_denominator`.
 
 Sign convention: positive feedback, as in mu-Tools' ``starp``, python-control's
 ``StateSpace.lft`` and the thesis' loop equations ``u = M v, v = Delta u``::
@@ -37,9 +37,10 @@ import numbers
 import numpy as np
 import control
 
-from ._validate import as_statespace, as_positive_float, describe
+from ._validate import (WellPosednessError, as_matrix, as_statespace,
+                        check_count, check_well_posed, describe,
+                        indexed_labels, lower_lft, unique_labels)
 from .lti import daug
-from .plants import _parameters, pendulum_linear
 
 __all__ = [
     "lft",
@@ -47,18 +48,17 @@ __all__ = [
     "input_multiplicative",
     "output_multiplicative",
     "additive",
-    "numerator_denominator",
-    "numerator_denominator_blk",
 ]
 
-# I - P11 Delta is treated as singular when its smallest singular value is
-# below this times (1 + ||P11 Delta||): the closed loop would then have gains
-# of order 1e12 or more (the tolerance of sysic's algebraic-loop test).
-_WELL_POSED_TOL = 1e-12
 
-
-class WellPosednessError(ValueError):
-    """``I - P11 Delta`` (at infinite frequency) is singular: the loop has no solution."""
+def __getattr__(name):
+    # TRANSITION (remove when designs.py imports them from plants): the
+    # pendulum's numerator-denominator model moved to plants (layer 5), which
+    # this generic module (layer 3) must not import at its top.
+    if name in ("numerator_denominator", "numerator_denominator_blk"):
+        from . import plants
+        return getattr(plants, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------
@@ -73,65 +73,19 @@ def _as_matrix(value, name: str) -> np.ndarray:
     """A number or 1-D/2-D array as a 2-D float or complex matrix."""
     if isinstance(value, bool) or not isinstance(
             value, (numbers.Number, np.ndarray, list, tuple)):
+        # a system is handled by the caller: say that it is allowed too
         raise TypeError(
             f"Parameter {name} should be a control.StateSpace, a "
             "control.TransferFunction, a number or a matrix, but got "
             f"{describe(value)}.")
-    try:
-        arr = np.asarray(value)
-        if arr.dtype.kind not in "biufc":
-            raise TypeError
-        arr = arr.astype(complex if arr.dtype.kind == "c" else float)
-    except (TypeError, ValueError):
-        raise TypeError(f"Parameter {name} should hold numbers, but got "
-                        f"{describe(value)}.") from None
-    if arr.ndim > 2:
-        raise ValueError(f"Parameter {name} has shape {arr.shape} but a constant "
-                         "must be a scalar, a vector or a matrix (at most 2-D).")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"Parameter {name} contains NaN or infinite entries.")
-    return np.atleast_2d(arr)
+    return as_matrix(value, name)
 
 
-def _labels(base: str, width: int) -> list[str]:
-    """'pertin' for one channel, 'pertin[0]', 'pertin[1]' for several (as sysic)."""
-    return [base] if width == 1 else [f"{base}[{k}]" for k in range(width)]
-
-
-def _unique(labels: list[str]) -> list[str]:
-    # python-control silently merges repeated signal names, which would
-    # corrupt the labels of a system: make them distinct ('x', 'x#2').
-    seen: dict[str, int] = {}
-    out = []
-    for label in labels:
-        seen[label] = seen.get(label, 0) + 1
-        out.append(label if seen[label] == 1 else f"{label}#{seen[label]}")
-    return out
-
-
-def _check_count(value, name: str, expected: int, what: str) -> None:
-    if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"Parameter {name} should be an integer or None, but got "
-                        f"{describe(value)}.")
-    if value != expected:
-        raise ValueError(f"Parameter {name} is {value} but Delta has {expected} "
-                         f"{what}; {name} must equal it (or leave {name}=None).")
-
-
-def _check_well_posed(D11: np.ndarray, Dd: np.ndarray, where: str) -> None:
-    loop = D11 @ Dd
-    smin = np.linalg.svd(np.eye(loop.shape[0]) - loop, compute_uv=False).min()
-    scale = 1.0 + np.linalg.norm(loop, 2)
-    if smin <= _WELL_POSED_TOL * scale:
-        raise WellPosednessError(
-            f"lft: the interconnection is not well posed: I - P{where} Delta is "
-            f"singular at infinite frequency (smallest singular value {smin:.2g} "
-            f"relative to {scale:.3g}), so the loop equations have no unique "
-            "solution. The direct feedthrough of P around the loop times that of "
-            "Delta must not have an eigenvalue 1: make Delta or the closed "
-            "channel of P strictly proper, or change the size of Delta.")
+def _check_size(value, name: str, expected: int, what: str) -> None:
+    """``nu``/``ny``: None, or the size that Delta already has."""
+    if value is not None:
+        check_count(value, name, f"the {what} of Delta", low=expected,
+                    high=expected, hint=f"Or leave {name}=None.")
 
 
 def _lft_matrix(P: np.ndarray, Delta: np.ndarray, nu: int, ny: int,
@@ -141,38 +95,8 @@ def _lft_matrix(P: np.ndarray, Delta: np.ndarray, nu: int, ny: int,
         P = np.roll(np.roll(P, ny, axis=0), nu, axis=1)
     P11, P12 = P[:ny, :nu], P[:ny, nu:]
     P21, P22 = P[ny:, :nu], P[ny:, nu:]
-    _check_well_posed(P11, Delta, "11" if upper else "22")
+    check_well_posed(P11, Delta, f"lft: I - P{'11' if upper else '22'} Delta")
     return P22 + P21 @ Delta @ np.linalg.solve(np.eye(ny) - P11 @ Delta, P12)
-
-
-def _close_first(P: control.StateSpace, Dl: control.StateSpace, nu: int, ny: int,
-                 where: str) -> tuple[np.ndarray, ...]:
-    """State-space matrices of ``P`` with its first ``nu`` inputs and ``ny``
-    outputs closed through ``Dl`` (which maps ``ny`` signals to ``nu``)."""
-    n, nd = P.nstates, Dl.nstates
-    B1, B2 = P.B[:, :nu], P.B[:, nu:]
-    C1, C2 = P.C[:ny], P.C[ny:]
-    D11, D12 = P.D[:ny, :nu], P.D[:ny, nu:]
-    D21, D22 = P.D[ny:, :nu], P.D[ny:, nu:]
-    Ad, Bd, Cd, Dd = Dl.A, Dl.B, Dl.C, Dl.D
-    _check_well_posed(D11, Dd, where)
-    m2 = P.ninputs - nu
-    # The loop signals w1 (into P) and z1 (out of P) from x, xd and w2:
-    #   w1 = Cd xd + Dd z1,  z1 = C1 x + D11 w1 + D12 w2,
-    # i.e. F [w1; z1] = R [x; xd; w2]. F is invertible iff I - D11 Dd is.
-    F = np.block([[np.eye(nu), -Dd], [-D11, np.eye(ny)]])
-    R = np.block([[np.zeros((nu, n)), Cd, np.zeros((nu, m2))],
-                  [C1, np.zeros((ny, nd)), D12]])
-    T = np.linalg.solve(F, R)
-    Tw, Tz = T[:nu], T[nu:]
-    # Substitute into x' = A x + B1 w1 + B2 w2, xd' = Ad xd + Bd z1 and
-    # z2 = C2 x + D21 w1 + D22 w2.
-    top = np.block([[P.A, np.zeros((n, nd)), B2],
-                    [np.zeros((nd, n)), Ad, np.zeros((nd, m2))]])
-    top = top + np.vstack([B1 @ Tw, Bd @ Tz])
-    out = np.hstack([C2, np.zeros((C2.shape[0], nd)), D22]) + D21 @ Tw
-    nx = n + nd
-    return top[:, :nx], top[:, nx:], out[:, :nx], out[:, nx:]
 
 
 # ---------------------------------------------------------------------------
@@ -262,8 +186,8 @@ def lft(P, Delta, nu=None, ny=None, upper=True):
         Pm = _as_matrix(P, "P")
         Dm = _as_matrix(Delta, "Delta")
         nu_, ny_ = Dm.shape
-        _check_count(nu, "nu", nu_, "outputs (rows)")
-        _check_count(ny, "ny", ny_, "inputs (columns)")
+        _check_size(nu, "nu", nu_, "outputs (rows)")
+        _check_size(ny, "ny", ny_, "inputs (columns)")
         if nu_ > Pm.shape[1] or ny_ > Pm.shape[0]:
             raise ValueError(
                 f"Parameter Delta has shape {Dm.shape} but P has shape {Pm.shape}: "
@@ -284,8 +208,8 @@ def lft(P, Delta, nu=None, ny=None, upper=True):
         Delta = Dm
     Dss = as_statespace(Delta, "Delta")
     nu_, ny_ = Dss.noutputs, Dss.ninputs
-    _check_count(nu, "nu", nu_, "outputs")
-    _check_count(ny, "ny", ny_, "inputs")
+    _check_size(nu, "nu", nu_, "outputs")
+    _check_size(ny, "ny", ny_, "inputs")
     if nu_ > Pss.ninputs or ny_ > Pss.noutputs:
         raise ValueError(
             f"Parameter Delta has {ny_} inputs and {nu_} outputs, but P has only "
@@ -302,20 +226,22 @@ def lft(P, Delta, nu=None, ny=None, upper=True):
 
     in_labels = list(Pss.input_labels)
     out_labels = list(Pss.output_labels)
-    if not upper:
-        # Move the last channels to the front; then both cases close the first.
-        m, p = Pss.ninputs, Pss.noutputs
-        icols = list(range(m - nu_, m)) + list(range(m - nu_))
-        orows = list(range(p - ny_, p)) + list(range(p - ny_))
+    m, p = Pss.ninputs, Pss.noutputs
+    if upper:
+        # Move the first channels to the end; then both cases are a lower LFT.
+        icols = list(range(nu_, m)) + list(range(nu_))
+        orows = list(range(ny_, p)) + list(range(ny_))
         Pss = control.StateSpace(Pss.A, Pss.B[:, icols], Pss.C[orows],
                                  Pss.D[np.ix_(orows, icols)])
         in_labels = [in_labels[k] for k in icols]
         out_labels = [out_labels[k] for k in orows]
-    A, B, C, D = _close_first(Pss, Dss, nu_, ny_, "11" if upper else "22")
-    states = _unique(list(Pss.state_labels)
-                     + [f"Delta_{s}" for s in Dss.state_labels])
-    return control.ss(A, B, C, D, inputs=in_labels[nu_:], outputs=out_labels[ny_:],
-                      states=states if A.shape[0] else None,
+    closed = lower_lft(Pss, Dss, ny_, nu_, kname="Delta",
+                       where=f"lft: I - P{'11' if upper else '22'} Delta")
+    states = unique_labels(list(Pss.state_labels)
+                           + [f"Delta_{s}" for s in Dss.state_labels])
+    return control.ss(closed.A, closed.B, closed.C, closed.D,
+                      inputs=in_labels[:m - nu_], outputs=out_labels[:p - ny_],
+                      states=states if closed.nstates else None,
                       name="lft_upper" if upper else "lft_lower")
 
 
@@ -344,8 +270,10 @@ def _sys_labels(G: control.StateSpace) -> tuple[list[str], list[str]]:
 
 
 def _build(A, B, C, D, inputs, outputs, states, name):
-    return control.ss(A, B, C, D, inputs=_unique(inputs), outputs=_unique(outputs),
-                      states=_unique(states) if len(states) else None, name=name)
+    return control.ss(A, B, C, D, inputs=unique_labels(inputs),
+                      outputs=unique_labels(outputs),
+                      states=unique_labels(states) if len(states) else None,
+                      name=name)
 
 
 def input_multiplicative(G, weight) -> control.StateSpace:
@@ -399,7 +327,7 @@ def input_multiplicative(G, weight) -> control.StateSpace:
     C = np.block([[np.zeros((m, n)), W.C], [G.C, np.zeros((p, nw))]])
     D = np.block([[np.zeros((m, m)), W.D], [G.D, G.D]])
     ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, _labels("pertin", m) + ins, _labels("pertout", m) + outs,
+    return _build(A, B, C, D, indexed_labels("pertin", m) + ins, indexed_labels("pertout", m) + outs,
                   list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
                   "input_multiplicative")
 
@@ -454,7 +382,7 @@ def output_multiplicative(G, weight) -> control.StateSpace:
     C = np.block([[G.C, np.zeros((p, nw))], [G.C, W.C]])
     D = np.block([[np.zeros((p, p)), G.D], [W.D, G.D]])
     ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, _labels("pertin", p) + ins, _labels("pertout", p) + outs,
+    return _build(A, B, C, D, indexed_labels("pertin", p) + ins, indexed_labels("pertout", p) + outs,
                   list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
                   "output_multiplicative")
 
@@ -499,116 +427,6 @@ def additive(G, weight) -> control.StateSpace:
     C = np.block([[np.zeros((m, n)), W.C], [G.C, np.zeros((p, nw))]])
     D = np.block([[np.zeros((m, p)), W.D], [np.eye(p), G.D]])
     ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, _labels("pertin", p) + ins, _labels("pertout", m) + outs,
+    return _build(A, B, C, D, indexed_labels("pertin", p) + ins, indexed_labels("pertout", m) + outs,
                   list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
                   "additive")
-
-
-# ---------------------------------------------------------------------------
-# numerator-denominator uncertainty of the pendulum (thesis 6.3)
-# ---------------------------------------------------------------------------
-
-def numerator_denominator(p=None, relative=0.3) -> control.StateSpace:
-    """The pendulum with ``b_u = m l_p / J_p`` uncertain in numerator and denominator.
-
-    Thesis 6.3: the pendulum angle is ``theta = b_u / (s^2 - a_g) u`` with
-    ``b_u = m l_p / J_p`` and ``a_g = m g l_p / J_p = g b_u``, and the
-    combined parameter is perturbed to ``b' = b_u (1 + relative * delta)``,
-    ``|delta| <= 1``, in *both* places::
-
-        theta = b' / (s^2 - g b') u.
-
-    One scalar is enough. Multiplying out, ``s^2 theta = b' (u + g theta)``:
-    the uncertain parameter multiplies a single signal, ``u + g theta``. That
-    is the role of the block ``g`` of thesis Figure 33: it feeds ``g theta``
-    back to the input of the uncertain gain so that numerator and
-    denominator see the same perturbation. So the uncertainty channel is
-    1-by-1 (no repeated scalar)::
-
-        pertout = relative * b_u * (u + g theta)
-        theta'' = a_g theta + b_u u + pertin,      pertin = delta * pertout
-        phi''   = u / l_a                           (the arm is not perturbed)
-
-    and ``lft(Pu, delta)`` is the pendulum with ``b'``. ``delta`` is physically
-    real (:func:`numerator_denominator_blk` gives the block structure).
-
-    Parameters
-    ----------
-    p : PendulumParameters, optional
-        Default: ``PendulumParameters.from_json()``.
-    relative : float, optional
-        Relative size of the perturbation of ``b_u``; the thesis uses 0.3
-        (30 %). Must lie in (0, 1) so that ``b'`` stays positive.
-
-    Returns
-    -------
-    control.StateSpace
-        Inputs ``'pertin', 'u'``; outputs ``'pertout', 'theta', 'phi'``;
-        states ``theta, theta_dot, phi, phi_dot`` as in
-        :func:`fourdof_edu.plants.pendulum_linear` (with ``delta = 0`` it is
-        that system exactly).
-
-    Examples
-    --------
-    >>> Pu = numerator_denominator()
-    >>> Pu.input_labels, Pu.output_labels
-    (['pertin', 'u'], ['pertout', 'theta', 'phi'])
-    >>> G = lft(Pu, 1.0)                  # b' = 1.3 b_u
-    >>> from fourdof_edu.plants import PendulumParameters
-    >>> pp = PendulumParameters.from_json()
-    >>> bool(abs(max(G.poles().real) - (1.3 * pp.a_g) ** 0.5) < 1e-9)
-    True
-    """
-    p = _parameters(p)
-    if isinstance(relative, bool):
-        raise TypeError(f"Parameter relative should be a number in (0, 1), but got "
-                        f"{describe(relative)}.")
-    relative = as_positive_float(relative, "relative")
-    if relative >= 1:
-        raise ValueError(
-            f"Parameter relative is {relative!r} but should be below 1: with "
-            "delta = -1 the parameter m l_p / J_p would become "
-            f"{1 - relative:g} times its nominal value, i.e. zero or negative, "
-            "which no pendulum has.")
-    G = pendulum_linear(p)
-    w = relative * p.b_u
-    B = np.hstack([[[0.0], [1.0], [0.0], [0.0]], G.B])
-    C = np.vstack([[[w * p.g, 0.0, 0.0, 0.0]], G.C])
-    D = np.array([[0.0, w], [0.0, 0.0], [0.0, 0.0]])
-    return control.ss(G.A, B, C, D, inputs=["pertin", "u"],
-                      outputs=["pertout", "theta", "phi"],
-                      states=list(G.state_labels), name="pendulum_nd")
-
-
-def numerator_denominator_blk(real=False) -> np.ndarray:
-    """Block structure of the uncertainty of :func:`numerator_denominator`.
-
-    One scalar, since ``b_u`` enters the model through the single signal
-    ``u + g theta`` (see :func:`numerator_denominator`): ``[[-1, 0]]`` for
-    the real scalar the parameter really is, or ``[[1, 1]]`` for a complex
-    one, which is what the thesis could use (mu-Tools at the time had no
-    real blocks, thesis 4.5) and is more conservative. The convention is
-    that of :func:`fourdof_edu.mu.mussv`; stack it with the performance
-    block for robust performance, e.g. ``np.vstack([blk, [[4, 4]]])``.
-
-    Parameters
-    ----------
-    real : bool, optional
-        ``True`` for the real scalar, ``False`` (default, as in the thesis)
-        for a complex 1-by-1 block.
-
-    Returns
-    -------
-    numpy.ndarray of int, shape (1, 2)
-
-    Examples
-    --------
-    >>> numerator_denominator_blk()
-    array([[1, 1]])
-    >>> numerator_denominator_blk(real=True)
-    array([[-1,  0]])
-    """
-    if not isinstance(real, (bool, np.bool_)):
-        raise TypeError(f"Parameter real should be True or False, but got "
-                        f"{describe(real)}.")
-    return np.array([[-1, 0]]) if real else np.array([[1, 1]])

@@ -31,7 +31,7 @@ import numpy as np
 import control
 
 from ._validate import describe
-from .lti import _series
+from .lti import cascade
 
 __all__ = ["lowpass", "highpass", "bandpass", "makeweight"]
 
@@ -108,11 +108,6 @@ def _lead_lag(pole: float, dc: float, hf: float) -> control.StateSpace:
     return control.StateSpace([[-pole]], [[pole]], [[dc - hf]], [[hf]], 0)
 
 
-def _cascade(sections, factor: float = 1.0) -> control.StateSpace:
-    G = _series(sections)
-    return control.StateSpace(G.A, G.B, factor * G.C, factor * G.D, 0)
-
-
 # ----------------------------------------------------------------------------
 # the weights
 # ----------------------------------------------------------------------------
@@ -185,7 +180,7 @@ def lowpass(dc_gain, bandwidth, order=1, hf_gain=0.0) -> control.StateSpace:
             "a low-pass weight; for a weight that rises with frequency use "
             "highpass(hf_gain, corner, lf_gain=...) or makeweight.")
     d, h = dc ** (1.0 / n), hf ** (1.0 / n)
-    return _cascade([_lead_lag(wb, d, h) for _ in range(n)])
+    return cascade([_lead_lag(wb, d, h) for _ in range(n)])
 
 
 def highpass(hf_gain, corner, order=1, lf_gain=0.0) -> control.StateSpace:
@@ -258,7 +253,7 @@ def highpass(hf_gain, corner, order=1, lf_gain=0.0) -> control.StateSpace:
             "a high-pass weight; for a weight that falls with frequency use "
             "lowpass(dc_gain, bandwidth, hf_gain=...) or makeweight.")
     h, l = hf ** (1.0 / n), lf ** (1.0 / n)
-    return _cascade([_lead_lag(wc, l, h) for _ in range(n)])
+    return cascade([_lead_lag(wc, l, h) for _ in range(n)])
 
 
 def bandpass(peak_gain, low, high, order=1) -> control.StateSpace:
@@ -326,7 +321,7 @@ def bandpass(peak_gain, low, high, order=1) -> control.StateSpace:
     sections = []
     for _ in range(n):
         sections += [_lead_lag(wl, 0.0, 1.0), _lead_lag(wh, 1.0, 0.0)]
-    return _cascade(sections, g * ((wl + wh) / wh) ** n)
+    return cascade(sections, g * ((wl + wh) / wh) ** n)
 
 
 def makeweight(dc_gain, crossover, hf_gain, order=1, *, mag=1.0) -> control.StateSpace:
@@ -411,4 +406,4 @@ def makeweight(dc_gain, crossover, hf_gain, order=1, *, mag=1.0) -> control.Stat
     d, h, mm = dc ** (1.0 / n), hf ** (1.0 / n), m ** (1.0 / n)
     # |W(j w)|^(2/n) = (h^2 w^2 + ws^2 d^2) / (w^2 + ws^2) = mm^2 at w = wc.
     ws = wc * np.sqrt((mm ** 2 - h ** 2) / (d ** 2 - mm ** 2))
-    return _cascade([_lead_lag(ws, d, h) for _ in range(n)])
+    return cascade([_lead_lag(ws, d, h) for _ in range(n)])

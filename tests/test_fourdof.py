@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import control
 
+from fourdof_edu import WellPosednessError
 from fourdof_edu.fourdof import (FourDOF, standard_problem, c_from_k, k_from_c,
                                  closed_loop_maps, is_stabilising)
 
@@ -428,12 +429,12 @@ def test_size_mismatch_errors():
 def test_ill_posed_loop_error():
     K = FourDOF(np.array([[0.0, 0.0], [0.0, 1.0]]), 1, 1, 1, 1)   # u = y
     G = control.ss([], [], [], [[1.0]])                           # y = u
-    with pytest.raises(ValueError, match="loop in closed_loop_maps is not "
-                       "well posed: I - D_K D_G is singular"):
+    with pytest.raises(WellPosednessError, match="loop of closed_loop_maps: the "
+                       "interconnection is not well posed"):
         closed_loop_maps(G, K)
-    with pytest.raises(ValueError, match="loop in c_from_k is not well posed"):
+    with pytest.raises(ValueError, match="loop of c_from_k: the interconnection is not well posed"):
         c_from_k(K, G)
-    with pytest.raises(ValueError, match="loop in k_from_c is not well posed"):
+    with pytest.raises(ValueError, match="loop of k_from_c: the interconnection is not well posed"):
         k_from_c(FourDOF(np.array([[0.0, 0.0], [0.0, -1.0]]), 1, 1, 1, 1), G)
 
 

@@ -15,11 +15,11 @@ import pytest
 
 from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug, nd2sys
-from fourdof_edu.plants import PendulumParameters, pendulum_linear, tyler_morari
+from fourdof_edu.plants import (PendulumParameters, numerator_denominator,
+                                numerator_denominator_blk, pendulum_linear,
+                                tyler_morari)
 from fourdof_edu.uncertainty import (WellPosednessError, additive,
                                      input_multiplicative, lft,
-                                     numerator_denominator,
-                                     numerator_denominator_blk,
                                      output_multiplicative)
 
 OMEGA = np.logspace(-2, 3, 300)
@@ -161,7 +161,7 @@ def test_constant_and_complex_matrix_lft_is_the_system_lft_at_one_frequency():
 
 def test_ill_posed_loops_are_reported():
     P = control.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [1.0]], [[0.5, 0.0], [0.0, 0.25]])
-    with pytest.raises(WellPosednessError, match="not well posed.*I - P11 Delta"):
+    with pytest.raises(WellPosednessError, match="I - P11 Delta: the interconnection is not well posed"):
         lft(P, 2.0)                      # 1 - 0.5 * 2 = 0
     with pytest.raises(WellPosednessError, match="I - P22 Delta"):
         lft(P, 4.0, upper=False)         # 1 - 0.25 * 4 = 0
@@ -191,8 +191,8 @@ def P3():
     (dict(Delta=[["a"]]), TypeError, r"Parameter Delta should hold numbers"),
     (dict(Delta=np.zeros((4, 1))), ValueError, r"Delta has 1 inputs and 4 outputs"),
     (dict(Delta=np.zeros((3, 3))), ValueError, r"would close every input"),
-    (dict(Delta=np.zeros((1, 1)), nu=2), ValueError, r"Parameter nu is 2 but Delta has 1"),
-    (dict(Delta=np.zeros((1, 2)), ny=1), ValueError, r"Parameter ny is 1 but Delta has 2"),
+    (dict(Delta=np.zeros((1, 1)), nu=2), ValueError, r"Parameter nu is 2 but should be exactly 1 \(the outputs of Delta\)"),
+    (dict(Delta=np.zeros((1, 2)), ny=1), ValueError, r"Parameter ny is 1 but should be exactly 2 \(the inputs of Delta\)"),
     (dict(Delta=0.1, nu=1.0), TypeError, r"Parameter nu should be an integer"),
     (dict(Delta=0.1, upper="yes"), TypeError, r"Parameter upper should be True"),
     (dict(Delta=0.1j), TypeError, r"complex matrix, but P is a system"),
