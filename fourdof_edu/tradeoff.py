@@ -4,8 +4,8 @@ Thesis 6.4 and 7 say that the weights trade control against diagnosis:
 weigh the control too much and the alarm fires on reference changes
 (Figure 35); weigh the diagnosis too much and the control suffers. A
 *tradeoff map* makes this visible. :func:`tradeoff_map` redesigns a design
-on a grid of two of its slider parameters (:func:`fourdof_edu.widgets.parameters`),
-each point exactly as :func:`fourdof_edu.widgets.explore` does it, and
+on a grid of two of its slider parameters (:func:`fourdof_edu.explore.parameters`),
+each point exactly as :func:`fourdof_edu.explore.explore` does it, and
 records the control performance (tracking error after the reference step,
 pendulum sway), the diagnosis performance (detection delay, false alarms
 and false alarms on the reference) and mu. :func:`plot_tradeoff` draws one
@@ -34,9 +34,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fourdof_edu._validate import as_real_vector, describe
+from fourdof_edu.designs import load_spec, names
+# (the package's name fourdof_edu.explore is the function; the module's
+# names are imported from the module itself)
+from fourdof_edu.explore import (explore, parameter_values, parameters,
+                                 require_ipywidgets)
 
 __all__ = ["METRICS", "TradeoffMap", "tradeoff_map", "thesis_points",
-           "plot_tradeoff"]
+           "plot_tradeoff", "ProgressBar"]
 
 #: What each grid point records (the keys of ``explore(...).numbers``).
 METRICS = ("tracking_error", "pendulum_sway", "detection_delay", "missed",
@@ -77,7 +82,7 @@ class TradeoffMap:
     name : str
         The design.
     x, y : str
-        The two parameters (see :func:`fourdof_edu.widgets.parameters`).
+        The two parameters (see :func:`fourdof_edu.explore.parameters`).
     x_values, y_values : numpy.ndarray
         The grid; the arrays below have shape ``(len(y_values), len(x_values))``
         (row ``i`` is ``y_values[i]``), as ``matplotlib.pcolormesh`` wants.
@@ -153,12 +158,11 @@ def _sweep_point(task):
     A module-level function so that worker processes (and the workers of
     any executor, which receive it pickled by reference) can run it.
     """
-    from fourdof_edu import widgets
     name, method, point = task
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            numbers = widgets.explore(name, method=method, figure=False,
+            numbers = explore(name, method=method, figure=False,
                                       **point).numbers
         except _RECORDED as err:
             return None, f"{type(err).__name__}: {err}"
@@ -196,13 +200,42 @@ def _in_kernel() -> bool:
     return getattr(shell, "kernel", None) is not None
 
 
+class ProgressBar:
+    """An ipywidgets progress bar shown in the notebook, as a progress callback.
+
+    ``tradeoff_map(..., progress=True)`` uses it in a Jupyter kernel; it is
+    called as ``bar(done, total, point, numbers, message)`` after each design.
+
+    Parameters
+    ----------
+    title : str
+        Shown before the bar.
+    """
+
+    def __init__(self, title: str = ""):
+        ipw = require_ipywidgets("a tradeoff map's progress bar")
+        # deferred: IPython comes with the optional ipywidgets
+        from IPython.display import display
+        self.bar = ipw.IntProgress(value=0, min=0, max=1, description=title)
+        self.label = ipw.Label("starting")
+        self.widget = ipw.HBox([self.bar, self.label])
+        display(self.widget)
+
+    def __call__(self, done, total, point, numbers, message=""):
+        self.bar.max, self.bar.value = total, done
+        where = ", ".join(f"{k}={v:.3g}" for k, v in point.items())
+        self.label.value = (f"{done}/{total}: {where}"
+                            + (" failed" if numbers is None else ""))
+        if done == total:
+            self.bar.bar_style = "success"
+
+
 def _reporter(progress):
     """The callable behind ``progress=``: None when silent."""
     if progress is None or progress is False:
         return None
     if progress is True:
         if _in_kernel():
-            from fourdof_edu.widgets import ProgressBar
             try:
                 return ProgressBar("tradeoff map")
             except ImportError:
@@ -232,7 +265,7 @@ def _context():
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")     # pragma: no cover
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["fourdof_edu.widgets"])
+    ctx.set_forkserver_preload(["fourdof_edu.explore"])
     return ctx
 
 
@@ -295,7 +328,7 @@ def thesis_points(name: str, x: str, y: str) -> dict:
 
     Every design with the same plant and interconnection as ``name`` whose
     weights can be written in ``name``'s parameters
-    (:func:`fourdof_edu.widgets.parameter_values`) gives a point; its note
+    (:func:`fourdof_edu.explore.parameter_values`) gives a point; its note
     lists the other parameters in which it differs.
 
     Parameters
@@ -316,8 +349,6 @@ def thesis_points(name: str, x: str, y: str) -> dict:
     >>> pts['pendulum-overweighted (6.4, Figure 35)'][:2]
     (500.0, 0.1)
     """
-    from fourdof_edu.designs import load_spec, names
-    from fourdof_edu.widgets import parameter_values, parameters
     params = parameters(name)
     _check_parameter(name, x, "x", params)
     _check_parameter(name, y, "y", params)
@@ -331,9 +362,14 @@ def thesis_points(name: str, x: str, y: str) -> dict:
         pv = parameter_values(other, name)
         if pv[x] is None or pv[y] is None:
             continue
-        differs = [f"{k}={v:.3g}" for k, v in pv.items()
-                   if k not in (x, y) and (v is None or not math.isclose(
-                       v, params[k].default, rel_tol=1e-9))]
+        # None: that weight has another shape (a constant W_a, a low-pass
+        # W_d), which no value of the parameter gives
+        differs = list(dict.fromkeys(
+            f"{k}={v:.3g}" if v is not None
+            else f"{params[k].weight} of another shape"
+            for k, v in pv.items()
+            if k not in (x, y) and (v is None or not math.isclose(
+                v, params[k].default, rel_tol=1e-9))))
         note = ("also " + ", ".join(differs)) if differs else ""
         # 'pendulum-input (6.2.1, Figure 29)': the section and the figure
         where = ", ".join(part.strip() for part in spec["thesis"].split(",")[:2])
@@ -351,12 +387,12 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
     name : str
         A design name, see :func:`fourdof_edu.designs.names`.
     x, y : str
-        Two different parameters of :func:`fourdof_edu.widgets.parameters`,
+        Two different parameters of :func:`fourdof_edu.explore.parameters`,
         e.g. ``'Wc1_gain'`` (the arm-position weight) and ``'Wd_gain'``.
     x_values, y_values : array_like
         Positive values of each (the others keep the design file's values).
     method : {'hinf', 'dk'}
-        The synthesis at each point, as in :func:`fourdof_edu.widgets.explore`.
+        The synthesis at each point, as in :func:`fourdof_edu.explore.explore`.
     processes : int, optional
         Number of worker processes; default ``os.cpu_count()``. With 1 the
         sweep runs in this process. Not with ``executor``.
@@ -412,7 +448,6 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
     ...                      np.logspace(0, 1.5, 20), np.logspace(-0.5, 0.5, 20),
     ...                      method='dk', executor=client.get_executor())
     """
-    from fourdof_edu.widgets import parameters
     params = parameters(name)
     _check_parameter(name, x, "x", params)
     _check_parameter(name, y, "y", params)

@@ -1,38 +1,21 @@
-"""Move a weight, see the controller, mu and the alarm: thesis 6.4 by hand.
+"""The weight explorer widget: sliders over a design's weights (thesis 6.4).
 
-Choosing the weights is the hard part of the method (thesis 6.4 and 7). This
-module gives every design of :mod:`fourdof_edu.designs` a few *slider
-parameters* derived from its weights, and a plain function that redesigns,
-simulates and scores the design for any choice of them:
+:func:`weight_explorer` wraps :func:`fourdof_edu.explore.explore` in
+ipywidgets sliders and buttons for the course (chapter 10): moving a slider
+redesigns the controller, simulates the thesis scenario and redraws the
+weights, mu and the alarm, with a table of the numbers (including whether
+each alarm tracks its fault). Everything it computes comes from the headless
+module :mod:`fourdof_edu.explore`, which tests, scripts and
+:mod:`fourdof_edu.tradeoff` use without a notebook; the parametrisation of
+the weights is explained there.
 
-* :func:`parameters` lists the parameters of a design, each with its
-  default (the design file's weight), a slider range and what it means;
-* :func:`explore` builds the design with the weights the parameters give,
-  synthesises the 4DOF controller (a fast H-infinity design or a full
-  DK-iteration), simulates the thesis scenario, scores the alarm with
-  :func:`fourdof_edu.diagnosis.alarm_metrics` and draws one figure: the
-  weights (Figure 22 style), mu over frequency, and the simulation;
-* :func:`weight_explorer` wraps :func:`explore` in ipywidgets sliders and
-  buttons for the course (chapter 10).
+ipywidgets is the course's optional dependency: this module imports it when
+a widget is first built, not when the library is imported.
 
-How a weight becomes parameters. Each SISO weight (one per channel for
-per-channel weights such as the pendulum's ``Wc = [W_theta, W_phi]``, whose
-parameters are then called ``Wc0_...`` and ``Wc1_...``) is described by
-what the thesis changes when it tunes it:
-
-* a first-order low pass ``k / (tau s + 1)`` (``W_c``, ``W_f``):
-  ``_gain``, its DC gain, and ``_corner``, its corner frequency in rad/s;
-* any other shape (the band pass ``W_d``, the high pass ``W_a``):
-  ``_gain``, a factor that multiplies the weight, and ``_shift``, a
-  frequency scale factor ``c`` that moves the weight along the frequency
-  axis without changing its shape, ``W(s) -> W(s / c)`` (every zero and pole
-  times ``c``), as the thesis moves ``W_d`` up and down in 6.2.2;
-* a constant (``W_u``, ``W_n``, ``W_y``): ``_value``.
-
-Every parameter maps to a factor and a frequency scale of the design file's
-weight, so the defaults give back exactly the design of the file; for
-instance ``pendulum-input`` with ``Wd_shift=0.3, Wd_gain=0.7`` is the weight
-of ``pendulum-input-low`` (thesis 6.2.2).
+The headless names (``parameters``, ``weight_values``, ``parameter_values``,
+``explore``, ``ExploreResult``, ``tracking_error``, ``numbers_table``,
+``Param``) and the tradeoff sweep's ``ProgressBar`` are re-exported here, so
+that code written against the earlier layout keeps working.
 """
 from __future__ import annotations
 
@@ -40,676 +23,21 @@ import base64
 import io
 import math
 import time
-from dataclasses import dataclass, field
 
-import numpy as np
-
-from fourdof_edu._validate import as_positive_float, describe
-from fourdof_edu.lti import nd2sys, zp2sys
-
-__all__ = ["Param", "ExploreResult", "parameters", "weight_values",
-           "parameter_values",
-           "explore", "tracking_error", "numbers_table", "weight_explorer",
-           "WeightExplorer", "ProgressBar"]
-
-#: Slider ranges, in decades either side of the design file's value: gains
-#: get one and a half (the false alarm of thesis Figure 35 needs the arm
-#: weight about 30 times larger), corner frequencies, frequency shifts and
-#: constants one. The slider steps (in decades) divide the range, so the
-#: default is a slider position.
-_DECADES = {"gain": 1.5, "corner": 1.0, "shift": 1.0, "value": 1.0}
-_STEPS_PER_DECADE = 50
-#: A slider value this close to the default (relative) is the default: a
-#: browser recomputes 10**exponent and may miss it by a rounding error.
-_DEFAULT_RTOL = 1e-9
-
-
-@dataclass(frozen=True)
-class Param:
-    """One slider parameter of a design's weights.
-
-    Attributes
-    ----------
-    name : str
-        E.g. ``'Wc0_gain'``: weight, channel (for per-channel weights) and
-        role (``gain``, ``corner``, ``shift`` or ``value``).
-    default : float
-        The value that gives the design file's weight.
-    low, high : float
-        The slider range.
-    log : bool
-        Whether the slider is logarithmic (all weight parameters are).
-    description : str
-        What the parameter does, in engineering terms.
-    weight : str
-        The weight it belongs to, as in :meth:`Design.siso_weights`
-        (``'Wc[0]'``, ``'Wd'``).
-    """
-
-    name: str
-    default: float
-    low: float
-    high: float
-    log: bool = True
-    description: str = ""
-    weight: str = ""
-
-
-# ----------------------------------------------------------------------------
-# weights <-> parameters
-# ----------------------------------------------------------------------------
-
-def _low_pass(wspec: dict):
-    """(DC gain, corner) of a first-order low pass ``k / (a s + b)``, else None."""
-    if wspec.get("type") != "nd":
-        return None
-    num = np.trim_zeros(np.asarray(wspec["num"], float), "f")
-    den = np.trim_zeros(np.asarray(wspec["den"], float), "f")
-    if num.size != 1 or den.size != 2 or den[1] == 0 or den[1] / den[0] <= 0:
-        return None
-    dc = float(wspec.get("gain", 1.0) * num[0] / den[1])
-    if dc <= 0:
-        return None
-    return dc, float(den[1] / den[0])
-
-
-def _siso_specs(spec: dict):
-    """(weight name, channel or None, SISO spec) of every weight in the file."""
-    for wname, wspec in spec["weights"].items():
-        if isinstance(wspec, list):
-            for i, c in enumerate(wspec):
-                yield wname, i, c
-        else:
-            yield wname, None, wspec
-
-
-def _prefix(wname, channel):
-    return wname if channel is None else f"{wname}{channel}"
-
-
-def _label(wname, channel):
-    return wname if channel is None else f"{wname}[{channel}]"
-
-
-def _range(default, role):
-    decades = _DECADES[role]
-    return (10.0 ** (math.log10(default) - decades),
-            10.0 ** (math.log10(default) + decades))
-
-
-def _params_of(wname, channel, wspec) -> list:
-    pre, lab = _prefix(wname, channel), _label(wname, channel)
-    kind = wspec.get("type")
-    out = []
-
-    def add(role, default, text):
-        lo, hi = _range(default, role)
-        out.append(Param(f"{pre}_{role}", float(default), lo, hi, True,
-                         f"{lab}: {text}", lab))
-
-    if kind == "const":
-        value = float(wspec["value"])
-        if value <= 0:
-            return out       # a zero weight has no scale to move
-        add("value", value, "the constant weight")
-    elif _low_pass(wspec) is not None:
-        dc, corner = _low_pass(wspec)
-        add("gain", dc, "DC gain of the low pass")
-        add("corner", corner, "corner frequency of the low pass (rad/s)")
-    elif kind in ("nd", "zp"):
-        add("gain", 1.0, "factor on the whole weight")
-        add("shift", 1.0, "frequency scale: every zero and pole times this "
-                          "factor, the shape kept (W(s) -> W(s / c))")
-    return out
-
-
-def parameters(name: str) -> dict:
-    """The slider parameters of a design's weights.
-
-    Parameters
-    ----------
-    name : str
-        A design name, see :func:`fourdof_edu.designs.names`.
-
-    Returns
-    -------
-    dict of str -> Param
-        In the order of the design file's weights. The module docstring
-        explains the parametrisation.
-
-    Examples
-    --------
-    >>> p = parameters('pendulum-input')
-    >>> list(p)[:5]
-    ['Wu_value', 'Wa_gain', 'Wa_shift', 'Wc0_gain', 'Wc0_corner']
-    >>> p['Wc0_gain'].default, p['Wc0_corner'].default    # 50 / (100 s + 1)
-    (50.0, 0.01)
-    >>> p['Wd_shift'].low, p['Wd_shift'].high
-    (0.1, 10.0)
-    """
-    from fourdof_edu.designs import load_spec
-    spec = load_spec(name)
-    out = {}
-    for wname, channel, wspec in _siso_specs(spec):
-        for p in _params_of(wname, channel, wspec):
-            out[p.name] = p
-    return out
-
-
-def _check_values(name: str, params: dict, values: dict) -> dict:
-    unknown = sorted(set(values) - set(params))
-    if unknown:
-        raise ValueError(
-            f"Design {name!r} has no weight parameter "
-            f"{', '.join(repr(u) for u in unknown)}; its parameters are "
-            f"{', '.join(params)} (see fourdof_edu.widgets.parameters"
-            f"({name!r})).")
-    return {k: as_positive_float(v, k) for k, v in values.items()}
-
-
-def _scaled_weight(wspec: dict, factor: float, shift: float):
-    """``factor * W(s / shift)`` for the SISO weight described by ``wspec``."""
-    kind = wspec["type"]
-    if kind == "const":
-        return factor * float(wspec["value"])
-    if kind == "nd":
-        # W(s / c): the coefficient of s^k is divided by c^k
-        num = np.trim_zeros(np.asarray(wspec["num"], float), "f")
-        den = np.trim_zeros(np.asarray(wspec["den"], float), "f")
-        num = num / shift ** np.arange(num.size - 1, -1, -1)
-        den = den / shift ** np.arange(den.size - 1, -1, -1)
-        return nd2sys(num, den, factor * float(wspec.get("gain", 1.0)))
-    zeros = [complex(*z) * shift for z in wspec["zeros"]]
-    poles = [complex(*p) * shift for p in wspec["poles"]]
-    # zeros and poles times c give c^(nz - np) W(s / c): undo that factor
-    gain = factor * float(wspec["gain"]) * shift ** (len(poles) - len(zeros))
-    return zp2sys(zeros, poles, gain)
-
-
-def weight_values(name: str, **values) -> dict:
-    """The weight overrides that parameter values stand for.
-
-    Parameters
-    ----------
-    name : str
-        A design name.
-    **values : float
-        Parameter values by name (see :func:`parameters`); the others keep
-        their defaults.
-
-    Returns
-    -------
-    dict
-        Weight name -> a number, a SISO StateSpace or a list of them (one per
-        channel), ready for :func:`fourdof_edu.designs.build`. Weights whose
-        parameters all keep their defaults are left out, so that
-        ``build(name, **weight_values(name))`` is the design file's design.
-
-    Examples
-    --------
-    >>> w = weight_values('pendulum-input', Wc0_gain=500.0)
-    >>> list(w)                      # only W_c changes, on both channels
-    ['Wc']
-    >>> import control
-    >>> float(control.dcgain(w['Wc'][0])), float(control.dcgain(w['Wc'][1]))
-    (500.0, 1.0)
-    """
-    from fourdof_edu.designs import load_spec
-    params = parameters(name)
-    values = _check_values(name, params, values)
-    spec = load_spec(name)
-    overrides = {}
-    for wname, wspec in spec["weights"].items():
-        chans = wspec if isinstance(wspec, list) else [wspec]
-        changed, built = False, []
-        for i, cspec in enumerate(chans):
-            label = _label(wname, i if isinstance(wspec, list) else None)
-            factor, shift = 1.0, 1.0
-            for p in params.values():
-                if p.weight != label:
-                    continue
-                v = values.get(p.name, p.default)
-                if math.isclose(v, p.default, rel_tol=_DEFAULT_RTOL):
-                    continue
-                changed = True
-                role = p.name.rsplit("_", 1)[1]
-                if role == "corner":
-                    shift = v / p.default
-                elif role == "shift":
-                    shift = v
-                else:            # gain, value: a factor on the weight
-                    factor = v / p.default
-            built.append(_scaled_weight(cspec, factor, shift))
-        if changed:
-            overrides[wname] = built if isinstance(wspec, list) else built[0]
-    return overrides
-
-
-def _response(wspec: dict, s: np.ndarray) -> np.ndarray:
-    """Frequency response of a SISO weight spec at the points ``s``."""
-    kind = wspec["type"]
-    if kind == "const":
-        return np.full(s.shape, float(wspec["value"]), complex)
-    if kind == "nd":
-        return (float(wspec.get("gain", 1.0)) * np.polyval(wspec["num"], s)
-                / np.polyval(wspec["den"], s))
-    zeros = np.array([complex(*z) for z in wspec["zeros"]])
-    poles = np.array([complex(*p) for p in wspec["poles"]])
-    return (float(wspec["gain"]) * np.prod(s[:, None] - zeros, axis=1)
-            / np.prod(s[:, None] - poles, axis=1))
-
-
-def _poles(wspec: dict) -> np.ndarray:
-    if wspec["type"] == "zp":
-        return np.array([complex(*p) for p in wspec["poles"]])
-    if wspec["type"] == "nd":
-        return np.roots(np.trim_zeros(np.asarray(wspec["den"], float), "f"))
-    return np.zeros(0)
-
-
-def _factor_and_shift(base: dict, other: dict):
-    """``(k, c)`` with ``other(s) = k base(s / c)``, or None if there is none."""
-    pb, po = _poles(base), _poles(other)
-    if pb.size != po.size:
-        return None
-    c = 1.0
-    if pb.size:
-        mb, mo = np.sort(np.abs(pb)), np.sort(np.abs(po))
-        if np.any(mb == 0) or np.any(mo == 0):
-            return None
-        c = float(np.exp(np.median(np.log(mo / mb))))
-    # check on a grid well beyond every corner: same shape up to k and c
-    w = np.logspace(-6, 6, 61)
-    ratio = _response(other, 1j * w) / _response(base, 1j * w / c)
-    k = ratio[w.size // 2]
-    if not (np.isfinite(k) and abs(k.imag) <= 1e-9 * abs(k) and k.real > 0
-            and np.allclose(ratio, k, rtol=1e-6, atol=0.0)):
-        return None
-    return float(k.real), c
-
-
-def parameter_values(name: str, base: str) -> dict:
-    """Design ``name``'s weights as slider values of design ``base``.
-
-    Many designs of the thesis are another design with a weight moved: the
-    lower-frequency diagnosis of 6.2.2 is 6.2.1 with ``W_d`` shifted down,
-    the over-weighted control of 6.4 is 6.2.1 with a larger, faster
-    ``W_c``. This function says by how much, in ``base``'s parameters.
-
-    Parameters
-    ----------
-    name : str
-        The design to express.
-    base : str
-        The design whose parameters (:func:`parameters`) are used.
-
-    Returns
-    -------
-    dict of str -> float or None
-        Every parameter of ``base``; None where ``name``'s weight has a
-        different shape (or ``name`` has no such weight), so that no slider
-        value gives it.
-
-    Examples
-    --------
-    >>> v = parameter_values('pendulum-input-low', 'pendulum-input')
-    >>> round(v['Wd_shift'], 6), round(v['Wd_gain'], 6), v['Wc0_gain']
-    (0.3, 0.7, 50.0)
-    >>> v = parameter_values('pendulum-overweighted', 'pendulum-input')
-    >>> v['Wc0_gain'], v['Wc0_corner'], v['Wc1_gain'], v['Wc1_corner']
-    (500.0, 0.1, 10.0, 0.1)
-    """
-    from fourdof_edu.designs import load_spec
-    params = parameters(base)
-    other_weights = load_spec(name)["weights"]
-    out = {}
-    for wname, channel, bspec in _siso_specs(load_spec(base)):
-        ospec = other_weights.get(wname)
-        if isinstance(ospec, list):
-            if channel is not None:
-                ospec = ospec[channel] if channel < len(ospec) else None
-            else:
-                # one weight on every channel: the other's channels must agree
-                same = all({k: v for k, v in c.items() if k != "why"}
-                           == {k: v for k, v in ospec[0].items() if k != "why"}
-                           for c in ospec)
-                ospec = ospec[0] if same else None
-        found = {}
-        if ospec is not None:
-            if bspec["type"] == "const" and ospec["type"] == "const":
-                found["value"] = float(ospec["value"])
-            elif _low_pass(bspec) is not None:
-                if _low_pass(ospec) is not None:
-                    found["gain"], found["corner"] = _low_pass(ospec)
-            else:
-                ks = _factor_and_shift(bspec, ospec)
-                if ks is not None:
-                    found["gain"], found["shift"] = ks
-        for p in params.values():
-            if p.weight == _label(wname, channel):
-                out[p.name] = found.get(p.name.rsplit("_", 1)[1])
-    return out
-
-
-# ----------------------------------------------------------------------------
-# the plain function
-# ----------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class ExploreResult:
-    """What :func:`explore` computed for one choice of weights.
-
-    Attributes
-    ----------
-    design : fourdof_edu.designs.Design
-        The design with the chosen weights.
-    result : fourdof_edu.designs.DesignResult
-        The synthesised controller, its closed loop, gamma and mu.
-    sim : fourdof_edu.simulate.SimResult
-        The thesis scenario simulated with that controller.
-    metrics : fourdof_edu.diagnosis.AlarmMetrics
-        The alarm scored against ``threshold``.
-    threshold : float
-        The design's alarm threshold (:meth:`Design.threshold`).
-    figure : matplotlib.figure.Figure or None
-        Weights, mu and simulation (None with ``figure=False``).
-    numbers : dict
-        The key numbers, see :func:`explore`.
-    values : dict
-        Every parameter's value (the chosen ones and the defaults).
-    seconds : dict
-        Wall-clock time of each stage: synthesis, simulation, metrics, figure.
-    """
-
-    design: object
-    result: object
-    sim: object
-    metrics: object
-    threshold: float
-    figure: object
-    numbers: dict
-    values: dict
-    seconds: dict = field(default_factory=dict)
-
-
-def _reference_step_time(sim) -> float | None:
-    """Time of the first reference change of a run, None without one."""
-    r = np.asarray(sim.r, float).reshape(len(sim.t), -1)
-    if r.size == 0:
-        return None
-    moved = np.any(np.abs(r - r[0]) > 1e-12 * max(1.0, np.abs(r).max()), axis=1)
-    if not moved.any():
-        return None
-    return float(np.asarray(sim.t)[np.argmax(moved)])
-
-
-def tracking_error(sim, n_y: int) -> float:
-    """RMS of the tracked outputs' error after the first reference step.
-
-    The references are tracked by the last ``n_r`` outputs (the arm position
-    of the pendulum, both outputs of the article plant), as in the
-    interconnections of the design files (``Process(2) - r``); the RMS is
-    the time average ``sqrt(1/T int |y - r|^2 dt)`` over the samples from
-    the first reference change to the end (the whole run without one), so
-    it does not depend on how the simulation grid is spaced.
-
-    Parameters
-    ----------
-    sim : fourdof_edu.simulate.SimResult
-    n_y : int
-        Number of plant outputs.
-
-    Returns
-    -------
-    float
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from types import SimpleNamespace
-    >>> t = np.linspace(0, 2, 201)
-    >>> r = (t >= 1.0)[:, None] * 1.0
-    >>> y = np.column_stack([0 * t, r[:, 0] - 0.5])    # arm always 0.5 low
-    >>> round(tracking_error(SimpleNamespace(t=t, r=r, y=y), 2), 12)
-    0.5
-    """
-    t = np.asarray(sim.t, float)
-    r = np.asarray(sim.r, float).reshape(t.size, -1)
-    y = np.asarray(sim.y, float).reshape(t.size, -1)
-    n_r = r.shape[1]
-    e = y[:, n_y - n_r:n_y] - r
-    t0 = _reference_step_time(sim)
-    keep = t >= (t[0] if t0 is None else t0)
-    tk, ek = t[keep], np.sum(e[keep] ** 2, axis=1)
-    if tk.size < 2:
-        return float(np.sqrt(ek.mean()))
-    return float(np.sqrt(np.trapezoid(ek, tk) / (tk[-1] - tk[0])))
-
-
-def _numbers(design, result, sim, metrics) -> dict:
-    chans = metrics.channels
-    tracked = [c for c in chans if c.fault is not None]
-    delays = tuple(c.detection_delay for c in chans)
-    missed = sum(c.missed for c in tracked)
-    worst = [c.detection_delay for c in tracked if c.detection_delay is not None]
-    pendulum = design.spec["plant"].startswith("pendulum")
-    return {
-        "gamma": float(result.gamma),
-        "mu_peak": float(result.mu_peak),
-        "controller_order": int(result.controller_order),
-        "detection_delays": delays,
-        # the slowest tracked alarm; NaN when one of them never detects
-        "detection_delay": (float(max(worst)) if worst and not missed
-                            else float("nan")),
-        "missed": int(missed),
-        "false_alarms": int(sum(len(c.false_alarms) for c in chans)),
-        "reference_alarms": int(sum(len(c.reference_alarms) for c in chans)),
-        "tracking_error": tracking_error(sim, design.n_y),
-        "pendulum_sway": (float(np.max(np.abs(np.asarray(sim.y)[:, 0])))
-                          if pendulum else None),
-    }
-
-
-def _lean(ax):
-    """Plain tick labels and no minor ticks on log axes.
-
-    Drawing the default log-axis labels (mathtext, ``$10^{-3}$``) and the
-    minor ticks took most of the time of a redraw; ``1e-03`` reads as well.
-    """
-    from matplotlib.ticker import FuncFormatter, NullLocator
-    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
-        if scale == "log":
-            axis.set_minor_locator(NullLocator())
-            axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}"))
-
-
-def _draw(design, result, sim, threshold, numbers):
-    """One figure: weights and mu on the left, the simulation on the right."""
-    import matplotlib.pyplot as plt
-    from fourdof_edu import plotting
-    # a pyplot figure, so that a notebook shows it (the widget closes its own
-    # after turning it into an image); fixed margins, because a constrained
-    # layout would double the drawing time
-    fig = plt.figure(figsize=(11.0, 6.4))
-    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25), left=0.07,
-                          right=0.98, bottom=0.08, top=0.9, wspace=0.22,
-                          hspace=0.32)
-    ax_w, ax_mu = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
-    ax_y = fig.add_subplot(gs[0, 1])
-    ax_a = fig.add_subplot(gs[1, 1], sharex=ax_y)
-    dynamic = {k: W for k, W in design.siso_weights().items() if W.nstates}
-    if dynamic:
-        plotting.plot_weights(dynamic, omega=design.omega, ax=ax_w)
-        # four line styles in black (Figure 22); later weights in grey
-        for k, line in enumerate(ax_w.lines):
-            if k >= 4:
-                line.set_color("0.55")
-        ax_w.legend(fontsize=7, ncol=2)
-    ax_w.set_title("weights (Figure 22 style)", fontsize=9)
-    plotting.plot_mu(result.mu, ax=ax_mu)
-    ax_mu.legend(fontsize=7)
-    ax_mu.set_title(f"mu of the closed loop, peak {numbers['mu_peak']:.3g}",
-                    fontsize=9)
-    plotting.plot_simulation(sim, ax=(ax_y, ax_a),
-                             output_scale=design.spec.get("output_scale"),
-                             output_labels=design.spec.get("output_labels"),
-                             threshold=threshold)
-    ax_y.set_title(f"{design.name}: thesis scenario", fontsize=9)
-    for ax in (ax_y, ax_a):
-        ax.legend(fontsize=7, loc="upper left")
-    alarms = (f"{numbers['false_alarms']} false, "
-              f"{numbers['reference_alarms']} on the reference")
-    ax_a.set_title(f"alarm: {alarms}", fontsize=9)
-    for ax in fig.axes:
-        _lean(ax)
-    fig.suptitle(f"{design.name} ({result.method}): gamma {numbers['gamma']:.4g}, "
-                 f"mu {numbers['mu_peak']:.3g}, controller order "
-                 f"{numbers['controller_order']}", fontsize=10)
-    return fig
-
-
-def explore(name: str, *, method: str = "hinf", progress=False,
-            figure: bool = True, on_stage=None, callback=None,
-            **weights) -> ExploreResult:
-    """Redesign a design with other weights, simulate it and score its alarm.
-
-    Parameters
-    ----------
-    name : str
-        A design name, see :func:`fourdof_edu.designs.names`.
-    method : {'hinf', 'dk'}
-        ``'hinf'``: one H-infinity design of the unscaled plant (fast, a
-        fraction of a second for the pendulum); ``'dk'``: the design file's
-        full DK-iteration (seconds).
-    progress : bool
-        Print the DK-iteration's progress, a line per iteration
-        (``method='dk'`` only; default silent).
-    figure : bool
-        Draw the figure (turn it off to compute numbers only). It is a
-        pyplot figure: a notebook shows it at the end of the cell.
-    on_stage : callable, optional
-        Called as ``on_stage(done, total, text)`` before each stage
-        (synthesis, simulation, scoring, figure) and once at the end, e.g. to
-        move a progress bar.
-    callback : callable, optional
-        ``method='dk'`` only: called with each iteration's
-        :class:`fourdof_edu.dk.DKIteration` record (the widget's bar uses it).
-    **weights : float
-        Parameter values by name, see :func:`parameters`; the others keep
-        the design file's values.
-
-    Returns
-    -------
-    ExploreResult
-        With ``numbers``: ``gamma``, ``mu_peak`` (peak of the mu upper bound,
-        refined between the points of the design's grid), ``controller_order``, ``detection_delays``
-        (per alarm channel, None where it does not detect),
-        ``detection_delay`` (the slowest tracked alarm, NaN if one misses its
-        fault), ``missed``, ``false_alarms``, ``reference_alarms`` (false
-        alarms on a reference change, Figure 35), ``tracking_error``
-        (:func:`tracking_error`) and ``pendulum_sway`` (largest ``|theta|``
-        in rad for a pendulum design, else None).
-
-    Raises
-    ------
-    ValueError
-        For an unknown design, parameter or method, or a value that is not
-        positive; errors of the synthesis (e.g.
-        :class:`fourdof_edu.hinf.AssumptionError`) pass through.
-
-    Examples
-    --------
-    >>> res = explore('pendulum-input', figure=False)
-    >>> res.numbers['reference_alarms'], res.numbers['controller_order']
-    (0, 14)
-    >>> res = explore('pendulum-input', Wc0_gain=500.0, Wc0_corner=0.1,
-    ...               figure=False)
-    >>> res.design.weights['Wc'][0].nstates
-    1
-    """
-    from fourdof_edu.designs import build
-    from fourdof_edu.diagnosis import alarm_metrics
-    if method not in ("hinf", "dk"):
-        raise ValueError(f"Parameter method should be 'hinf' (fast) or 'dk' "
-                         f"(full DK-iteration), but got {describe(method)}.")
-    params = parameters(name)
-    overrides = weight_values(name, **weights)
-    values = {k: float(weights.get(k, p.default)) for k, p in params.items()}
-    stage = on_stage or (lambda done, total, text: None)
-    total = 4 if figure else 3
-    seconds = {}
-
-    t0 = time.perf_counter()
-    stage(0, total, "H-infinity synthesis" if method == "hinf" else "DK-iteration")
-    design = build(name, **overrides)
-    if method == "dk" and callback is not None:
-        result = design.synthesize(method, progress=bool(progress),
-                                   callback=callback)
-    else:
-        result = design.synthesize(method, progress=bool(progress) and method == "dk")
-    seconds["synthesis"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    stage(1, total, "simulation")
-    scenario = design.scenario()
-    sim = design.simulate(result, scenario)
-    seconds["simulation"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    stage(2, total, "alarm metrics")
-    threshold = design.threshold(sim)
-    metrics = alarm_metrics(sim, threshold, alarm_for=design.alarm_for(scenario))
-    numbers = _numbers(design, result, sim, metrics)
-    seconds["metrics"] = time.perf_counter() - t0
-
-    fig = None
-    if figure:
-        t0 = time.perf_counter()
-        stage(3, total, "figure")
-        fig = _draw(design, result, sim, threshold, numbers)
-        seconds["figure"] = time.perf_counter() - t0
-    stage(total, total, "done")
-    return ExploreResult(design=design, result=result, sim=sim,
-                         metrics=metrics, threshold=float(threshold),
-                         figure=fig, numbers=numbers, values=values,
-                         seconds=seconds)
-
-
-# ----------------------------------------------------------------------------
-# the widget
-# ----------------------------------------------------------------------------
-
-def _fmt(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, tuple):
-        return ", ".join(_fmt(v) for v in value)
-    if isinstance(value, float):
-        return "-" if math.isnan(value) else f"{value:.4g}"
-    return str(value)
-
-
-_ROWS = [("gamma", "gamma (H-infinity level)"),
-         ("mu_peak", "mu peak"),
-         ("controller_order", "controller order"),
-         ("detection_delays", "detection delay (s)"),
-         ("false_alarms", "false alarms"),
-         ("reference_alarms", "false alarms on the reference"),
-         ("tracking_error", "tracking error RMS after the step"),
-         ("pendulum_sway", "pendulum sway max |theta| (rad)")]
-
-
-def numbers_table(numbers: dict) -> str:
-    """The numbers of an :class:`ExploreResult` as a small HTML table.
-
-    Examples
-    --------
-    >>> '<td>mu peak</td><td>0.83</td>' in numbers_table({'mu_peak': 0.83})
-    True
-    """
-    rows = "".join(f"<tr><td>{label}</td><td>{_fmt(numbers[key])}</td></tr>"
-                   for key, label in _ROWS if key in numbers)
-    return f"<table>{rows}</table>"
+import matplotlib.pyplot as plt
+
+from fourdof_edu.explore import (ExploreResult, Param, STEPS_PER_DECADE,
+                                 explore, numbers_table, parameter_values,
+                                 parameters, require_ipywidgets,
+                                 tracking_error, weight_values)
+from fourdof_edu.hinf import SynthesisError
+from fourdof_edu.tradeoff import ProgressBar
+
+__all__ = ["weight_explorer", "WeightExplorer",
+           # re-exported from fourdof_edu.explore and fourdof_edu.tradeoff
+           "Param", "ExploreResult", "parameters", "weight_values",
+           "parameter_values", "explore", "tracking_error", "numbers_table",
+           "ProgressBar"]
 
 
 def _png(fig) -> bytes:
@@ -718,185 +46,145 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _ipywidgets():
-    """ipywidgets, imported when a widget is first built (not with the library).
+class _Explorer:
+    """The widget of :func:`weight_explorer` (an ``ipywidgets.VBox``).
 
-    The library is used without the course's packages (graders, scripts,
-    the command line): ``import fourdof_edu`` must not need them.
+    The behaviour of ``WeightExplorer``; the class itself, this and
+    ``ipywidgets.VBox``, is made when a widget is first built
+    (:func:`_widget_class`), so that importing this module does not import
+    ipywidgets.
+
+    Attributes
+    ----------
+    design_name : str
+    sliders : dict of str -> ipywidgets.FloatLogSlider
+        One per parameter of :func:`parameters`.
+    hinf_button, dk_button : ipywidgets.Button
+    progress : ipywidgets.IntProgress
+        The stages of the running redesign.
+    status : ipywidgets.HTML
+        What was done last and how long it took, or why it failed.
+    output : ipywidgets.Output
+        The figure and the table of numbers.
+    dk_log : ipywidgets.Output
+        Where the DK-iteration shows its progress bar.
+    last : ExploreResult
+        The last successful redesign.
     """
-    try:
-        import ipywidgets
-    except ImportError as err:
-        raise ImportError(
-            "weight_explorer needs ipywidgets, which the library alone does not "
-            "install: pip install 'fourdof_edu[course]' (or pip install "
-            f"ipywidgets). The import failed with: {err}") from err
-    return ipywidgets
+
+    def __init__(self, name: str):
+        _ipw = require_ipywidgets("weight_explorer")
+        self.design_name = name
+        params = parameters(name)
+        self.sliders = {}
+        for p in params.values():
+            lo, hi = math.log10(p.low), math.log10(p.high)
+            s = _ipw.FloatLogSlider(
+                value=p.default, base=10, min=lo, max=hi,
+                step=1.0 / STEPS_PER_DECADE, description=p.name,
+                continuous_update=False, readout_format=".3g",
+                tooltip=p.description,
+                style={"description_width": "7em"})
+            s.observe(self._on_slider, names="value")
+            self.sliders[p.name] = s
+        self.hinf_button = _ipw.Button(description="H-infinity redesign",
+                                       button_style="primary")
+        self.dk_button = _ipw.Button(description="DK redesign")
+        self.hinf_button.on_click(lambda _b: self.redesign("hinf"))
+        self.dk_button.on_click(lambda _b: self.redesign("dk"))
+        self.progress = _ipw.IntProgress(value=0, min=0, max=4,
+                                         description="")
+        self.status = _ipw.HTML()
+        self.output = _ipw.Output()
+        self.dk_log = _ipw.Output()
+        self.last = None
+        grid = _ipw.GridBox(list(self.sliders.values()),
+                            layout=_ipw.Layout(
+                                grid_template_columns="repeat(3, 33%)"))
+        buttons = _ipw.HBox([self.hinf_button, self.dk_button, self.progress,
+                             self.status])
+        super().__init__([grid, buttons, self.dk_log, self.output])
+        self.redesign("hinf")
+
+    def values(self) -> dict:
+        """The sliders' values, by parameter name."""
+        return {k: s.value for k, s in self.sliders.items()}
+
+    def _clear_dk_log(self):
+        """Remove the previous DK progress bar."""
+        self.dk_log.outputs = ()
+        try:
+            # deferred: IPython comes with the optional ipywidgets
+            from IPython import get_ipython
+            in_kernel = getattr(get_ipython(), "kernel", None) is not None
+        except ImportError:             # pragma: no cover
+            in_kernel = False
+        if in_kernel:
+            # the front end holds what was displayed into the widget
+            self.dk_log.clear_output()
+
+    def _on_slider(self, _change):
+        self.redesign("hinf")
+
+    def _stage(self, done, total, text):
+        self.progress.max, self.progress.value = total, done
+        self.status.value = text
+
+    def _dk_step(self, rec):
+        # dkiter's callback: each iteration in the status line (the
+        # numerics stay free of widgets)
+        self.status.value = (f"DK-iteration {rec.iteration}: mu peak "
+                             f"{rec.mu_peak:.4f}, controller order "
+                             f"{rec.controller_order}")
+
+    def redesign(self, method: str = "hinf"):
+        """Redesign with the sliders' weights and redraw (what the buttons do).
+
+        Returns the :class:`ExploreResult`, or None when the redesign failed
+        (the reason is shown in :attr:`status`, the last figure stays).
+        """
+        t0 = time.perf_counter()
+        self._clear_dk_log()
+        try:
+            with self.dk_log:              # anything the synthesis prints
+                res = explore(self.design_name, method=method,
+                              on_stage=self._stage,
+                              callback=self._dk_step if method == "dk" else None,
+                              **self.values())
+        except (ValueError, SynthesisError) as err:
+            # a weight choice the synthesis cannot meet: say so, keep the
+            # last figure; anything else is a bug and propagates
+            self.status.value = f"<b>redesign failed</b>: {err}"
+            return None
+        png = base64.b64encode(_png(res.figure)).decode("ascii")
+        plt.close(res.figure)     # shown as an image: nothing left to display
+        # setting the outputs directly works with and without a kernel
+        self.output.outputs = (
+            {"output_type": "display_data", "metadata": {},
+             "data": {"image/png": png, "text/plain": "<explore figure>"}},
+            {"output_type": "display_data", "metadata": {},
+             "data": {"text/html": numbers_table(res.numbers),
+                      "text/plain": str(res.numbers)}},
+        )
+        self.status.value = (f"{'H-infinity' if method == 'hinf' else 'DK'} "
+                             f"redesign: {time.perf_counter() - t0:.2f} s")
+        self.last = res
+        return res
 
 
 _WIDGET_CLASS = None
 
 
 def _widget_class():
-    """Define :class:`WeightExplorer` (an ``ipywidgets.VBox``) on first use."""
+    """``WeightExplorer``: :class:`_Explorer` on an ``ipywidgets.VBox``."""
     global _WIDGET_CLASS
-    if _WIDGET_CLASS is not None:
-        return _WIDGET_CLASS
-    _ipw = _ipywidgets()
-
-    class WeightExplorer(_ipw.VBox):
-        """The widget of :func:`weight_explorer` (an ``ipywidgets.VBox``).
-
-        Attributes
-        ----------
-        design_name : str
-        sliders : dict of str -> ipywidgets.FloatLogSlider
-            One per parameter of :func:`parameters`.
-        hinf_button, dk_button : ipywidgets.Button
-        progress : ipywidgets.IntProgress
-            The stages of the running redesign.
-        status : ipywidgets.HTML
-            What was done last and how long it took, or why it failed.
-        output : ipywidgets.Output
-            The figure and the table of numbers.
-        dk_log : ipywidgets.Output
-            Where the DK-iteration shows its progress bar.
-        last : ExploreResult
-            The last successful redesign.
-        """
-
-        def __init__(self, name: str):
-            self.design_name = name
-            params = parameters(name)
-            self.sliders = {}
-            for p in params.values():
-                lo, hi = math.log10(p.low), math.log10(p.high)
-                s = _ipw.FloatLogSlider(
-                    value=p.default, base=10, min=lo, max=hi,
-                    step=1.0 / _STEPS_PER_DECADE, description=p.name,
-                    continuous_update=False, readout_format=".3g",
-                    tooltip=p.description,
-                    style={"description_width": "7em"})
-                s.observe(self._on_slider, names="value")
-                self.sliders[p.name] = s
-            self.hinf_button = _ipw.Button(description="H-infinity redesign",
-                                           button_style="primary")
-            self.dk_button = _ipw.Button(description="DK redesign")
-            self.hinf_button.on_click(lambda _b: self.redesign("hinf"))
-            self.dk_button.on_click(lambda _b: self.redesign("dk"))
-            self.progress = _ipw.IntProgress(value=0, min=0, max=4,
-                                             description="")
-            self.status = _ipw.HTML()
-            self.output = _ipw.Output()
-            self.dk_log = _ipw.Output()
-            self.last = None
-            grid = _ipw.GridBox(list(self.sliders.values()),
-                                layout=_ipw.Layout(
-                                    grid_template_columns="repeat(3, 33%)"))
-            buttons = _ipw.HBox([self.hinf_button, self.dk_button, self.progress,
-                                 self.status])
-            super().__init__([grid, buttons, self.dk_log, self.output])
-            self.redesign("hinf")
-
-        def values(self) -> dict:
-            """The sliders' values, by parameter name."""
-            return {k: s.value for k, s in self.sliders.items()}
-
-        def _clear_dk_log(self):
-            """Remove the previous DK progress bar."""
-            self.dk_log.outputs = ()
-            try:
-                from IPython import get_ipython
-                in_kernel = getattr(get_ipython(), "kernel", None) is not None
-            except ImportError:             # pragma: no cover
-                in_kernel = False
-            if in_kernel:
-                # the front end holds what was displayed into the widget
-                self.dk_log.clear_output()
-
-        def _on_slider(self, _change):
-            self.redesign("hinf")
-
-        def _stage(self, done, total, text):
-            self.progress.max, self.progress.value = total, done
-            self.status.value = text
-
-        def _dk_step(self, rec):
-            # dkiter's callback: each iteration in the status line (the
-            # numerics stay free of widgets)
-            self.status.value = (f"DK-iteration {rec.iteration}: mu peak "
-                                 f"{rec.mu_peak:.4f}, controller order "
-                                 f"{rec.controller_order}")
-
-        def redesign(self, method: str = "hinf"):
-            """Redesign with the sliders' weights and redraw (what the buttons do).
-
-            Returns the :class:`ExploreResult`, or None when the redesign failed
-            (the reason is shown in :attr:`status`, the last figure stays).
-            """
-            from fourdof_edu.hinf import SynthesisError
-            t0 = time.perf_counter()
-            self._clear_dk_log()
-            try:
-                with self.dk_log:              # anything the synthesis prints
-                    res = explore(self.design_name, method=method,
-                                  on_stage=self._stage,
-                                  callback=self._dk_step if method == "dk" else None,
-                                  **self.values())
-            except (ValueError, SynthesisError) as err:
-                # a weight choice the synthesis cannot meet: say so, keep the
-                # last figure; anything else is a bug and propagates
-                self.status.value = f"<b>redesign failed</b>: {err}"
-                return None
-            png = base64.b64encode(_png(res.figure)).decode("ascii")
-            import matplotlib.pyplot as plt
-            plt.close(res.figure)     # shown as an image: nothing left to display
-            # setting the outputs directly works with and without a kernel
-            self.output.outputs = (
-                {"output_type": "display_data", "metadata": {},
-                 "data": {"image/png": png, "text/plain": "<explore figure>"}},
-                {"output_type": "display_data", "metadata": {},
-                 "data": {"text/html": numbers_table(res.numbers),
-                          "text/plain": str(res.numbers)}},
-            )
-            self.status.value = (f"{'H-infinity' if method == 'hinf' else 'DK'} "
-                                 f"redesign: {time.perf_counter() - t0:.2f} s")
-            self.last = res
-            return res
-
-    WeightExplorer.__module__ = __name__
-    WeightExplorer.__qualname__ = "WeightExplorer"
-    _WIDGET_CLASS = WeightExplorer
-    return WeightExplorer
-
-
-class ProgressBar:
-    """An ipywidgets progress bar shown in the notebook, as a progress callback.
-
-    ``tradeoff_map(..., progress=True)`` uses it in a Jupyter kernel; it is
-    called as ``bar(done, total, point, numbers, message)`` after each design.
-
-    Parameters
-    ----------
-    title : str
-        Shown before the bar.
-    """
-
-    def __init__(self, title: str = ""):
-        ipw = _ipywidgets()
-        from IPython.display import display
-        self.bar = ipw.IntProgress(value=0, min=0, max=1, description=title)
-        self.label = ipw.Label("starting")
-        self.widget = ipw.HBox([self.bar, self.label])
-        display(self.widget)
-
-    def __call__(self, done, total, point, numbers, message=""):
-        self.bar.max, self.bar.value = total, done
-        where = ", ".join(f"{k}={v:.3g}" for k, v in point.items())
-        self.label.value = (f"{done}/{total}: {where}"
-                            + (" failed" if numbers is None else ""))
-        if done == total:
-            self.bar.bar_style = "success"
+    if _WIDGET_CLASS is None:
+        ipw = require_ipywidgets("weight_explorer")
+        _WIDGET_CLASS = type("WeightExplorer", (_Explorer, ipw.VBox),
+                             {"__module__": __name__,
+                              "__qualname__": "WeightExplorer",
+                              "__doc__": _Explorer.__doc__})
+    return _WIDGET_CLASS
 
 
 def __getattr__(name):

@@ -5,7 +5,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from fourdof_edu import tradeoff, widgets
+from fourdof_edu import tradeoff
+from fourdof_edu.explore import explore
 from fourdof_edu.hinf import SynthesisError
 
 NAME = "pendulum-input"
@@ -53,7 +54,7 @@ def test_map_shape_and_axes(serial):
 
 @pytest.mark.parametrize("i, j", [(0, 0), (1, 1), (2, 2), (1, 2)])
 def test_each_point_equals_explore(serial, i, j):
-    res = widgets.explore(NAME, figure=False, **{X: XS[j], Y: YS[i]})
+    res = explore(NAME, figure=False, **{X: XS[j], Y: YS[i]})
     for key in tradeoff.METRICS:
         v = res.numbers[key]
         expected = np.nan if v is None else float(v)
@@ -80,14 +81,12 @@ def test_serial_and_parallel_sweeps_are_identical(serial):
 
 
 def test_a_failed_point_is_recorded_and_the_sweep_goes_on(monkeypatch):
-    real = widgets.explore
-
     def sometimes(name, **kw):
         if kw.get(Y) == 3.0:
             raise SynthesisError("gamma iteration did not converge")
-        return real(name, **kw)
+        return explore(name, **kw)
 
-    monkeypatch.setattr(widgets, "explore", sometimes)
+    monkeypatch.setattr(tradeoff, "explore", sometimes)
     m = tradeoff.tradeoff_map(NAME, X, Y, [1.0], [1.0, 3.0], processes=1)
     np.testing.assert_array_equal(m.failed, [[False], [True]])
     assert np.isnan(m.metric("mu_peak")[1, 0]) and np.isfinite(m.metric("mu_peak")[0, 0])
@@ -253,13 +252,13 @@ def test_in_a_notebook_progress_is_a_bar(monkeypatch):
     # a kernel is simulated: True then gives the ipywidgets bar, fed by the sweep
     monkeypatch.setattr(tradeoff, "_in_kernel", lambda: True)
     bars = []
-    real = widgets.ProgressBar
+    real = tradeoff.ProgressBar
 
     def recording(title):
         bars.append(real(title))
         return bars[-1]
 
-    monkeypatch.setattr(widgets, "ProgressBar", recording)
+    monkeypatch.setattr(tradeoff, "ProgressBar", recording)
     tradeoff.tradeoff_map(NAME, X, Y, [1.0, 30.0], [1.0], processes=1, progress=True)
     (bar,) = bars
     assert (bar.bar.value, bar.bar.max, bar.bar.bar_style) == (2, 2, "success")

@@ -1,4 +1,5 @@
-"""The weight explorer: parameters, explore() and the ipywidgets UI.
+"""The weight explorer: the headless fourdof_edu.explore (parameters,
+explore()) and the ipywidgets UI of fourdof_edu.widgets over it.
 
 The parametrisation is checked against the weights' frequency responses
 computed from the design files with numpy (not with our realisations), the
@@ -14,6 +15,9 @@ import pytest
 import scipy.signal
 
 from fourdof_edu import designs, widgets
+# the module's names (fourdof_edu.explore itself is the function)
+from fourdof_edu.explore import (explore, numbers_table, parameter_values,
+                                 parameters, weight_values)
 from fourdof_edu.diagnosis import AlarmMetrics
 from fourdof_edu.hinf import SynthesisError
 from fourdof_edu.mu import mussv
@@ -46,7 +50,7 @@ def spec_response(wspec, s):
 # ------------------------------------------------------------ parameters
 @pytest.mark.parametrize("name", designs.names())
 def test_parameter_ranges_contain_the_defaults(name):
-    params = widgets.parameters(name)
+    params = parameters(name)
     assert params, name
     for key, p in params.items():
         assert key == p.name and p.log
@@ -59,7 +63,7 @@ def test_parameter_ranges_contain_the_defaults(name):
 
 def test_low_pass_parameters_are_dc_gain_and_corner():
     d = designs.build(NAME)
-    p = widgets.parameters(NAME)
+    p = parameters(NAME)
     for i in range(2):
         Wi = d.weights["Wc"][i]
         assert p[f"Wc{i}_gain"].default == pytest.approx(control.dcgain(Wi), rel=1e-12)
@@ -73,7 +77,7 @@ def test_low_pass_parameters_are_dc_gain_and_corner():
 def test_weight_values_scale_and_shift_the_design_file_weights():
     spec = designs.load_spec(NAME)["weights"]
     k, c, g, wc = 2.5, 0.4, 120.0, 0.03
-    over = widgets.weight_values(NAME, Wd_gain=k, Wd_shift=c, Wc0_gain=g,
+    over = weight_values(NAME, Wd_gain=k, Wd_shift=c, Wc0_gain=g,
                                  Wc0_corner=wc, Wu_value=0.2)
     assert sorted(over) == ["Wc", "Wd", "Wu"]
     s = 1j * W
@@ -87,16 +91,16 @@ def test_weight_values_scale_and_shift_the_design_file_weights():
                                spec_response(spec["Wc"][1], s), rtol=1e-10)
     assert over["Wu"] == pytest.approx(0.2)
     # defaults give the design file's design: nothing to override
-    defaults = {n: p.default for n, p in widgets.parameters(NAME).items()}
-    assert widgets.weight_values(NAME, **defaults) == {}
+    defaults = {n: p.default for n, p in parameters(NAME).items()}
+    assert weight_values(NAME, **defaults) == {}
 
 
 @pytest.mark.parametrize("other", ["pendulum-input-low", "pendulum-overweighted"])
 def test_parameter_values_give_the_other_designs_weights(other):
     """6.2.2 and 6.4 are 6.2.1 with weights moved: the parameters find how."""
-    values = widgets.parameter_values(other, NAME)
+    values = parameter_values(other, NAME)
     assert None not in values.values()
-    d = designs.build(NAME, **widgets.weight_values(NAME, **values))
+    d = designs.build(NAME, **weight_values(NAME, **values))
     ref = designs.build(other)
     for label, Wref in ref.siso_weights().items():
         np.testing.assert_allclose(response(d.siso_weights()[label]),
@@ -107,30 +111,30 @@ def test_parameter_values_give_the_other_designs_weights(other):
 
 
 def test_parameter_values_of_pendulum_input_low():
-    values = widgets.parameter_values("pendulum-input-low", NAME)
+    values = parameter_values("pendulum-input-low", NAME)
     # thesis 6.2.2: W_d moved down in frequency and made a bit smaller
     assert values["Wd_shift"] == pytest.approx(0.3, rel=1e-9)
     assert values["Wd_gain"] == pytest.approx(0.7, rel=1e-6)
     assert values["Wc0_gain"] == 50.0
     # a low-pass W_d (pendulum-nd) is no scale or shift of the band pass
-    nd = widgets.parameter_values("pendulum-nd", NAME)
+    nd = parameter_values("pendulum-nd", NAME)
     assert nd["Wd_gain"] is None and nd["Wd_shift"] is None
 
 
 # ----------------------------------------------------------------- errors
 def test_unknown_parameter_names_the_designs_parameters():
     with pytest.raises(ValueError, match=r"no weight parameter 'Wc_gain'.*Wc0_gain.*Wc1_gain"):
-        widgets.explore(NAME, Wc_gain=2.0)
+        explore(NAME, Wc_gain=2.0)
     with pytest.raises(ValueError, match="no weight parameter 'Wq_value'"):
-        widgets.weight_values(NAME, Wq_value=1.0)
+        weight_values(NAME, Wq_value=1.0)
     with pytest.raises(ValueError, match="Parameter Wd_gain should be finite and > 0"):
-        widgets.explore(NAME, Wd_gain=-1.0)
+        explore(NAME, Wd_gain=-1.0)
     with pytest.raises(TypeError, match="Parameter Wd_gain should be a real number"):
-        widgets.explore(NAME, Wd_gain="big")
+        explore(NAME, Wd_gain="big")
     with pytest.raises(ValueError, match="Parameter method should be 'hinf'"):
-        widgets.explore(NAME, method="h2")
+        explore(NAME, method="h2")
     with pytest.raises(ValueError, match="Unknown design 'nope'"):
-        widgets.parameters("nope")
+        parameters("nope")
 
 
 # ---------------------------------------------------------------- explore
@@ -146,9 +150,9 @@ def _finite_numbers(res):
 
 
 def test_explore_defaults_is_the_design_file_design():
-    res = widgets.explore(NAME, figure=False)
+    res = explore(NAME, figure=False)
     _finite_numbers(res)
-    assert res.values == {n: p.default for n, p in widgets.parameters(NAME).items()}
+    assert res.values == {n: p.default for n, p in parameters(NAME).items()}
     ref = designs.build(NAME).synthesize("hinf")
     assert res.numbers["gamma"] == pytest.approx(ref.gamma, rel=1e-9)
     assert res.numbers["mu_peak"] == pytest.approx(ref.mu_peak, rel=1e-9)
@@ -157,18 +161,18 @@ def test_explore_defaults_is_the_design_file_design():
     assert res.numbers["false_alarms"] == 0
 
 
-@pytest.mark.parametrize("pname", list(widgets.parameters(NAME)))
+@pytest.mark.parametrize("pname", list(parameters(NAME)))
 def test_explore_over_the_slider_range(pname):
-    p = widgets.parameters(NAME)[pname]
+    p = parameters(NAME)[pname]
     for v in (p.low, p.high):
-        res = widgets.explore(NAME, figure=False, **{pname: v})
+        res = explore(NAME, figure=False, **{pname: v})
         _finite_numbers(res)
         assert res.values[pname] == v
 
 
 def test_numbers_match_an_independent_scoring():
     # the over-weighted arm weight: detections and reference alarms to count
-    res = widgets.explore(NAME, Wc1_gain=30.0, figure=False)
+    res = explore(NAME, Wc1_gain=30.0, figure=False)
     d, sim, n = res.design, res.sim, res.numbers
     mu = mussv(res.result.CL, d.blk, d.omega)
     # the peak is refined between the grid points: at least the grid's
@@ -203,7 +207,7 @@ def test_numbers_match_an_independent_scoring():
 
 
 def test_figure_shows_weights_mu_and_the_simulation():
-    res = widgets.explore(NAME)
+    res = explore(NAME)
     fig = res.figure
     assert len(fig.axes) == 4
     ax_w, ax_mu, ax_y, ax_a = fig.axes
@@ -223,8 +227,8 @@ def test_one_slider_gives_the_false_alarm_of_figure_35(method):
     """Thesis 6.4: weigh the control too much and the alarm fires on the
     reference change. It is the arm-position weight W_c[1] that does it
     (the reference moves the arm): about 30 times its design value."""
-    base = widgets.explore(NAME, method=method, figure=False)
-    over = widgets.explore(NAME, method=method, Wc1_gain=30.0, figure=False)
+    base = explore(NAME, method=method, figure=False)
+    over = explore(NAME, method=method, Wc1_gain=30.0, figure=False)
     assert base.numbers["reference_alarms"] == 0
     assert over.numbers["reference_alarms"] >= 1
     assert over.numbers["false_alarms"] == 0
@@ -235,11 +239,11 @@ def test_one_slider_gives_the_false_alarm_of_figure_35(method):
 
 
 def test_weighing_the_pendulum_angle_gives_no_reference_alarm():
-    p = widgets.parameters(NAME)["Wc0_gain"]
-    res = widgets.explore(NAME, Wc0_gain=p.high, figure=False)
+    p = parameters(NAME)["Wc0_gain"]
+    res = explore(NAME, Wc0_gain=p.high, figure=False)
     assert res.numbers["reference_alarms"] == 0
     # the controller holds the pendulum stiller and lets the arm lag
-    base = widgets.explore(NAME, figure=False)
+    base = explore(NAME, figure=False)
     assert res.numbers["pendulum_sway"] < base.numbers["pendulum_sway"]
     assert res.numbers["tracking_error"] > base.numbers["tracking_error"]
 
@@ -253,7 +257,7 @@ def test_widget_builds_sliders_and_draws_once():
     import ipywidgets
     w = widgets.weight_explorer(NAME)
     assert isinstance(w, ipywidgets.Widget)
-    params = widgets.parameters(NAME)
+    params = parameters(NAME)
     assert list(w.sliders) == list(params)
     for key, s in w.sliders.items():
         assert isinstance(s, ipywidgets.FloatLogSlider)
