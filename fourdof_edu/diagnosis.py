@@ -79,7 +79,7 @@ import scipy.linalg
 import scipy.signal
 import control
 
-from fourdof_edu._validate import (as_positive_float, as_real_vector,
+from fourdof_edu._validate import (STAB_TOL, as_positive_float, as_real_vector,
                                    as_statespace, describe)
 
 __all__ = ["AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
@@ -100,8 +100,6 @@ _DEFAULT_SPEEDUP = 3.0
 #: PBH rank test: [lambda I - A; C] is rank deficient when its smallest
 #: singular value is below this fraction of the norm of [A; C].
 _PBH_RTOL = 1e-9
-#: A pole is stable when Re(p) < -_STAB_TOL max(1, |p|).
-_STAB_TOL = 1e-10
 #: An alarm *tracks* its fault only if its Pearson correlation with the ideal
 #: alarm over the fault window is at least this. Why 0.7: its square is about
 #: 0.5, so the ideal alarm's shape explains at least half of the alarm's
@@ -813,6 +811,27 @@ def alarm_metrics(sim, threshold, *, alarm_for=None, window=None, ideal=None
 
 
 
+def _check_threshold_args(sim, margin, floor):
+    """The alarms of a fault-free run, the margin and the floor, checked."""
+    t, r, f, a, _ = _read_run(sim)
+    margin = as_positive_float(margin, "margin")
+    if margin < 1:
+        raise ValueError(
+            f"Parameter margin should be >= 1, but got {margin!r}: a threshold "
+            "below the largest fault-free |a| raises a false alarm on the very "
+            "run it was derived from.")
+    floor = as_positive_float(floor, "floor", allow_zero=True)
+    if f.shape[1] and np.any(f != 0):
+        j = int(np.argmax(np.any(f != 0, axis=0)))
+        first = t[np.argmax(f[:, j] != 0)]
+        raise ValueError(
+            f"Parameter sim is not fault free: fault column {j} is nonzero from "
+            f"t = {first:g}. A threshold must come from a run without faults "
+            "(with noise, perturbations and reference changes), otherwise it "
+            "is set by the very faults it should detect.")
+    return a, margin, floor
+
+
 def threshold_from_fault_free(sim, *, margin=2.0, floor=0.0) -> np.ndarray:
     """Alarm thresholds from a fault-free run: ``margin * max|a|`` per alarm.
 
@@ -861,22 +880,7 @@ def threshold_from_fault_free(sim, *, margin=2.0, floor=0.0) -> np.ndarray:
     >>> threshold_from_fault_free(run, margin=2.0, floor=0.05).round(4)
     array([0.1955, 0.05  ])
     """
-    t, r, f, a, _ = _read_run(sim)
-    margin = as_positive_float(margin, "margin")
-    if margin < 1:
-        raise ValueError(
-            f"Parameter margin should be >= 1, but got {margin!r}: a threshold "
-            "below the largest fault-free |a| raises a false alarm on the very "
-            "run it was derived from.")
-    floor = as_positive_float(floor, "floor", allow_zero=True)
-    if f.shape[1] and np.any(f != 0):
-        j = int(np.argmax(np.any(f != 0, axis=0)))
-        first = t[np.argmax(f[:, j] != 0)]
-        raise ValueError(
-            f"Parameter sim is not fault free: fault column {j} is nonzero from "
-            f"t = {first:g}. A threshold must come from a run without faults "
-            "(with noise, perturbations and reference changes), otherwise it "
-            "is set by the very faults it should detect.")
+    a, margin, floor = _check_threshold_args(sim, margin, floor)
     thr = np.maximum(margin * np.abs(a).max(axis=0), floor)
     if np.any(thr <= 0):
         k = int(np.argmax(thr <= 0))
@@ -964,6 +968,22 @@ def _signatures(signatures, n_f: int, n_a: int) -> np.ndarray:
     return S
 
 
+def _check_decision_logic_args(sim, thresholds, signatures, hold):
+    """The run's t and a, thresholds, signature table and hold, checked."""
+    t, r, f, a, _ = _read_run(sim)
+    n_a, n_f = a.shape[1], f.shape[1]
+    if n_f == 0:
+        raise ValueError("Parameter sim.f has no columns: decision logic needs "
+                         "at least one fault to decide between.")
+    thr = _thresholds(thresholds, n_a, "thresholds")
+    S = _signatures(signatures, n_f, n_a)
+    if isinstance(hold, bool) or not isinstance(hold, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(hold) or hold < 0:
+        raise ValueError(f"Parameter hold should be a time in seconds >= 0, but got "
+                         f"{describe(hold)}.")
+    return t, a, thr, S, float(hold)
+
+
 def decision_logic(sim, thresholds, signatures, *, hold=0.0) -> DecisionResult:
     """Fault isolation by a table of fault signatures (thesis 2.2, 6.2.4).
 
@@ -1016,17 +1036,9 @@ def decision_logic(sim, thresholds, signatures, *, hold=0.0) -> DecisionResult:
     >>> decision_logic(run, 0.5, [[1, 1], [0, 1]]).decided
     array([-1,  0,  1, -1])
     """
-    t, r, f, a, _ = _read_run(sim)
-    n_a, n_f = a.shape[1], f.shape[1]
-    if n_f == 0:
-        raise ValueError("Parameter sim.f has no columns: decision logic needs "
-                         "at least one fault to decide between.")
-    thr = _thresholds(thresholds, n_a, "thresholds")
-    S = _signatures(signatures, n_f, n_a)
-    if isinstance(hold, bool) or not isinstance(hold, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(hold) or hold < 0:
-        raise ValueError(f"Parameter hold should be a time in seconds >= 0, but got "
-                         f"{describe(hold)}.")
+    t, a, thr, S, hold = _check_decision_logic_args(sim, thresholds,
+                                                    signatures, hold)
+    n_a, n_f = a.shape[1], S.shape[0]
     pattern = np.abs(a) > thr[None, :]
     if hold > 0:
         # latch: fired at t if it exceeded the threshold somewhere in [t - hold, t]
@@ -1073,7 +1085,8 @@ def _unobservable_modes(A: np.ndarray, C: np.ndarray) -> list:
 
 
 def _is_stable(p: complex) -> bool:
-    return p.real < -_STAB_TOL * max(1.0, abs(p))
+    # the package's one stability rule (fourdof_edu._validate.STAB_TOL)
+    return p.real < -STAB_TOL * max(1.0, abs(p))
 
 
 def _default_poles(A: np.ndarray) -> np.ndarray:
@@ -1213,25 +1226,42 @@ def observer_gain(G, *, poles=None, kalman=None) -> np.ndarray:
             "converge: the estimation error of this mode grows (or stays) "
             "whatever L is. Measure an output that sees the mode.")
     if kalman is None:
-        if unobs:
-            raise ValueError(
-                f"The mode of G at s = {', '.join(_fmt(z) for z in unobs)} is "
-                "unobservable from the outputs y, so pole placement cannot move "
-                "it. Use a minimal realisation of G, or kalman=(Qw, Rv) (which "
-                "leaves the stable unobservable mode where it is).")
-        P = _default_poles(A) if poles is None else _check_poles(poles, n, p_out)
-        try:
-            res = scipy.signal.place_poles(A.T, C.T, P)
-        except (ValueError, np.linalg.LinAlgError) as err:
-            raise ValueError(f"Pole placement failed for poles "
-                             f"{[_fmt(z) for z in P]}: {err}") from None
-        return np.asarray(res.gain_matrix, dtype=float).T
+        return _placed_gain(A, C, poles, unobs)
+    return _kalman_gain(A, C, kalman)
+
+
+def _placed_gain(A, C, poles, unobs) -> np.ndarray:
+    """Observer gain by pole placement (default poles: :func:`_default_poles`)."""
+    n, p_out = A.shape[0], C.shape[0]
+    if unobs:
+        raise ValueError(
+            f"The mode of G at s = {', '.join(_fmt(z) for z in unobs)} is "
+            "unobservable from the outputs y, so pole placement cannot move "
+            "it. Use a minimal realisation of G, or kalman=(Qw, Rv) (which "
+            "leaves the stable unobservable mode where it is).")
+    P = _default_poles(A) if poles is None else _check_poles(poles, n, p_out)
+    try:
+        res = scipy.signal.place_poles(A.T, C.T, P)
+    except (ValueError, np.linalg.LinAlgError) as err:
+        raise ValueError(f"Pole placement failed for poles "
+                         f"{[_fmt(z) for z in P]}: {err}") from None
+    return np.asarray(res.gain_matrix, dtype=float).T
+
+
+def _check_kalman_args(kalman, n: int, p_out: int):
+    """The covariances ``(Qw, Rv)`` of ``kalman=``, checked."""
     if not (isinstance(kalman, (tuple, list)) and len(kalman) == 2):
         raise TypeError(f"Parameter kalman should be a pair (Qw, Rv) of "
                         f"covariance matrices, but got {describe(kalman)}.")
     Qw, Rv = kalman
     Qw = _check_covariance(Qw, n, "kalman[0] (Qw)", definite=False)
     Rv = _check_covariance(Rv, p_out, "kalman[1] (Rv)", definite=True)
+    return Qw, Rv
+
+
+def _kalman_gain(A, C, kalman) -> np.ndarray:
+    """Steady-state Kalman gain from the filter Riccati equation."""
+    Qw, Rv = _check_kalman_args(kalman, A.shape[0], C.shape[0])
     try:
         P = scipy.linalg.solve_continuous_are(A.T, C.T, Qw, Rv)
     except (ValueError, np.linalg.LinAlgError) as err:
@@ -1402,6 +1432,24 @@ class DetectionCheck:
         return self.message
 
 
+def _check_detection_args(metrics, fault, max_delay, max_false_alarms):
+    """The arguments of :func:`check_detection`, checked."""
+    if not isinstance(metrics, AlarmMetrics):
+        raise TypeError(f"Parameter metrics should be the AlarmMetrics of "
+                        f"alarm_metrics(...), but got {describe(metrics)}.")
+    max_delay = as_positive_float(max_delay, "max_delay")
+    if isinstance(max_false_alarms, bool) or not isinstance(
+            max_false_alarms, numbers.Integral) or max_false_alarms < 0:
+        raise ValueError(f"Parameter max_false_alarms should be an integer "
+                         f">= 0, but got {describe(max_false_alarms)}.")
+    n_f = metrics.isolation.shape[1]
+    if isinstance(fault, bool) or not isinstance(fault, numbers.Integral) \
+            or not 0 <= fault < n_f:
+        raise ValueError(f"Parameter fault should be a fault column 0 to "
+                         f"{n_f - 1}, but got {describe(fault)}.")
+    return max_delay, int(max_false_alarms)
+
+
 def check_detection(metrics: AlarmMetrics, *, fault: int, max_delay,
                     max_false_alarms: int = 0) -> DetectionCheck:
     """Check a detection requirement and say in words how it went.
@@ -1409,7 +1457,10 @@ def check_detection(metrics: AlarmMetrics, *, fault: int, max_delay,
     The requirement: every alarm that tracks ``fault`` detects it within
     ``max_delay`` seconds, and all alarms together raise at most
     ``max_false_alarms`` false alarms (of either kind, including alarms
-    fired by the wrong fault).
+    fired by the wrong fault). Where ``metrics`` judged tracking (an ideal
+    alarm was given to :func:`alarm_metrics`), a detection must also track
+    its fault: crossing the threshold with the wrong sign or shape is not
+    a success.
 
     Parameters
     ----------
@@ -1437,20 +1488,16 @@ def check_detection(metrics: AlarmMetrics, *, fault: int, max_delay,
     >>> run = SimpleNamespace(t=t, r=0 * t, f=(t >= 5) * 1.0, a=(t >= 6) * 1.0)
     >>> print(check_detection(alarm_metrics(run, 0.5), fault=0, max_delay=2))
     OK: alarm 1 detects fault 1 after 1 s (required within 2 s); no false alarms.
+
+    The same alarm upside down, judged against the ideal alarm:
+
+    >>> flipped = SimpleNamespace(t=t, r=0 * t, f=run.f, a=-run.a)
+    >>> m = alarm_metrics(flipped, 0.5, ideal=run.f)
+    >>> check_detection(m, fault=0, max_delay=2).ok
+    False
     """
-    if not isinstance(metrics, AlarmMetrics):
-        raise TypeError(f"Parameter metrics should be the AlarmMetrics of "
-                        f"alarm_metrics(...), but got {describe(metrics)}.")
-    max_delay = as_positive_float(max_delay, "max_delay")
-    if isinstance(max_false_alarms, bool) or not isinstance(
-            max_false_alarms, numbers.Integral) or max_false_alarms < 0:
-        raise ValueError(f"Parameter max_false_alarms should be an integer "
-                         f">= 0, but got {describe(max_false_alarms)}.")
-    n_f = metrics.isolation.shape[1]
-    if isinstance(fault, bool) or not isinstance(fault, numbers.Integral) \
-            or not 0 <= fault < n_f:
-        raise ValueError(f"Parameter fault should be a fault column 0 to "
-                         f"{n_f - 1}, but got {describe(fault)}.")
+    max_delay, max_false_alarms = _check_detection_args(
+        metrics, fault, max_delay, max_false_alarms)
     trackers = [c for c in metrics.channels if c.fault == fault]
     problems, facts = [], []
     if not trackers:
@@ -1465,6 +1512,13 @@ def check_detection(metrics: AlarmMetrics, *, fault: int, max_delay,
                 "sensitive to this fault or lower the threshold")
         elif c.detection_delay is None:
             problems.append(f"fault {fault + 1} does not occur in this run")
+        elif c.judged and not c.tracking:
+            problems.append(
+                f"alarm {c.channel + 1} crosses its threshold after fault "
+                f"{fault + 1} starts but does not track it "
+                f"({', '.join(c._tracking_reasons())}): the alarm answers "
+                "something other than the fault; look at its sign and shape "
+                "against the ideal alarm")
         elif c.detection_delay > max_delay:
             problems.append(
                 f"alarm {c.channel + 1} detects fault {fault + 1} after "

@@ -950,3 +950,60 @@ def test_ideal_as_a_function_or_a_field_of_the_run():
 def test_alarm_metrics_rejects_a_bad_ideal_alarm(ideal, match):
     with pytest.raises((TypeError, ValueError), match=match):
         alarm_metrics(GOOD, 1.0, ideal=ideal)
+
+
+@pytest.mark.slow
+def test_article_incomplete_alarm_1_detects_but_does_not_track():
+    """Thesis 5.1, the incomplete article setup: alarm 1 crosses its threshold
+    after the actuator-1 fault starts, but with the wrong sign and a shape far
+    from W_d f. The ideal alarm is recomputed here with scipy's lsim, and the
+    two measures with numpy over the fault window, independently of
+    alarm_metrics."""
+    import scipy.signal
+    from fourdof_edu import designs
+    from fourdof_edu.diagnosis import (TRACKING_MAX_RELATIVE_ERROR,
+                                       TRACKING_MIN_CORRELATION)
+    d = designs.build("article-incomplete")
+    ev = d.evaluate(d.synthesize("dk"))
+    sim = ev.sim
+    j = d.alarm_for(sim.scenario)[0]
+    assert j == 0
+    W = d.alarm_target
+    _, ideal, _ = scipy.signal.lsim((W.A, W.B, W.C, W.D), sim.f[:, j], sim.t)
+    m = alarm_metrics(sim, ev.threshold, alarm_for=d.alarm_for(sim.scenario),
+                      ideal=d.ideal_alarm)
+    c = m.channels[0]
+    assert c.detected and c.judged
+    assert not c.tracking, c.verdict()
+    assert "does not track" in c.verdict()
+    onset = sim.t[np.argmax(np.abs(sim.f[:, j]) > 0)]
+    inside = sim.t >= onset - 0.1 * (sim.t[-1] - sim.t[0])   # the fault stays on
+    x, y = sim.a[inside, 0], np.ravel(ideal)[inside]
+    rel = np.linalg.norm(x - y) / np.linalg.norm(y)
+    corr = np.corrcoef(x, y)[0, 1]
+    assert c.relative_error == pytest.approx(rel, rel=1e-6)
+    assert c.correlation == pytest.approx(corr, rel=1e-6, abs=1e-6)
+    # why it does not track, each reason measured independently
+    first = np.flatnonzero((sim.t >= onset) & (np.abs(sim.a[:, 0]) > ev.threshold))[0]
+    ideal_first = np.flatnonzero((sim.t >= onset) & (np.abs(np.ravel(ideal)) > ev.threshold))[0]
+    wrong_sign = np.sign(sim.a[first, 0]) != np.sign(np.ravel(ideal)[ideal_first])
+    assert c.sign_consistent == (not wrong_sign)
+    assert wrong_sign or corr < TRACKING_MIN_CORRELATION or rel > TRACKING_MAX_RELATIVE_ERROR
+    # Design.evaluate's own metrics agree once it passes the ideal alarm
+    if ev.metrics.ideal_known:
+        assert ev.metrics.tracking.tolist() == m.tracking.tolist()
+
+
+def test_check_detection_refuses_a_detection_that_does_not_track():
+    t = np.arange(0.0, 10.0, 0.5)
+    f = (t >= 5) * 1.0
+    right = Run(t, 0 * t, f, np.where(t >= 6, 1.0, 0.0))
+    flipped = Run(t, 0 * t, f, -right.a)
+    # without the ideal alarm the sign is not judged and both pass
+    assert check_detection(alarm_metrics(flipped, 0.5), fault=0, max_delay=2).ok
+    # with it, the flipped alarm is refused and says why; the right one
+    # passes or is refused for a measured reason, never for the sign
+    bad = check_detection(alarm_metrics(flipped, 0.5, ideal=f), fault=0, max_delay=2)
+    assert not bad.ok and "does not track" in bad.message and "wrong sign" in bad.message
+    exact = Run(t, 0 * t, f, f.copy())
+    assert check_detection(alarm_metrics(exact, 0.5, ideal=f), fault=0, max_delay=2).ok
