@@ -377,6 +377,42 @@ def thesis_points(name: str, x: str, y: str) -> dict:
     return out
 
 
+def _check_tradeoff_args(name, x, y, x_values, y_values, method, processes,
+                         executor):
+    """Check :func:`tradeoff_map`'s arguments before any design.
+
+    Returns the two grids and the number of processes.
+    """
+    params = parameters(name)
+    _check_parameter(name, x, "x", params)
+    _check_parameter(name, y, "y", params)
+    if x == y:
+        raise ValueError(f"Parameters x and y are both {x!r}: a map needs two "
+                         "different parameters.")
+    if method not in ("hinf", "dk"):
+        raise ValueError(f"Parameter method should be 'hinf' or 'dk', but got "
+                         f"{describe(method)}.")
+    xs, ys = _grid(x_values, "x_values"), _grid(y_values, "y_values")
+    if executor is not None:
+        if not isinstance(executor, Executor):
+            raise TypeError(
+                "Parameter executor should be a concurrent.futures.Executor "
+                "(e.g. dask.distributed.Client(...).get_executor()), but got "
+                f"{describe(executor)}.")
+        if processes is not None:
+            raise ValueError(
+                f"Parameters processes ({processes!r}) and executor were both "
+                "given; the executor decides where the points run: leave "
+                "processes out.")
+    if processes is None:
+        processes = os.cpu_count() or 1
+    if (isinstance(processes, bool) or not isinstance(processes, (int, np.integer))
+            or processes < 1):
+        raise ValueError(f"Parameter processes should be a positive integer "
+                         f"(or None for every core), but got {describe(processes)}.")
+    return xs, ys, processes
+
+
 def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
                  method: str = "hinf", processes=None, executor=None,
                  progress=None) -> TradeoffMap:
@@ -448,33 +484,8 @@ def tradeoff_map(name: str, x: str, y: str, x_values, y_values, *,
     ...                      np.logspace(0, 1.5, 20), np.logspace(-0.5, 0.5, 20),
     ...                      method='dk', executor=client.get_executor())
     """
-    params = parameters(name)
-    _check_parameter(name, x, "x", params)
-    _check_parameter(name, y, "y", params)
-    if x == y:
-        raise ValueError(f"Parameters x and y are both {x!r}: a map needs two "
-                         "different parameters.")
-    if method not in ("hinf", "dk"):
-        raise ValueError(f"Parameter method should be 'hinf' or 'dk', but got "
-                         f"{describe(method)}.")
-    xs, ys = _grid(x_values, "x_values"), _grid(y_values, "y_values")
-    if executor is not None:
-        if not isinstance(executor, Executor):
-            raise TypeError(
-                "Parameter executor should be a concurrent.futures.Executor "
-                "(e.g. dask.distributed.Client(...).get_executor()), but got "
-                f"{describe(executor)}.")
-        if processes is not None:
-            raise ValueError(
-                f"Parameters processes ({processes!r}) and executor were both "
-                "given; the executor decides where the points run: leave "
-                "processes out.")
-    if processes is None:
-        processes = os.cpu_count() or 1
-    if (isinstance(processes, bool) or not isinstance(processes, (int, np.integer))
-            or processes < 1):
-        raise ValueError(f"Parameter processes should be a positive integer "
-                         f"(or None for every core), but got {describe(processes)}.")
+    xs, ys, processes = _check_tradeoff_args(name, x, y, x_values, y_values,
+                                             method, processes, executor)
     report = _reporter(progress)
     tasks = [(name, method, {x: float(xv), y: float(yv)})
              for yv in ys for xv in xs]

@@ -301,3 +301,42 @@ def test_widget_reports_a_failed_redesign_and_keeps_the_figure(monkeypatch):
     assert w.redesign("hinf") is None
     assert "redesign failed" in w.status.value and "gamma = 1e6" in w.status.value
     assert _png(w) == png and w.last is last
+
+
+# ----------------------------------------------------------------- layers
+def _imports(module, top_level_only):
+    """Modules a source file imports (parsed, not run), top level or all."""
+    import ast
+    import importlib.util
+    path = importlib.util.find_spec(module).origin
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    found = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found.add(node.module)
+    return found
+
+
+def test_explore_is_headless_and_tradeoff_does_not_use_the_widgets():
+    """Issue 16: the plain explorer is below the widgets, the tradeoff maps
+    use it, not the UI; matplotlib and ipywidgets wait until asked for."""
+    top = _imports("fourdof_edu.explore", top_level_only=True)
+    assert not {m for m in top if m.startswith(("matplotlib", "ipywidgets"))}, top
+    every = _imports("fourdof_edu.explore", top_level_only=False)
+    assert not {m for m in every if m.endswith((".widgets", ".tradeoff"))}, every
+    assert "fourdof_edu.widgets" not in _imports("fourdof_edu.tradeoff", False)
+    assert "fourdof_edu.explore" in _imports("fourdof_edu.tradeoff", True)
+
+
+def test_widgets_re_exports_the_moved_names():
+    import sys
+    from fourdof_edu import tradeoff
+    ex = sys.modules["fourdof_edu.explore"]
+    for name in ("Param", "ExploreResult", "parameters", "weight_values",
+                 "parameter_values", "explore", "tracking_error",
+                 "numbers_table"):
+        assert getattr(widgets, name) is getattr(ex, name), name
+    assert widgets.ProgressBar is tradeoff.ProgressBar
