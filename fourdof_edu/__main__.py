@@ -10,10 +10,14 @@ design's settings), simulates the thesis scenario and writes ``DIR/NAME/``:
     thesis-style figures (weights as in Figure 22, mu bounds, the reference
     and fault of Figure 23, outputs on top and alarms below);
 ``summary.json``
-    gamma, mu peak, controller order, the DK history and the alarm metrics;
-    a ``units`` block (the unit of every quantity and of every CSV column)
-    and a ``provenance`` block (package and dependency versions, the date
-    in UTC and the command);
+    gamma, mu peak, controller order, the DK history and the alarm metrics,
+    with per alarm whether it *tracks* its fault (``correlation``,
+    ``relative_error``, ``sign_consistent``, ``tracking`` against the ideal
+    alarm ``W_d f``; a threshold crossing alone is not a success) and one
+    line in words per alarm (``alarm_verdicts``); a ``units`` block (the
+    unit of every quantity and of every CSV column), a ``definitions``
+    block (what the tracking fields mean) and a ``provenance`` block
+    (package and dependency versions, the date in UTC and the command);
 ``simulation.csv``
     columns ``t_s``, then ``r1..``, ``f1..``, ``y1..``, ``u1..``, ``a1..``
     with their unit as a suffix (``y1_rad``, ``u1_m_per_s2``; none for a
@@ -48,10 +52,14 @@ import time
 import warnings
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 import fourdof_edu
-from fourdof_edu import designs
+from fourdof_edu import designs, plotting
+from fourdof_edu.diagnosis import (TRACKING_MAX_RELATIVE_ERROR,
+                                   TRACKING_MIN_CORRELATION)
 from fourdof_edu.implementation import implement
 from fourdof_edu.hinf import AssumptionError, SynthesisError
 from fourdof_edu.simulate import SimulationError
@@ -157,7 +165,9 @@ def _units(design, sim) -> dict:
         "mu_peak_frequency": "rad/s",
         "threshold": alarm,
         "alarm_metrics": {"detection_delay": "s", "start": "s", "stop": "s",
-                          "window": "s", "peak": alarm, "threshold": alarm},
+                          "window": "s", "peak": alarm, "threshold": alarm,
+                          "peak_while_fault": alarm, "peak_without_fault": alarm,
+                          "correlation": "1", "relative_error": "1"},
         "dk.history": {"gamma": "1", "mu_peak": "1", "mu_peak_frequency": "rad/s",
                        "seconds": "s"},
         "implementation": {"sampling_period": "s", "bandwidth": "rad/s",
@@ -171,6 +181,29 @@ def _units(design, sim) -> dict:
         "simulation_sampled.csv": columns,
         "numbering": "alarms, faults and channels count from 1, as in the CSV "
                      "columns (a1 is the first alarm, f1 the first fault)",
+    }
+
+
+def definitions() -> dict:
+    """What the alarm fields of ``summary.json`` mean, in words."""
+    return {
+        "fault_window": "for each alarm, the samples from `window` s before its "
+                        "fault first becomes nonzero to the last sample where the "
+                        "fault is present (nonzero, or changed within `window` s)",
+        "ideal_alarm": "what a perfect alarm shows for its fault: the alarm target "
+                       "filter (W_d, times alarm_gain) applied to the fault signal",
+        "correlation": "Pearson correlation of the alarm with its ideal alarm over "
+                       "the fault window; null where not judged",
+        "relative_error": "||a - a_ideal||_2 / ||a_ideal||_2 over the fault window "
+                          "(1 for an alarm that stays at zero); null where not judged",
+        "sign_consistent": "the alarm's first detection has the sign of the ideal "
+                           "alarm at its own first threshold crossing",
+        "tracking": "detected and sign_consistent and correlation >= "
+                    f"{TRACKING_MIN_CORRELATION:g} and relative_error <= "
+                    f"{TRACKING_MAX_RELATIVE_ERROR:g}; a detection that does not "
+                    "track crosses its threshold for the wrong reason",
+        "tracking_judged": "whether an ideal alarm was known (the alarm tracks a "
+                           "fault that occurs in the run)",
     }
 
 
@@ -190,8 +223,10 @@ def summary(design, result, evaluation, seconds=None, *, command=None) -> dict:
         "controller_order_with_alarm_filter": int(result.K.K.nstates),
         "threshold": evaluation.threshold,
         "alarm_metrics": _count_from_one(evaluation.metrics.as_dict()),
+        "alarm_verdicts": evaluation.metrics.verdicts(),
         "thesis_values": design.spec.get("thesis_values", {}),
         "units": _units(design, evaluation.sim),
+        "definitions": definitions(),
         "provenance": provenance(command),
     }
     if result.dk is not None:
@@ -256,6 +291,16 @@ def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
 def write_csv(design, sim, path: Path) -> None:
     """One run as CSV: a header of names with units, then one row per sample."""
     sim.to_csv(path, units=design.units(sim.scenario))
+
+
+def _tracking_count(metrics) -> str:
+    """'1 of 2 alarms with a fault track it', or why tracking was not judged."""
+    judged = [c for c in metrics.channels if c.judged]
+    if not judged:
+        return "alarm tracking not judged (no ideal alarm)"
+    n = sum(c.tracking for c in judged)
+    return (f"{n} of {len(judged)} alarm{'s' if len(judged) != 1 else ''} "
+            f"with a fault track{'s' if len(judged) == 1 else ''} it")
 
 
 def _iteration_line(name, rec) -> str:
@@ -340,6 +385,8 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
             log(_iteration_line(name, h))
     log(f"[{name}] simulating the thesis scenario")
     evaluation = design.evaluate(result)
+    for line in evaluation.metrics.verdicts():
+        log(f"[{name}]   {line}")
     log(f"[{name}] reducing, sampling and simulating with noise")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the open-loop-unstable pendulum warns
@@ -364,7 +411,8 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
         json.dump(summ, fh, indent=2, allow_nan=False)
     written.append("summary.json")
     log(f"[{name}] mu {result.mu_peak:.4g}, controller order "
-        f"{result.controller_order} ({summ['run_time']:.1f} s)")
+        f"{result.controller_order}, {_tracking_count(evaluation.metrics)} "
+        f"({summ['run_time']:.1f} s)")
     log(f"[{name}] wrote {folder}: {', '.join(written)}")
     return summ
 
@@ -463,7 +511,6 @@ def main(argv=None) -> int:
         _check_folder(args.out, chosen, args.force)
     except (UsageError, ValueError, TypeError, FileNotFoundError) as e:
         return fail(e)
-    import matplotlib
     matplotlib.use("Agg")   # files only: the command line never opens windows
     command = " ".join([prog, *map(shlex.quote, argv)])
     t0 = time.perf_counter()
