@@ -18,7 +18,7 @@ from fourdof_edu.norms import _balanced, _ExactResponse, hamiltonian, sigma
 
 __all__ = ["plot_sigma", "plot_weights", "plot_hamiltonian_eigenvalues",
            "plot_mu", "plot_simulation", "plot_scenario", "plot_implementation",
-           "design_weights", "suptitle"]
+           "plot_explore", "design_weights", "suptitle"]
 
 # line styles for curves the thesis does not name, after solid and dashed
 _STYLES = ["-", "--", "-.", ":"]
@@ -601,4 +601,74 @@ def plot_implementation(runs, output_scale=None, output_labels=None,
     if threshold is not None:
         axes[n_y].legend(fontsize=7, loc="best")
     axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def _lean(ax):
+    """Plain tick labels and no minor ticks on log axes.
+
+    Drawing the default log-axis labels (mathtext, ``$10^{-3}$``) and the
+    minor ticks took most of the time of a redraw; ``1e-03`` reads as well.
+    """
+    from matplotlib.ticker import FuncFormatter, NullLocator
+    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+        if scale == "log":
+            axis.set_minor_locator(NullLocator())
+            axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}"))
+
+
+def plot_explore(design, result, sim, threshold, numbers, fig=None):
+    """The explorer's figure: weights and mu on the left, the simulation right.
+
+    Parameters
+    ----------
+    design : fourdof_edu.designs.Design
+    result : fourdof_edu.designs.DesignResult
+        With ``mu`` over the design's grid and ``method``.
+    sim : fourdof_edu.simulate.SimResult
+    threshold : float or sequence of float
+        Alarm threshold(s).
+    numbers : dict
+        With ``gamma``, ``mu_peak``, ``controller_order``, ``false_alarms``
+        and ``reference_alarms`` (as :func:`fourdof_edu.explore.explore`
+        computes them).
+    fig : matplotlib Figure, optional
+        An empty figure to draw into (default: a new pyplot figure, so that a
+        notebook shows it).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    # fixed margins, because a constrained layout would double the drawing
+    # time of an interactive redraw; tests/test_figures.py checks they fit
+    if fig is None:
+        fig = plt.figure(figsize=(11.0, 6.6))
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25), left=0.07,
+                          right=0.98, bottom=0.08, top=0.88, wspace=0.22,
+                          hspace=0.34)
+    ax_w, ax_mu = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
+    ax_y = fig.add_subplot(gs[0, 1])
+    ax_a = fig.add_subplot(gs[1, 1], sharex=ax_y)
+    plot_weights(design_weights(design), omega=design.omega, ax=ax_w)
+    ax_w.legend(fontsize=7, ncol=2)
+    ax_w.set_title("weights (Figure 22 line styles)", fontsize=9)
+    plot_mu(result.mu, ax=ax_mu)
+    ax_mu.legend(fontsize=7)
+    ax_mu.set_title(f"mu of the closed loop, peak {numbers['mu_peak']:.3g}",
+                    fontsize=9)
+    plot_simulation(sim, ax=(ax_y, ax_a),
+                    output_scale=design.spec.get("output_scale"),
+                    output_labels=design.spec.get("output_labels"),
+                    threshold=threshold)
+    ax_y.set_title(f"{design.name}: thesis scenario", fontsize=9)
+    for ax in (ax_y, ax_a):
+        ax.legend(fontsize=7, loc="upper left")
+    ax_a.set_title(f"alarms: {numbers['false_alarms']} false, "
+                   f"{numbers['reference_alarms']} on the reference", fontsize=9)
+    for ax in fig.axes:
+        _lean(ax)
+    suptitle(fig, f"{design.name} ({result.method}): gamma {numbers['gamma']:.4g}, "
+                  f"mu {numbers['mu_peak']:.3g}, controller order "
+                  f"{numbers['controller_order']}", fontsize=10)
     return fig

@@ -13,6 +13,7 @@ only key the reader has.
 """
 from __future__ import annotations
 
+import functools
 import types
 
 import matplotlib
@@ -251,7 +252,24 @@ def _case_implementation():
         threshold={"": 0.02, "sampled": 0.03})
 
 
-CASES = {"plot_sigma": _case_sigma, "plot_weights": _case_weights,
+@functools.lru_cache(maxsize=None)
+def _cheap(name):
+    """A design with one H-infinity synthesis (seconds), not the DK run."""
+    design = designs.build(name)
+    result = design.synthesize("hinf")
+    return design, result, design.evaluate(result)
+
+
+def _case_explore():
+    design, result, evaluation = _cheap("pendulum-sensor-faults")
+    numbers = {"gamma": result.gamma, "mu_peak": result.mu_peak,
+               "controller_order": result.controller_order,
+               "false_alarms": 0, "reference_alarms": 1}
+    return plotting.plot_explore(design, result, evaluation.sim,
+                                 evaluation.threshold, numbers)
+
+
+CASES = {"plot_sigma": _case_sigma, "plot_explore": _case_explore, "plot_weights": _case_weights,
          "plot_hamiltonian_eigenvalues": _case_hamiltonian, "plot_mu": _case_mu,
          "plot_simulation": _case_simulation, "plot_scenario": _case_scenario,
          "plot_implementation": _case_implementation}
@@ -337,11 +355,6 @@ def saved_figures(monkeypatch):
     return seen
 
 
-def _cheap(name):
-    """A design with one H-infinity synthesis (seconds), not the DK run."""
-    design = designs.build(name)
-    result = design.synthesize("hinf")
-    return design, result, design.evaluate(result)
 
 
 def _fake_implementation(evaluation):
