@@ -135,6 +135,18 @@ _EARLY_RATIO = 1e-3
 # deterministic ones.
 _POWER_ITERATIONS = 100
 _RANDOM_STARTS = 3
+# For complex structures the upper bound's certificate gives a start at (or
+# next to) the fixed point: it runs alone first, at most
+# _SEED_POWER_ITERATIONS times, and the other starts run only where it
+# leaves the bounds more than _LOWER_GAP (relative) apart: a gap that small
+# is invisible in any printed result (6 significant digits), while the
+# extra starts cost as much as the rest of mussv.
+_SEED_POWER_ITERATIONS = 30
+_LOWER_GAP = 1e-9
+# A top singular value of the optimally scaled matrix counts as double
+# (see _subspace_vectors) when sigma_2^2 >= (1 - _DOUBLE_TOL) sigma_1^2: the
+# optimiser leaves the two within about _MU_END of each other, far inside.
+_DOUBLE_TOL = 1e-6
 _SEED = 20240613
 # Acceptance of a destabilising perturbation (relative to 1 + ||M delta||).
 _SINGULAR_TOL = 1e-8
@@ -1279,6 +1291,220 @@ def _trust_region_step(grad, metric, radius, eig):
     return (V @ x) / metric, False
 
 
+# The batched path (purely complex structures with diagonal scales): the
+# same smoothed Newton method as _upper_one, on all matrices at once, with a
+# backtracking line search instead of the trust region. A matrix it does not
+# finish goes to _upper_one (warm started, as before), so the batch never
+# costs accuracy: it only takes the common case out of the Python loop.
+_BATCH_ITERATIONS = 40      # then the remaining matrices go to _upper_one
+_BATCH_MAX_STEP = 10.0      # largest step in the log-scales (a factor e^10)
+_BATCH_BACKTRACKS = 12      # step halvings before a step counts as failed
+_ARMIJO = 1e-4              # sufficient decrease, a fraction of the model's
+# weights below this leave f_mu equal to lambda_max to rounding (the test of
+# "smooth" in _upper_one)
+_SMOOTH_WEIGHT = 1e-17
+
+
+def _batch_evaluate(Mp, e):
+    """``Mt = E M E^-1``, descending eigenvalues and eigenvectors of
+    ``Mt^H Mt`` for (n, K) positive scales ``e``, and a mask of the finite
+    ones (a non-finite matrix is evaluated as zero and masked out)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        Mt = e[:, :, None] * Mp / e[:, None, :]
+        H = Mt.conj().transpose(0, 2, 1) @ Mt
+    ok = np.all(np.isfinite(H), axis=(1, 2)) & np.all(np.isfinite(e), axis=1)
+    H[~ok] = 0.0
+    lam, X = np.linalg.eigh(H)
+    return Mt, lam[:, ::-1], X[:, :, ::-1], ok
+
+
+def _batch_smoothed(lam, mu):
+    """:func:`_smoothed` for (n, K) eigenvalues and (n,) smoothing."""
+    E = np.exp((lam - lam[:, :1]) / mu[:, None])
+    s = E.sum(axis=1)
+    return lam[:, 0] + mu * np.log(s), E / s[:, None]
+
+
+def _batch_derivatives(Mt, lam, X, w, mu, A):
+    """Gradient (n, p), Hessian (n, p, p) of f_mu and the eigenvalue
+    gradients dY (n, p, K), for diagonal complex scales: the formulas of
+    :meth:`_DiagonalScales.derivatives` (all K eigenvalues weighted, no G)
+    and the Hessian assembly of :func:`_upper_one`, batched. ``A`` maps the
+    atoms (log-scales of the indices) to the parameters."""
+    K = Mt.shape[1]
+    diag = np.eye(K, dtype=bool)
+    MtH = Mt.conj().transpose(0, 2, 1)
+    U = Mt @ X
+    V = MtH @ U
+    Xc, Uc = X.conj(), U.conj()
+    # Yt[n, i, a, b] = x_a^H (dH / dtau_i) x_b
+    Yt = (Uc[:, :, :, None] * (2.0 * U)[:, :, None, :]
+          - Xc[:, :, :, None] * V[:, :, None, :]
+          - V.conj()[:, :, :, None] * X[:, :, None, :])
+    XT = X.transpose(0, 2, 1)
+    Oxx = (Xc * w[:, None, :]) @ XT
+    MO = Mt * ((Uc * w[:, None, :]) @ XT)
+    u2 = np.abs(U) ** 2
+    dd = np.einsum("nia,na->ni", 2.0 * u2 + np.real(V.conj() * X), w)
+    PP = np.real((MtH @ Mt) * Oxx - MO - MO.conj().transpose(0, 2, 1))
+    Z = np.real(MO)
+    Stt = 2.0 * (PP - Z - Z.transpose(0, 2, 1))
+    Stt[:, diag] += 2.0 * dd
+    Yp = np.einsum("ki,niab->nkab", A, Yt)
+    dY = np.real(np.einsum("nkaa->nka", Yp))
+    grad = np.einsum("nka,na->nk", dY, w)
+    # Daleckii-Krein divided differences (their limit w / mu for a tie)
+    D = lam[:, :, None] - lam[:, None, :]
+    aD = np.abs(D)
+    big = np.where(D > 0, w[:, :, None], w[:, None, :])
+    m3 = mu[:, None, None]
+    Gam = np.where(aD > 0, -big * np.expm1(-aD / m3) / np.where(aD > 0, aD, 1.0),
+                   big / m3)
+    Gam[:, diag] = 0.0
+    hess = np.real(np.einsum("nkab,nlab,nab->nkl", Yp, Yp.conj(), Gam))
+    dc = dY - grad[:, :, None]
+    hess += np.einsum("nka,na,nla->nkl", dc, w, dc) / m3
+    hess += A @ Stt @ A.T
+    return grad, 0.5 * (hess + hess.transpose(0, 2, 1)), dY
+
+
+class _Batch:
+    """The state of the batched minimisation: scales ``e`` (N, K), their
+    evaluation, the smoothing ``mu`` and the bookkeeping of
+    :func:`_upper_one`, per matrix."""
+
+    def __init__(self, Mp, e0):
+        self.Mp, self.e = Mp, e0.copy()
+        self.Mt, self.lam, self.X, ok = _batch_evaluate(Mp, self.e)
+        N = e0.shape[0]
+        self.done = np.zeros(N, bool)
+        # not for the batch: non-finite starts, and M = 0 (bound 0)
+        self.bad = ~ok | ~(self.lam[:, 0] > 0)
+        self.scale = np.maximum(np.abs(self.lam[:, 0]), _TINY)
+        self.mu = _MU_START * self.scale
+        self.at_mu = np.zeros(N, int)
+        self.iterations = np.zeros(N, int)
+
+    def accept(self, rows, e, ev, mask):
+        """Take the new scales ``e`` (evaluated as ``ev``) where ``mask``."""
+        g = rows[mask]
+        self.e[g] = e[mask]
+        self.Mt[g], self.lam[g], self.X[g] = (x[mask] for x in ev[:3])
+
+
+def _upper_batch(Mp, st, e0):
+    """Minimise the upper bound for all matrices of a padded (N, K, K)
+    stack at once (purely complex structure, diagonal scales), from the
+    balanced scales ``e0`` (N, K). Returns ``(e, finished, iterations)``:
+    the scales and a mask of the matrices that met :func:`_upper_one`'s
+    convergence test; the others are for :func:`_upper_one`."""
+    A = st.directions(st.norm_block).bdiag           # (p, K)
+    b = _Batch(Mp, e0)
+    for _ in range(_BATCH_ITERATIONS):
+        act = np.flatnonzero(~b.done & ~b.bad)
+        if act.size == 0:
+            break
+        b.iterations[act] += 1
+        lam = b.lam[act]
+        sc = np.maximum(np.maximum(np.abs(lam[:, 0]), b.scale[act] * 1e-3), _TINY)
+        b.scale[act] = sc
+        mu = np.minimum(b.mu[act], _MU_START * sc)
+        f0, w = _batch_smoothed(lam, mu)
+        grad, hess, dY = _batch_derivatives(b.Mt[act], lam, b.X[act], w, mu, A)
+        ev, V = np.linalg.eigh(hess)
+        gv = np.einsum("nkj,nk->nj", V, grad)
+        evp = np.maximum(np.abs(ev), _HESS_FLOOR * np.maximum(
+            np.abs(ev).max(axis=1), sc)[:, None])
+        dec = np.sum(gv ** 2 / evp, axis=1)
+        smooth = w[:, 1:].sum(axis=1) < _SMOOTH_WEIGHT
+        final = mu <= _MU_END * sc * (1 + 1e-6)
+        conv = (smooth | final) & (dec <= 1e-14 * sc)
+        b.done[act[conv]] = True
+        b.at_mu[act] += 1
+        centred = (dec <= 1e-3 * mu) | ((b.at_mu[act] > _MU_PATIENCE) & (dec <= 1e-2 * mu))
+        predict = ~conv & ~smooth & ~final & centred
+        mu_next = mu.copy()
+        r = np.flatnonzero(predict)
+        if r.size:
+            mu_next[r] = _batch_predictor(b, act[r], lam[r], w[r], mu[r], sc[r],
+                                          dY[r], V[r], evp[r], A)
+        r = np.flatnonzero(~conv & ~predict)
+        if r.size:
+            mu_next[r] = _batch_newton(b, act[r], f0[r], grad[r], hess[r], V[r], gv[r],
+                                       ev[r], evp[r], dec[r], smooth[r], final[r],
+                                       mu[r], sc[r], A)
+        b.mu[act] = mu_next
+    return b.e, b.done & ~b.bad, b.iterations
+
+
+def _batch_predictor(b, rows, lam, w, mu, sc, dY, V, evp, A):
+    """Reduce mu on centred rows and predict the new minimiser (as in
+    :func:`_upper_one`); returns the new mu."""
+    mun = np.maximum(mu * _MU_REDUCTION, _MU_END * sc)
+    lbar = np.einsum("na,na->n", w, lam)
+    dgdmu = -np.einsum("nka,na->nk", dY, w * (lam - lbar[:, None])) / mu[:, None] ** 2
+    step = (mu - mun)[:, None] * np.einsum(
+        "nkj,nj->nk", V, np.einsum("nkj,nk->nj", V, dgdmu) / evp)
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = b.e[rows] * np.exp(step @ A)
+    ev = _batch_evaluate(b.Mp[rows], e)
+    with np.errstate(over="ignore", invalid="ignore"):
+        better = ev[3] & (_batch_smoothed(ev[1], mun)[0] < _batch_smoothed(lam, mun)[0])
+    b.accept(rows, e, ev, better)
+    b.at_mu[rows] = 0
+    return mun
+
+
+def _batch_newton(b, rows, f0, grad, hess, V, gv, ev, evp, dec, smooth, final, mu,
+                  sc, A):
+    """A (modified) Newton step with backtracking on f_mu for each row; a
+    row whose step fails reduces mu (at the final mu it is left to
+    :func:`_upper_one`), and a full, well-predicted Newton step from a small
+    decrement finishes a row (the early stop of :func:`_upper_one`).
+    Returns the new mu."""
+    n = rows.size
+    d = -np.einsum("nkj,nj->nk", V, gv / evp)
+    nd = np.linalg.norm(d, axis=1)
+    d *= np.minimum(1.0, _BATCH_MAX_STEP / np.maximum(nd, _TINY))[:, None]
+    newton = (ev[:, 0] > 0) & (nd <= _BATCH_MAX_STEP)
+    pred = -(np.einsum("nk,nk->n", grad, d) + 0.5 * np.einsum("nk,nkl,nl->n", d, hess, d))
+    t = np.ones(n)
+    accepted = np.zeros(n, bool)
+    f1 = np.full(n, np.inf)
+    w_top = np.ones(n)
+    todo = np.arange(n)
+    for _ in range(_BATCH_BACKTRACKS):
+        if todo.size == 0:
+            break
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = b.e[rows[todo]] * np.exp((t[todo, None] * d[todo]) @ A)
+        out = _batch_evaluate(b.Mp[rows[todo]], e)
+        with np.errstate(over="ignore", invalid="ignore"):
+            fa, wa = _batch_smoothed(out[1], mu[todo])
+        fa = np.where(out[3], fa, np.inf)
+        good = (fa < f0[todo]) & (
+            fa <= f0[todo] - _ARMIJO * t[todo] * np.maximum(pred[todo], 0.0))
+        gi = todo[good]
+        accepted[gi] = True
+        f1[gi], w_top[gi] = fa[good], wa[good, 0]
+        b.accept(rows[todo], e, out, good)
+        todo = todo[~good]
+        t[todo] *= 0.5
+    mu_next = mu.copy()
+    failed = ~accepted
+    b.bad[rows[failed & final]] = True          # for _upper_one
+    red = failed & ~final
+    mu_next[red] = np.maximum(mu[red] * _MU_REDUCTION, _MU_END * sc[red])
+    b.at_mu[rows[red]] = 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = (f0 - f1) / np.where(pred > 0, pred, np.inf)
+    early = (accepted & newton & (t == 1.0) & (smooth | final)
+             & (dec <= _EARLY_DEC * sc) & (np.abs(ratio - 1.0) <= _EARLY_RATIO)
+             & (final | (1.0 - w_top < _SMOOTH_WEIGHT)))
+    b.done[rows[early]] = True
+    return mu_next
+
+
 def _hermitian_scales(E, Gt, st):
     """Replace each block of ``E`` by the Hermitian factor of its polar
     decomposition ``E_i = U_i D_i`` (same bound: ``D M D^-1`` is ``E M E^-1``
@@ -1342,36 +1568,51 @@ class _PowerIteration:
     def expand(self, v):
         return v[..., self.st.block_of]
 
-    def run(self, Mp, b, w, q):
+    def run(self, Mp, b, w, q, iterations=_POWER_ITERATIONS):
         """Iterate from ``b, w`` (shape (N, S, K)) and real scalars ``q``
-        (N, S, nblocks). Returns final ``a, w, q, beta``."""
-        MpT, Mpc = Mp.transpose(0, 2, 1), Mp.conj()
+        (N, S, nblocks), at most ``iterations`` times. Returns final
+        ``a, w, q, beta``.
+
+        Each (matrix, start) pair stops on its own once it has converged
+        (``beta`` to 1e-13 relative, the vectors to 1e-11), so one slow
+        start does not keep the converged ones iterating."""
+        N, S, K = b.shape
         tiny = 1e-300
+        rows = np.repeat(np.arange(N), S)
+        b = b.reshape(N * S, K)
+        w = w.reshape(N * S, K)
+        q = q.reshape(N * S, -1).copy()
         b = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), tiny)
         w = w / np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), tiny)
-        beta = np.zeros(b.shape[:2])
+        a = np.zeros_like(b)
+        beta = np.zeros(N * S)
+        act = np.arange(N * S)
         step = 1.0
-        for it in range(_POWER_ITERATIONS):
-            a = b @ MpT                            # rows: Mp b
-            ba = np.linalg.norm(a, axis=-1)
-            a = a / np.maximum(ba, tiny)[..., None]
-            z = self._z(a, w, q)
-            w_new = z @ Mpc                        # rows: Mp^H z
+        it = 0
+        for it in range(iterations):
+            M = Mp[rows[act]]
+            ba_, wa, qa = b[act], w[act], q[act]
+            aa = (M @ ba_[:, :, None])[:, :, 0]               # Mp b
+            bna = np.linalg.norm(aa, axis=-1)
+            aa = aa / np.maximum(bna, tiny)[:, None]
+            z = self._z(aa, wa, qa)
+            w_new = (z[:, None, :].conj() @ M)[:, 0, :].conj()  # Mp^H z
             bw = np.linalg.norm(w_new, axis=-1)
-            w_new = w_new / np.maximum(bw, tiny)[..., None]
-            q = self._update_q(a, w_new, z, q, step)
-            b_new = self._b(a, w_new, q)
-            dw = np.linalg.norm(w_new - w, axis=-1)
-            db = np.linalg.norm(b_new - b, axis=-1)
-            w, b = w_new, b_new
-            beta_new = np.minimum(ba, bw)
-            done = (np.max(np.abs(beta_new - beta)) <= 1e-13 * max(
-                np.max(beta_new), tiny)) and max(dw.max(), db.max()) < 1e-11
-            beta = beta_new
-            if done:
+            w_new = w_new / np.maximum(bw, tiny)[:, None]
+            qa = self._update_q(aa, w_new, z, qa, step)
+            b_new = self._b(aa, w_new, qa)
+            dw = np.linalg.norm(w_new - wa, axis=-1)
+            db = np.linalg.norm(b_new - ba_, axis=-1)
+            beta_new = np.minimum(bna, bw)
+            conv = ((np.abs(beta_new - beta[act]) <= 1e-13 * np.maximum(beta_new, tiny))
+                    & (np.maximum(dw, db) < 1e-11))
+            a[act], w[act], b[act], q[act], beta[act] = aa, w_new, b_new, qa, beta_new
+            act = act[~conv]
+            if act.size == 0:
                 break
         self.iterations = it + 1
-        return a, w, q, beta
+        return (a.reshape(N, S, K), w.reshape(N, S, K), q.reshape(N, S, -1),
+                beta.reshape(N, S))
 
     def _z(self, a, w, q):
         na = np.sqrt(self.seg(np.abs(a) ** 2))
@@ -1744,42 +1985,45 @@ def _mixed_candidate(Mp, Qs, st, upper, x_prev=None):
 def _lower_bounds(Mp, st, seeds, upper):
     """Best verified lower bound and padded perturbation for each matrix.
 
-    ``seeds`` is a list of (b, w) start vector arrays of shape (N, K);
-    ``upper`` (N,) tells the mixed search when to stop looking.
+    ``seeds`` is a list of (b, w) start vector arrays of shape (N, K), the
+    first from the upper bound's certificate; ``upper`` (N,) tells the
+    searches when to stop looking. For complex structures the first seed
+    runs alone first (it usually is at the fixed point already), and only
+    the matrices where it leaves a gap above ``_LOWER_GAP`` get the other
+    starts.
     """
     N, K = Mp.shape[0], st.K
     rng = np.random.default_rng(_SEED)
-    starts_b, starts_w = [s[0] for s in seeds], [s[1] for s in seeds]
-    for _ in range(_RANDOM_STARTS):
-        starts_b.append(rng.standard_normal((N, K)) + 1j * rng.standard_normal((N, K)))
-        starts_w.append(rng.standard_normal((N, K)) + 1j * rng.standard_normal((N, K)))
-    b = np.stack(starts_b, axis=1)
-    w = np.stack(starts_w, axis=1)
-    S = b.shape[1]
-    nb = len(st.blocks)
-    pit = _PowerIteration(st)
-    q = np.zeros((N, S, nb))
-    if st.has_real:
-        # real scalars start from the sign of Re(w_i^H b_i)
-        g = np.real(pit.seg(np.conj(w) * b))
-        q[..., pit.real_blocks] = np.where(g[..., pit.real_blocks] >= 0, 1.0, -1.0)
-    a, w, q, beta = pit.run(Mp, b, w, q)
-    Q = pit.structured_q(a, w, q)
+    randoms = [(rng.standard_normal((N, K)) + 1j * rng.standard_normal((N, K)),
+                rng.standard_normal((N, K)) + 1j * rng.standard_normal((N, K)))
+               for _ in range(_RANDOM_STARTS)]
     lower = np.zeros(N)
     Dbest = np.zeros((N, K, K), complex)
+    pit = _PowerIteration(st)
     if not st.has_real:
-        rho, Dp = _complex_candidates(Mp, Q)
-        # the checks below use the unpadded delta; pick the best per matrix
-        order = np.argsort(-rho, axis=1)
-        for n in range(N):
-            for s in order[n]:
-                if rho[n, s] <= 0:
-                    break
-                if _singular_enough(Mp[n], Dp[n, s]):
-                    lower[n] = 1.0 / _unit_norm(Dp[n, s], st)
-                    Dbest[n] = Dp[n, s]
-                    break
+        b, w = seeds[0]
+        lower, Dbest = _complex_lower(Mp, st, pit, b[:, None], w[:, None],
+                                      _SEED_POWER_ITERATIONS)
+        todo = np.flatnonzero(lower < upper * (1 - _LOWER_GAP))
+        if todo.size == 0:
+            return lower, Dbest
+        starts = [(x[todo], y[todo]) for x, y in list(seeds) + randoms]
+        b = np.stack([x for x, _ in starts], axis=1)
+        w = np.stack([y for _, y in starts], axis=1)
+        low, D = _complex_lower(Mp[todo], st, pit, b, w, _POWER_ITERATIONS)
+        better = low > lower[todo]
+        lower[todo[better]], Dbest[todo[better]] = low[better], D[better]
         return lower, Dbest
+    starts = list(seeds) + randoms
+    b = np.stack([x for x, _ in starts], axis=1)
+    w = np.stack([y for _, y in starts], axis=1)
+    S = b.shape[1]
+    q = np.zeros((N, S, len(st.blocks)))
+    # real scalars start from the sign of Re(w_i^H b_i)
+    g = np.real(pit.seg(np.conj(w) * b))
+    q[..., pit.real_blocks] = np.where(g[..., pit.real_blocks] >= 0, 1.0, -1.0)
+    a, w, q, beta = pit.run(Mp, b, w, q)
+    Q = pit.structured_q(a, w, q)
     order = np.argsort(-beta, axis=1)
     x_prev = None
     for n in range(N):
@@ -1796,6 +2040,39 @@ def _lower_bounds(Mp, st, seeds, upper):
         lower[n], Dbest[n] = low, Dp
         x_prev = x
     return lower, Dbest
+
+
+def _complex_lower(Mp, st, pit, b, w, iterations):
+    """Power iteration from (N, S, K) starts for a purely complex structure,
+    then per matrix the candidate of the largest spectral radius that makes
+    ``I - Mp delta`` singular to rounding level (checked for all matrices at
+    once, candidate rank by candidate rank). Returns ``(lower, Dp)``."""
+    N, S, K = b.shape
+    a, w, q, _ = pit.run(Mp, b, w, np.zeros((N, S, len(st.blocks))), iterations)
+    rho, Dp = _complex_candidates(Mp, pit.structured_q(a, w, q))
+    order = np.argsort(-rho, axis=1)
+    lower = np.zeros(N)
+    Dbest = np.zeros((N, K, K), complex)
+    pending = np.arange(N)
+    for rank in range(S):
+        s = order[pending, rank]
+        positive = rho[pending, s] > 0
+        pending, s = pending[positive], s[positive]
+        if pending.size == 0:
+            break
+        cand = Dp[pending, s]
+        ok = _singular_batch(Mp[pending], cand)
+        lower[pending[ok]] = 1.0 / _unit_norm(cand[ok], st)
+        Dbest[pending[ok]] = cand[ok]
+        pending = pending[~ok]
+    return lower, Dbest
+
+
+def _singular_batch(Mp, Dp):
+    """:func:`_singular_enough` for stacks (n, K, K)."""
+    MD = Mp @ Dp
+    smin = np.linalg.svd(np.eye(Mp.shape[-1]) - MD, compute_uv=False)[..., -1]
+    return smin <= _SINGULAR_TOL * (1.0 + np.linalg.norm(MD, ord=2, axis=(-2, -1)))
 
 
 def _singular_enough(Mp, Dp):
@@ -1956,8 +2233,17 @@ def _upper_bounds(stack, st):
     gcaps = _G_CAP * np.maximum(np.linalg.norm(Mp, ord=2, axis=(1, 2)), _TINY)
     states = []
     iterations = np.zeros(N, dtype=int)
+    finished = np.zeros(N, bool)
+    if st.diagonal and not st.pg and st.pd > 0:
+        # the common case at once; _upper_one takes what it leaves
+        e_batch, finished, iterations = _upper_batch(Mp, st, balanced)
     for n in range(N):
+        if finished[n]:
+            states.append(_normalised((e_batch[n], None), sc, st))
+            continue
         starts = [sc.from_diagonal(balanced[n])]
+        if st.diagonal and not st.pg and st.pd > 0 and np.all(np.isfinite(e_batch[n])):
+            starts.append((e_batch[n], None))
         if n == 0 and first is not None:
             starts.append(sc.from_diagonal(first))
         if n >= 1:
@@ -1965,7 +2251,8 @@ def _upper_bounds(stack, st):
         if st.diagonal and n >= 2:
             starts.extend(_extrapolated(states, st))
         try:
-            state, iterations[n] = _upper_one(Mp[n], st, starts, sc, gcaps[n])
+            state, its = _upper_one(Mp[n], st, starts, sc, gcaps[n])
+            iterations[n] += its
             ok = _try_evaluate(sc, Mp[n], state) is not None
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             ok = False
@@ -1985,6 +2272,8 @@ def _upper_bounds(stack, st):
         H = H + 1j * (GM - GM.conj().transpose(0, 2, 1))
     _, X = np.linalg.eigh(0.5 * (H + H.conj().transpose(0, 2, 1)))
     x = X[:, :, -1]
+    if not st.pg:
+        x = _subspace_vectors(MtP, st, x)
     seeds_b = (Dpis @ x[:, :, None])[:, :, 0]
     seeds_w = (Dps.conj().transpose(0, 2, 1) @ x[:, :, None])[:, :, 0]
     # the certificate in the caller's coordinates
@@ -2002,6 +2291,58 @@ def _upper_bounds(stack, st):
     else:
         upper = np.linalg.norm(Mt, ord=2, axis=(1, 2))
     return _UpperResult(upper, dl, dr, g, (seeds_b, seeds_w), iterations)
+
+
+def _subspace_vectors(MtP, st, x):
+    """Start vectors for the lower bound from the upper bound's optimum.
+
+    At the optimal D-scales of a complex structure, with ``Mt V = sigma U``
+    for the top singular vectors, a combination ``v = V c``, ``u = U c``
+    with ``||u_i|| = ||v_i||`` on every full block gives the perturbation
+    ``Delta_i = v_i u_i^H / (sigma ||u_i||^2)`` of norm ``1 / sigma`` that
+    makes ``I - Mt Delta`` singular: the bounds meet. For a simple top
+    singular value ``c = 1`` (the optimality condition of the scales); for
+    a double one (common: the distillation column's robust performance
+    problem has it at every frequency) and at most three full blocks, the
+    two conditions ``c^H Q_i c = 0`` with ``Q_i = U_i^H U_i - V_i^H V_i``
+    are solved in closed form: ``c`` makes the first vanish in the
+    eigenvector basis of ``Q_1`` (its angle), the second by its phase. The
+    power iteration then starts at (or next to) its fixed point. Other
+    matrices keep ``x``, the top eigenvector of (*)."""
+    full = [b for b in st.blocks if b.kind == "full"]
+    if len(full) != len(st.blocks) or not 2 <= len(full) <= 3:
+        return x
+    U, s, Vh = np.linalg.svd(MtP)
+    double = s[:, 1] ** 2 >= (1.0 - _DOUBLE_TOL) * s[:, 0] ** 2
+    if not np.any(double):
+        return x
+    rows = np.flatnonzero(double)
+    U2 = U[rows, :, :2]
+    V2 = Vh[rows, :2, :].conj().transpose(0, 2, 1)
+
+    def form(b):
+        sl = slice(b.start, b.start + b.size)
+        Ub, Vb = U2[:, sl], V2[:, sl]
+        return Ub.conj().transpose(0, 2, 1) @ Ub - Vb.conj().transpose(0, 2, 1) @ Vb
+
+    alpha, W = np.linalg.eigh(form(full[0]))
+    spread = alpha[:, 1] - alpha[:, 0]
+    # zero in the range of the first form (as the optimum guarantees)
+    ok = (alpha[:, 0] <= 0) & (alpha[:, 1] >= 0) & (spread > 0)
+    c2 = np.clip(alpha[:, 1] / np.where(ok, spread, 1.0), 0.0, 1.0)
+    s2 = 1.0 - c2
+    H2 = (W.conj().transpose(0, 2, 1) @ form(full[1]) @ W if len(full) == 3
+          else np.zeros_like(W))
+    h11, h22, h12 = H2[:, 0, 0].real, H2[:, 1, 1].real, H2[:, 0, 1]
+    amp = 2.0 * np.abs(h12) * np.sqrt(c2 * s2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cosine = np.where(amp > 0, -(h11 * c2 + h22 * s2) / amp, 1.0)
+    phi = np.arccos(np.clip(cosine, -1.0, 1.0)) - np.angle(h12)
+    cw = np.stack([np.sqrt(c2), np.exp(1j * phi) * np.sqrt(s2)], axis=1)
+    v = (V2 @ (W @ cw[:, :, None]))[:, :, 0]
+    x = x.copy()
+    x[rows[ok]] = v[ok]
+    return x
 
 
 def _normalised(state, sc, st):
@@ -2083,55 +2424,70 @@ def _final_scales(states, sc, st):
 
 
 def _verify(stack, delta, lower, upper, st):
-    """The checks promised in the documentation; raise if one fails."""
+    """The checks promised in the documentation, on all matrices at once;
+    raise (naming the first failing index) if one fails."""
     n = stack.shape[1]
-    for k in range(stack.shape[0]):
-        if lower[k] == 0:
-            if np.any(delta[k] != 0):
-                raise RuntimeError(
-                    f"internal error in mussv: lower bound 0 with a nonzero "
-                    f"perturbation at index {k}")
-            continue
-        size = np.linalg.norm(delta[k], 2)
-        if abs(size * lower[k] - 1) > 1e-8:
-            raise RuntimeError(
-                f"internal error in mussv: sigma_max(delta) = {size!r} but "
-                f"1/lower = {1 / lower[k]!r} at index {k}")
-        A = np.eye(n) - stack[k] @ delta[k]
-        smin = np.linalg.svd(A, compute_uv=False)[-1]
-        scale = 1.0 + np.linalg.norm(stack[k] @ delta[k], 2)
-        if smin > _SINGULAR_TOL * scale:
-            raise RuntimeError(
-                f"internal error in mussv: I - M delta is not singular at "
-                f"index {k}: smallest singular value {smin!r} "
-                f"(relative {smin / scale!r})")
-        if lower[k] > upper[k] * (1 + _CONSISTENCY_TOL):
-            raise RuntimeError(
-                f"internal error in mussv: lower bound {lower[k]!r} exceeds "
-                f"upper bound {upper[k]!r} at index {k}")
-        _check_structure(delta[k], st, k)
+    zero = lower == 0
+    stray = np.flatnonzero(zero & np.any(delta != 0, axis=(1, 2)))
+    if stray.size:
+        raise RuntimeError(
+            f"internal error in mussv: lower bound 0 with a nonzero "
+            f"perturbation at index {stray[0]}")
+    idx = np.flatnonzero(~zero)
+    if idx.size == 0:
+        return
+    D, lo, M = delta[idx], lower[idx], stack[idx]
+    size = np.linalg.norm(D, ord=2, axis=(1, 2))
+    bad = np.flatnonzero(np.abs(size * lo - 1) > 1e-8)
+    if bad.size:
+        j = bad[0]
+        raise RuntimeError(
+            f"internal error in mussv: sigma_max(delta) = {size[j]!r} but "
+            f"1/lower = {1 / lo[j]!r} at index {idx[j]}")
+    MD = M @ D
+    smin = np.linalg.svd(np.eye(n) - MD, compute_uv=False)[:, -1]
+    scale = 1.0 + np.linalg.norm(MD, ord=2, axis=(1, 2))
+    bad = np.flatnonzero(smin > _SINGULAR_TOL * scale)
+    if bad.size:
+        j = bad[0]
+        raise RuntimeError(
+            f"internal error in mussv: I - M delta is not singular at "
+            f"index {idx[j]}: smallest singular value {smin[j]!r} "
+            f"(relative {smin[j] / scale[j]!r})")
+    bad = np.flatnonzero(lo > upper[idx] * (1 + _CONSISTENCY_TOL))
+    if bad.size:
+        j = bad[0]
+        raise RuntimeError(
+            f"internal error in mussv: lower bound {lo[j]!r} exceeds "
+            f"upper bound {upper[idx[j]]!r} at index {idx[j]}")
+    _check_structure(D, st, idx)
 
 
-def _check_structure(delta, st, k):
+def _check_structure(delta, st, index):
+    """Block diagonal, and repeated (real) scalars where the structure says
+    so, for a stack ``delta`` (n, m, p) of the matrices ``index``."""
     off = delta.copy()
     r0 = c0 = 0
     for b in st.blocks:
-        blk = delta[r0:r0 + b.r, c0:c0 + b.c]
+        blk = delta[:, r0:r0 + b.r, c0:c0 + b.c]
         if b.kind != "full":
-            d = blk[0, 0]
-            bad = np.linalg.norm(blk - d * np.eye(b.r)) > 1e-10 * max(abs(d), _TINY)
+            d = blk[:, 0, 0]
+            ref = np.maximum(np.abs(d), _TINY)
+            bad = np.linalg.norm(blk - d[:, None, None] * np.eye(b.r), axis=(1, 2)) > 1e-10 * ref
             if b.kind == "real":
-                bad = bad or abs(d.imag) > 1e-12 * max(abs(d), _TINY)
-            if bad:
+                bad |= np.abs(d.imag) > 1e-12 * ref
+            if np.any(bad):
                 raise RuntimeError(
                     f"internal error in mussv: block {b.text()} of delta is "
-                    f"not a repeated scalar at index {k}")
-        off[r0:r0 + b.r, c0:c0 + b.c] = 0
+                    f"not a repeated scalar at index {index[np.flatnonzero(bad)[0]]}")
+        off[:, r0:r0 + b.r, c0:c0 + b.c] = 0
         r0 += b.r
         c0 += b.c
-    if np.any(off != 0):
+    bad = np.any(off != 0, axis=(1, 2))
+    if np.any(bad):
         raise RuntimeError(
-            f"internal error in mussv: delta is not block diagonal at index {k}")
+            f"internal error in mussv: delta is not block diagonal at index "
+            f"{index[np.flatnonzero(bad)[0]]}")
 
 
 # --------------------------------------------------------------------------
