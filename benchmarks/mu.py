@@ -4,6 +4,7 @@ Run from the repository root:
 
     .venv/bin/python benchmarks/mu.py            # all rows (a few minutes)
     .venv/bin/python benchmarks/mu.py --quick    # the 61-frequency rows
+    .venv/bin/python benchmarks/mu.py --issue17  # distillation + mixed, median of 5
 
 Each row is the frequency response of a seeded random stable system (``n``
 inputs and outputs, 8 states) on a logarithmic grid, with a block structure
@@ -127,6 +128,59 @@ ROWS = [
 ]
 
 
+def distillation_response(omega=None):
+    """The 4x4 robust-performance closed loop of Skogestad and
+    Postlethwaite's distillation column (section 8.12.4, the plant of
+    benchmarks/dk.py) with the inverse-based controller K = (0.7/s) G^-1
+    (dkpy's docstring example; its mu peak is about 5.77), on 61
+    frequencies in [1e-3, 1e3] rad/s."""
+    import control
+    from dk import distillation                      # benchmarks/dk.py
+    from fourdof_edu.lti import daug, nd2sys
+    omega = np.logspace(-3, 3, 61) if omega is None else omega
+    G0 = np.array([[87.8, -86.4], [108.2, -109.6]])
+    k = nd2sys([75 * 0.7, 0.7], [1, 0])              # 0.7 (75 s + 1) / s
+    K = daug(k, k) * control.ss([], [], [], np.linalg.inv(G0))
+    N = distillation().lft(K)
+    return np.moveaxis(N(1j * omega), -1, 0), omega
+
+
+def issue17(repeats=5):
+    """Issue 17's comparison: the complete mussv (both bounds, checked
+    perturbation) and its upper bound alone against ab13md (cold start,
+    called in this process), interleaved, median of ``repeats``, on the
+    distillation column's robust-performance problem and on the 4x4 mixed
+    row whose upper bound RESULTS.md reported at 1.4x ab13md."""
+    import slycot
+    sys.path.insert(0, os.path.dirname(__file__))
+    cases = [("distillation RP, inverse-based K", distillation_response()[0],
+              [[1, 1], [1, 1], [2, 2]]),
+             ("mixed 4x4 (ROWS[3], seed 3)", random_response(4, 61, 3)[0],
+              [[-1, 0], [-1, 0], [2, 2]]),
+             ("complex 4x4 (ROWS[0], seed 0)", random_response(4, 61, 0)[0],
+              [[1, 1], [1, 1], [2, 2]])]
+    print(f"{'case':<34} | {'mussv':>8} {'upper':>8} {'ab13md':>8} | "
+          f"{'mussv/ab':>8} {'upper/ab':>8} | {'peak ours':>10} {'rel. diff max':>13} "
+          f"{'gap max':>8}")
+    for name, G, blk in cases:
+        nblock, itype = ab13md_blocks(blk)
+        t = {"all": [], "up": [], "ab": []}
+        for _ in range(repeats):
+            dt, res = timed(mu.mussv, G, blk)
+            t["all"].append(dt)
+            dt, ub = timed(run_upper, G, blk)
+            t["up"].append(dt)
+            dt, ab = timed(lambda: np.array([slycot.ab13md(M, nblock, itype)[0] for M in G]))
+            t["ab"].append(dt)
+        m = {k: float(np.median(v)) for k, v in t.items()}
+        rel = (res.upper - ab) / ab
+        gap = (res.upper - res.lower) / res.upper
+        print(f"{name:<34} | {m['all']*1e3:6.1f}ms {m['up']*1e3:6.1f}ms {m['ab']*1e3:6.1f}ms | "
+              f"{m['all']/m['ab']:8.2f} {m['up']/m['ab']:8.2f} | {res.upper.max():10.6f} "
+              f"{rel.max():13.1e} {gap.max():8.1e}")
+        assert np.allclose(ub, res.upper, rtol=1e-12, atol=0)
+
+
 def main(quick=False):
     rows = [r for r in ROWS if r[2] == 61] if quick else ROWS
     header = (f"{'n':>3} {'blk':<34} {'N':>4} | {'ours upper':>10} "
@@ -166,4 +220,7 @@ def main(quick=False):
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    if "--issue17" in sys.argv:
+        issue17()
+    else:
+        main(quick="--quick" in sys.argv)
