@@ -672,3 +672,181 @@ def plot_explore(design, result, sim, threshold, numbers, fig=None):
                   f"mu {numbers['mu_peak']:.3g}, controller order "
                   f"{numbers['controller_order']}", fontsize=10)
     return fig
+
+
+# ----------------------------------------------------------------------------
+# chapters 08 and 09: a design's run, alarms against their thresholds, and the
+# table of all designs (appended by CLAIMS; these only draw and format what
+# Design.evaluate computed)
+# ----------------------------------------------------------------------------
+
+def plot_design_run(design, evaluation, title=None, *, ideal=True,
+                    measured=None, output_scale=None, ax=None):
+    """A design's simulation as in Figures 29 to 35, with its ideal alarm.
+
+    Parameters
+    ----------
+    design : fourdof_edu.designs.Design
+        Gives the output scale and labels of the design file.
+    evaluation : fourdof_edu.designs.Evaluation
+        From :meth:`~fourdof_edu.designs.Design.evaluate`: the simulation,
+        the threshold and the ideal alarm.
+    title : str, optional
+        Title of the top axes.
+    ideal : bool
+        Draw what a perfect alarm shows (grey, dotted), one curve per fault.
+    measured : int or sequence of int, optional
+        Outputs whose *measured* value (``sim.y_m``) is drawn too (red), e.g.
+        ``1`` for the arm under a sensor fault or a sensor gain error.
+    output_scale : sequence of float, optional
+        Default: the design file's ``output_scale``.
+    ax : pair of matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    sim = evaluation.sim
+    scale = output_scale if output_scale is not None else design.spec.get("output_scale")
+    labels = design.spec.get("output_labels")
+    fig = plot_simulation(sim, ax=ax, output_scale=scale, output_labels=labels,
+                          threshold=evaluation.threshold)
+    top, bottom = fig.axes[0], fig.axes[1]
+    if measured is not None:
+        for j, k in enumerate(np.atleast_1d(measured)):
+            k = int(k)
+            factor = 1.0 if scale is None else float(scale[k])
+            name = labels[k] if labels else f"output {k + 1}"
+            top.plot(sim.t, factor * np.asarray(sim.y_m)[:, k], color=f"C{3 + j}",
+                     lw=1, label=f"measured {name}" + (f" x {factor:g}" if factor != 1 else ""))
+        top.legend(loc="best", fontsize=8)
+    if ideal:
+        target = np.atleast_2d(np.asarray(evaluation.ideal, float).T).T
+        for j in range(target.shape[1]):
+            bottom.plot(sim.t, target[:, j], color="0.5", ls=":", lw=1,
+                        label=("ideal alarm" if target.shape[1] == 1
+                               else f"ideal alarm, fault {j + 1}"))
+        bottom.legend(loc="best", fontsize=8)
+    if title:
+        top.set_title(title, fontsize=9)
+    return fig
+
+
+def plot_alarms_over_threshold(evaluations, labels, channel=0, t_max=None,
+                               ax=None):
+    """Alarms of several designs on one axis, each divided by its threshold.
+
+    1 means "fires"; each design's ideal alarm is scaled alike (grey).
+
+    Parameters
+    ----------
+    evaluations : sequence of fourdof_edu.designs.Evaluation
+    labels : sequence of str
+        One per evaluation.
+    channel : int
+        The alarm (0-based) to draw.
+    t_max : float, optional
+        Right end of the time axis (s).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if len(labels) != len(evaluations):
+        raise ValueError(f"Parameter labels should have one entry per evaluation "
+                         f"({len(evaluations)}), but has {len(labels)}.")
+    fig, ax = _figure(ax, figsize=(8, 3.4))
+    for k, (ev, label) in enumerate(zip(evaluations, labels)):
+        ls = _STYLES[k % len(_STYLES)]
+        ax.plot(ev.sim.t, np.asarray(ev.sim.a)[:, channel] / ev.threshold, color="k",
+                ls=ls, label=f"alarm, {label}")
+        ideal = np.atleast_2d(np.asarray(ev.ideal, float).T).T
+        ax.plot(ev.sim.t, ideal[:, min(channel, ideal.shape[1] - 1)] / ev.threshold,
+                color="0.6", ls=ls, lw=1, label=f"ideal alarm, {label}")
+    ax.axhline(1, color="0.6", lw=0.8, label="threshold")
+    ax.axhline(-1, color="0.6", lw=0.8)
+    if t_max is not None:
+        ax.set_xlim(0, t_max)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("alarm / threshold")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _uncertainty_of(spec):
+    plant = spec.get("plant_system", "G")
+    if spec["plant"] == "pendulum-nd":
+        return f"numerator-denominator {100 * spec['plant_options']['relative']:g}%"
+    if "pertin" in spec["input_to"].get(plant, "") and "Wu" in spec["weights"]:
+        return f"input {100 * spec['weights']['Wu']['value']:g}%"
+    if "pertin" in spec["outputvar"] and "Wy" in spec["weights"]:
+        return f"output {100 * spec['weights']['Wy']['value']:g}%"
+    return "none"
+
+
+def _faults_of(spec):
+    labels = spec.get("output_labels")
+    out = []
+    for f in spec["scenario"]["faults"]:
+        where = f"{f['location']} {f['channel'] + 1}"
+        if f["location"] == "sensor" and labels:
+            where += f" ({labels[f['channel']]})"
+        out.append(where)
+    return ", ".join(out)
+
+
+def design_row(design, result, evaluation) -> dict:
+    """One row of the course's table of designs (chapter 08).
+
+    Parameters
+    ----------
+    design : fourdof_edu.designs.Design
+    result : fourdof_edu.designs.DesignResult
+    evaluation : fourdof_edu.designs.Evaluation
+
+    Returns
+    -------
+    dict
+        Column name -> text: the design, its thesis section, where the
+        uncertainty and the faults are (read from the design file), the
+        simulated perturbation, mu, the controller order, the detection
+        delays, whether each alarm tracks its fault (``-`` where not
+        judged) and the false-alarm counts (episodes).
+    """
+    spec, m = design.spec, evaluation.metrics
+    sc = spec["scenario"]
+    pert = ", ".join(f"{key.split('_')[0]} gain {sc[key]:g}"
+                     for key in ("input_gain", "output_gain") if key in sc) or "nominal"
+    delays = " / ".join("-" if c.detection_delay is None else f"{c.detection_delay:.2f}"
+                        for c in m.channels)
+    tracks = " / ".join(("yes" if c.tracking else "no") if getattr(c, "judged", False)
+                        else "-" for c in m.channels)
+    return {"design": design.name, "thesis": spec["thesis"].split(",")[0],
+            "uncertainty": _uncertainty_of(spec), "simulated": pert,
+            "faults": _faults_of(spec), "mu peak": f"{result.mu_peak:.3g}",
+            "order": str(result.controller_order), "delay (s)": delays,
+            "tracks": tracks,
+            "false alarms": str(sum(len(c.false_alarms) for c in m.channels)),
+            "reference alarms": str(sum(len(c.reference_alarms) for c in m.channels))}
+
+
+def markdown_table(rows) -> str:
+    """A list of equal-keyed dicts as a Markdown table (one row per dict).
+
+    Examples
+    --------
+    >>> print(markdown_table([{"a": 1, "b": "x"}]))
+    | a | b |
+    |---|---|
+    | 1 | x |
+    """
+    rows = list(rows)
+    if not rows:
+        raise ValueError("Parameter rows should hold at least one row (a dict), "
+                         "but is empty.")
+    header = list(rows[0])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(r[h]) for h in header) + " |" for r in rows]
+    return "\n".join(lines)
