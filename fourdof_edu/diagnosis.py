@@ -396,7 +396,10 @@ class ChannelMetrics:
             why.append("not detected")
         elif not self.sign_consistent:
             why.append("wrong sign")
-        if not self.correlation >= TRACKING_MIN_CORRELATION:
+        if math.isnan(self.correlation):
+            why.append("correlation undefined (the ideal alarm is constant "
+                       "over the fault window)")
+        elif self.correlation < TRACKING_MIN_CORRELATION:
             why.append(f"correlation {_fmt_num(self.correlation)} < "
                        f"{TRACKING_MIN_CORRELATION:g}")
         if not self.relative_error <= TRACKING_MAX_RELATIVE_ERROR:

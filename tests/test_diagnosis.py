@@ -1007,3 +1007,15 @@ def test_check_detection_refuses_a_detection_that_does_not_track():
     assert not bad.ok and "does not track" in bad.message and "wrong sign" in bad.message
     exact = Run(t, 0 * t, f, f.copy())
     assert check_detection(alarm_metrics(exact, 0.5, ideal=f), fault=0, max_delay=2).ok
+
+
+def test_a_constant_ideal_alarm_leaves_the_correlation_undefined():
+    # the fault is on from the first sample, so the window has no lead-in and
+    # the ideal alarm (the fault itself) is constant there: Pearson's
+    # correlation is undefined, the alarm is judged but cannot track
+    t = np.arange(0.0, 10.0, 0.5)
+    f = np.ones_like(t)
+    c = alarm_metrics(Run(t, 0 * t, f, f.copy()), 0.5, ideal=f).channels[0]
+    assert c.judged and np.isnan(c.correlation) and c.relative_error == 0.0
+    assert c.sign_consistent and not c.tracking
+    assert "correlation undefined" in c.verdict()
