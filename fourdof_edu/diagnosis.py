@@ -21,8 +21,8 @@ Two halves, used throughout the course:
   the initial error has died out, and reacts to faults.
 
 The scoring functions read only the attributes ``t``, ``r``, ``f``, ``a``
-(and ``fault_locations`` when present) of the run they are given, so any
-object with those fields works: the ``SimResult`` of
+(and ``fault_locations`` and ``ideal`` when present) of the run they are
+given, so any object with those fields works: the ``SimResult`` of
 :mod:`fourdof_edu.simulate`, or a ``types.SimpleNamespace`` built by hand.
 Shapes: ``t (N,)``, ``r (N, n_r)``, ``f (N, n_f)``, ``a (N, n_a)``; a 1-D
 ``r``, ``f`` or ``a`` is read as a single column.
@@ -52,7 +52,8 @@ is also compared with it over its *fault window*, the samples from
 where it is present (the lead-in makes a step's onset part of the shape):
 
 * ``correlation``: Pearson's correlation of the alarm and the ideal alarm over
-  the window (0 for an alarm that is constant there);
+  the window (0 for an alarm that is constant there; NaN, and no tracking,
+  when the ideal alarm is constant there);
 * ``relative_error``: ``||a - a_ideal||_2 / ||a_ideal||_2`` over the window (1
   for an alarm that stays at zero);
 * ``sign_consistent``: the alarm's first detection has the sign of the ideal
