@@ -722,3 +722,106 @@ def test_dkiter_error_messages(kwargs, exc, match):
     args.update(kwargs)
     with pytest.raises(exc, match=match):
         dkiter(**args)
+
+
+# ============================================================================
+# D-scales where mu does not depend on them (issue 13, pendulum-nd)
+# ============================================================================
+
+from fourdof_edu import designs
+import fourdof_edu.dk as dkmod
+
+
+def brute_sigma(M, blocks, d):
+    """sigma_max(D_L M D_R^-1) of one matrix, D built entry by entry."""
+    left = np.concatenate([[di] * b.c for di, b in zip(d, blocks)])
+    right = np.concatenate([[di] * b.r for di, b in zip(d, blocks)])
+    return np.linalg.norm(np.diag(left) @ M @ np.diag(1 / right), 2)
+
+
+def test_flattened_scales_keep_the_bound_and_move_towards_a_constant():
+    rng = np.random.default_rng(7)
+    blocks = dkmod._dk_blocks([[1, 1], [2, 1], [2, 3]])
+    N = 25
+    M = rng.standard_normal((N, 5, 5)) + 1j * rng.standard_normal((N, 5, 5))
+    # frequencies where the loop is block triangular (z_1 does not see the
+    # other inputs): there block 1's scale can go to infinity at no cost
+    M[:10, 0, 1:] = 0.0
+    scales = np.vstack([10 ** rng.uniform(-3, 3, N), 10 ** rng.uniform(-1, 1, N), np.ones(N)])
+    flat = dkmod._flatten_scales(M, blocks, scales, rtol=1e-2)
+    for k in range(N):
+        before = brute_sigma(M[k], blocks, scales[:, k])
+        after = brute_sigma(M[k], blocks, flat[:, k])
+        assert after <= before * (1 + 1e-2) * (1 + 1e-12)
+    # each scale moved towards its block's median, never past it
+    med = np.median(np.log(scales), axis=1)
+    for i in range(2):
+        lb, la = np.log(scales[i]), np.log(flat[i])
+        assert np.all(np.abs(la - med[i]) <= np.abs(lb - med[i]) + 1e-12)
+        assert np.all((la - lb) * (med[i] - lb) >= -1e-12)
+    np.testing.assert_array_equal(flat[-1], 1.0)
+    # the point of flattening: less spread than the raw scales
+    assert np.ptp(np.log(flat[0])) < np.ptp(np.log(scales[0]))
+
+
+def test_flattening_stops_at_the_edge_of_the_allowed_interval():
+    # 2x2 matrices with 1x1 blocks: sigma_max(D M D^-1) depends on d through
+    # d M12 and M21 / d only. Frequencies 0 and 1: block triangular, any
+    # large d is optimal, their scale 1e6 sets the median. Frequency 2 has
+    # an interior optimum d*; pulled towards the band around 1e6, it stops
+    # where a brute-force scan of log d finds the bound 1 % above its value
+    # at d*.
+    M = np.array([[[0.3, 0.0], [0.5, 1.0]], [[0.3, 0.0], [0.5, 1.0]],
+                  [[0.3, 2.0], [0.5, 1.0]]], dtype=complex)
+    blocks = dkmod._dk_blocks([[1, 1], [1, 1]])
+    xs = np.linspace(-10, 10, 40001)
+    sig = np.array([brute_sigma(M[2], blocks, [np.exp(x), 1.0]) for x in xs])
+    dstar = np.exp(xs[np.argmin(sig)])
+    s = np.array([[1e6, 1e6, dstar], [1, 1, 1]])
+    flat = dkmod._flatten_scales(M, blocks, s, rtol=1e-2)
+    np.testing.assert_allclose(flat[0, :2], 1e6)          # inside the band already
+    goal = np.log(1e6) - dkmod._DK_FLAT_DECADES * np.log(10.0)
+    ok = (sig <= sig.min() * 1.01) & (xs <= goal)
+    edge = xs[ok].max()                                  # moving up from d*
+    assert np.log(dstar) < edge < goal                    # the bound stops it
+    assert np.log(flat[0, 2]) == pytest.approx(edge, abs=2e-3)
+    assert brute_sigma(M[2], blocks, flat[:, 2]) <= sig.min() * 1.01 * (1 + 1e-9)
+
+
+@pytest.fixture(scope="module")
+def nd_run():
+    d = designs.build("pendulum-nd")
+    return d, d.synthesize("dk", cache=False)
+
+
+def test_pendulum_nd_dk_lowers_mu_below_the_first_design(nd_run):
+    # issue 13 section 3: DK used to keep iteration 1 (mu 2.55); the D-scales
+    # span about 9 decades where mu does not depend on them
+    d, r = nd_run
+    h = r.dk.history
+    assert len(h) >= 2 and r.dk.best_iteration >= 2
+    first, best = h[0], h[r.dk.best_iteration - 1]
+    assert r.mu_peak == best.mu_peak < first.mu_peak
+    # verified independently of the refinement: the first design's mu is at
+    # least its certified lower bound (a destabilising perturbation), the
+    # final one at most its upper bound on a 20 times finer grid plus the
+    # refined peak's margin
+    fine = np.logspace(np.log10(d.omega[0]), np.log10(d.omega[-1]), 20 * d.omega.size)
+    final = mussv(r.CL, d.blk, fine)
+    assert np.max(final.upper) <= r.mu_peak * (1 + 1e-6)
+    assert first.mu_lower_peak > 2.0 * r.mu_peak
+    # thesis 6.3: robust performance reached with 30 % uncertainty
+    assert r.mu_peak < 1
+
+
+def test_pendulum_nd_final_mu_is_the_nominal_performance_limit(nd_run):
+    # mu >= sigma_max of the performance block alone for ANY controller, and
+    # the best such controller (H-infinity on the plant without the
+    # uncertainty channel) reaches gamma_nom: the DK result cannot be below
+    # it, and it comes within 1 % of it
+    from fourdof_edu.hinf import hinfsyn
+    d, r = nd_run
+    P = d.P
+    Pn = control.StateSpace(P.A, P.B[:, 1:], P.C[1:], P.D[1:, 1:])
+    nominal = hinfsyn(Pn, d.nmeas, d.ncon).gamma
+    assert nominal * (1 - 2e-3) <= r.mu_peak <= nominal * 1.01
