@@ -42,6 +42,7 @@ of ``pendulum-input-low`` (thesis 6.2.2).
 """
 from __future__ import annotations
 
+import html
 import math
 import time
 from dataclasses import dataclass, field
@@ -442,13 +443,14 @@ class ExploreResult:
                  if k in defaults and not math.isclose(
                      v, defaults[k].default, rel_tol=_DEFAULT_RTOL)}
         where = ", ".join(f"{k}={v:.4g}" for k, v in moved.items()) or "defaults"
-        return (f"ExploreResult: {self.design.name} ({self.result.method}) "
-                f"with {where}\n  gamma {n['gamma']:.4g}, mu peak "
-                f"{n['mu_peak']:.4g}, controller order {n['controller_order']}"
-                f"\n  detection delays {_fmt(n['detection_delays'])} s, "
-                f"alarms tracking {_fmt(n['alarm_tracks'])}, false alarms "
-                f"{n['false_alarms']} + {n['reference_alarms']} on the "
-                f"reference\n  numbers_table(res.numbers) shows them as a table")
+        lines = [f"ExploreResult: {self.design.name} ({self.result.method}) "
+                 f"with {where}",
+                 f"  gamma {n['gamma']:.4g}, mu peak {n['mu_peak']:.4g}, "
+                 f"controller order {n['controller_order']}, false alarms "
+                 f"{n['false_alarms']} + {n['reference_alarms']} on the "
+                 "reference"]
+        lines += [f"  {v}" for v in n["alarm_verdicts"]]
+        return "\n".join(lines)
 
     def _repr_html_(self) -> str:
         return numbers_table(self.numbers)
@@ -509,23 +511,18 @@ def tracking_error(sim, n_y: int) -> float:
 
 
 def _tracking(metrics):
-    """Per alarm: (tracks, correlation, relative error), None where unknown.
+    """Per alarm: (tracks, correlation, relative error), None where not judged.
 
     :func:`fourdof_edu.diagnosis.alarm_metrics` compares each alarm with the
     ideal alarm ``W_d f`` over the fault window (thesis 6.2: the alarm should
-    *be* the weighted fault, not merely cross a threshold); where the ideal
-    alarm is unknown its arrays are NaN and False, shown here as None.
+    *be* the weighted fault, not merely cross a threshold); where it could
+    not judge (no fault for that alarm, or the fault does not occur) the
+    three are None.
     """
-    n = len(metrics.channels)
-    if not hasattr(metrics, "tracking"):     # TEMPORARY: until DIAG's arrays land
-        return (None,) * n, (None,) * n, (None,) * n
-    corr = np.asarray(metrics.correlation, float).reshape(n)
-    rel = np.asarray(metrics.relative_error, float).reshape(n)
-    tracks = np.asarray(metrics.tracking, bool).reshape(n)
-    known = np.isfinite(corr) & np.isfinite(rel)
-    return (tuple(bool(t) if k else None for t, k in zip(tracks, known)),
-            tuple(float(c) if k else None for c, k in zip(corr, known)),
-            tuple(float(r) if k else None for r, k in zip(rel, known)))
+    chans = metrics.channels
+    return (tuple(bool(c.tracking) if c.judged else None for c in chans),
+            tuple(float(c.correlation) if c.judged else None for c in chans),
+            tuple(float(c.relative_error) if c.judged else None for c in chans))
 
 
 def _numbers(design, result, sim, metrics) -> dict:
@@ -555,6 +552,7 @@ def _numbers(design, result, sim, metrics) -> dict:
         "alarm_tracks": tracks,
         "alarm_correlation": corr,
         "alarm_relative_error": rel,
+        "alarm_verdicts": tuple(c.verdict() for c in chans),
         "false_alarms": int(sum(len(c.false_alarms) for c in chans)),
         "reference_alarms": int(sum(len(c.reference_alarms) for c in chans)),
         "tracking_error": tracking_error(sim, design.n_y),
@@ -658,13 +656,21 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     -------
     ExploreResult
         With ``numbers``: ``gamma``, ``mu_peak`` (peak of the mu upper bound,
-        refined between the points of the design's grid), ``controller_order``, ``detection_delays``
-        (per alarm channel, None where it does not detect),
-        ``detection_delay`` (the slowest tracked alarm, NaN if one misses its
-        fault), ``missed``, ``false_alarms``, ``reference_alarms`` (false
-        alarms on a reference change, Figure 35), ``tracking_error``
-        (:func:`tracking_error`) and ``pendulum_sway`` (largest ``|theta|``
-        in rad for a pendulum design, else None).
+        refined between the points of the design's grid),
+        ``controller_order``, ``detection_delays`` (per alarm channel, None
+        where it does not detect), ``alarm_tracks``, ``alarm_correlation``,
+        ``alarm_relative_error`` (per alarm: whether it tracks its fault, its
+        correlation and relative L2 error against the ideal alarm ``W_d f``,
+        see :func:`fourdof_edu.diagnosis.alarm_metrics`; None where not
+        judged), ``alarm_verdicts`` (per alarm, one line in words),
+        ``detection_delay`` (the slowest alarm that has a fault; NaN if one
+        misses its fault or detects it without tracking it), ``missed``,
+        ``not_tracking`` (alarms that cross their threshold but do not track
+        their fault), ``false_alarms``, ``reference_alarms`` (false alarms on
+        a reference change, Figure 35), ``tracking_error``
+        (:func:`tracking_error`: the reference tracking of the control, not
+        the alarm's) and ``pendulum_sway`` (largest ``|theta|`` in rad for a
+        pendulum design, else None).
 
     Raises
     ------
@@ -709,7 +715,9 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     t0 = time.perf_counter()
     stage(2, total, "alarm metrics")
     threshold = design.threshold(sim)
-    metrics = alarm_metrics(sim, threshold, alarm_for=design.alarm_for(scenario))
+    # with the ideal alarm, so that tracking is judged, not only crossing
+    metrics = alarm_metrics(sim, threshold, alarm_for=design.alarm_for(scenario),
+                            ideal=design.ideal_alarm)
     numbers = _numbers(design, result, sim, metrics)
     seconds["metrics"] = time.perf_counter() - t0
 
@@ -800,7 +808,9 @@ _ROWS = [("gamma", "gamma (H-infinity level)", None),
          ("false_alarms", "false alarms", None),
          ("reference_alarms", "false alarms on the reference", None),
          ("tracking_error", "tracking error RMS after the step", None),
-         ("pendulum_sway", "pendulum sway max |theta| (rad)", None)]
+         ("pendulum_sway", "pendulum sway max |theta| (rad)", None),
+         ("alarm_verdicts", "the alarms in words",
+          lambda n: "<br>".join(html.escape(v) for v in n["alarm_verdicts"]))]
 
 
 def numbers_table(numbers: dict) -> str:

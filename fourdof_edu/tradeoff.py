@@ -45,7 +45,7 @@ __all__ = ["METRICS", "TradeoffMap", "tradeoff_map", "thesis_points",
 
 #: What each grid point records (the keys of ``explore(...).numbers``).
 METRICS = ("tracking_error", "pendulum_sway", "detection_delay", "missed",
-           "false_alarms", "reference_alarms", "mu_peak", "gamma",
+           "not_tracking", "false_alarms", "reference_alarms", "mu_peak", "gamma",
            "controller_order")
 
 _LABELS = {
@@ -53,6 +53,7 @@ _LABELS = {
     "pendulum_sway": "pendulum sway max |theta| (rad)",
     "detection_delay": "detection delay (s)",
     "missed": "missed faults",
+    "not_tracking": "alarms that detect but do not track",
     "false_alarms": "false alarms",
     "reference_alarms": "false alarms on the reference",
     "all_false_alarms": "false alarms, all kinds",

@@ -15,7 +15,7 @@ XS, YS = [1.0, 5.0, 30.0], [0.3, 1.0, 3.0]
 
 
 #: What a grid point counts (exact in any process) and what it measures.
-COUNTS = ("missed", "false_alarms", "reference_alarms", "controller_order")
+COUNTS = ("missed", "not_tracking", "false_alarms", "reference_alarms", "controller_order")
 
 
 def assert_same_map(got, expected, where=(slice(None), slice(None))):

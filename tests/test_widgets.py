@@ -143,7 +143,11 @@ def _finite_numbers(res):
     for key in ("gamma", "mu_peak", "tracking_error", "pendulum_sway"):
         assert np.isfinite(n[key]), (key, n)
     assert n["controller_order"] > 0
-    assert np.isfinite(n["detection_delay"]) or n["missed"] > 0
+    # a delay, or a reason why there is none: missed, or crossed without
+    # tracking (Wd_shift 10, Wf_corner 0.001: the wrong sign)
+    assert np.isfinite(n["detection_delay"]) == (n["missed"] + n["not_tracking"] == 0)
+    assert n["not_tracking"] == sum(t is False and d is not None for t, d in
+                                    zip(n["alarm_tracks"], n["detection_delays"]))
     assert isinstance(res.metrics, AlarmMetrics)
     assert len(res.metrics.channels) == res.design.n_a
     assert np.all(np.isfinite(res.sim.a)) and np.all(np.isfinite(res.sim.y))
@@ -219,6 +223,56 @@ def test_figure_shows_weights_mu_and_the_simulation():
     levels = {round(abs(line.get_ydata()[0]), 12) for line in ax_a.lines[1:]}
     assert levels == {round(res.threshold, 12)}
     plt.close(fig)
+
+
+# ------------------------------------------------- does the alarm track?
+def _window_measures(sim, ideal, window):
+    """Correlation and relative L2 error of alarm 1 against an ideal alarm,
+    over the samples from ``window`` s before the fault's onset to its last
+    nonzero sample (the fault window of diagnosis' module docstring)."""
+    t, f = sim.t, sim.f[:, 0]
+    on = np.nonzero(f != 0)[0]
+    keep = (t >= t[on[0]] - window) & (t <= t[on[-1]])
+    a, ai = sim.a[keep, 0], ideal[keep]
+    return np.corrcoef(a, ai)[0, 1], np.linalg.norm(a - ai) / np.linalg.norm(ai)
+
+
+def test_the_numbers_say_whether_the_alarm_tracks_its_fault():
+    """Issue 13 section 2: crossing the threshold is not yet tracking. On
+    pendulum-input the alarm follows W_d f; the measures are recomputed
+    here with scipy's lsim of W_d and numpy."""
+    res = explore(NAME, figure=False)
+    n, d, sim = res.numbers, res.design, res.sim
+    Wd = d.weights["Wd"]
+    ideal = scipy.signal.lsim((Wd.A, Wd.B, Wd.C, Wd.D), sim.f[:, 0], sim.t)[1]
+    corr, rel = _window_measures(sim, ideal, res.metrics.window)
+    assert n["alarm_correlation"][0] == pytest.approx(corr, abs=1e-3)
+    assert n["alarm_relative_error"][0] == pytest.approx(rel, abs=1e-3)
+    assert corr >= 0.7 and rel <= 1.0      # the criteria of diagnosis
+    assert n["alarm_tracks"] == (True,) and n["not_tracking"] == 0
+    assert np.isfinite(n["detection_delay"])
+    table = numbers_table(n)
+    assert "alarm tracks its fault" in table and "does not track" not in table
+    assert "detects and tracks fault 1" in table
+
+
+def test_a_detection_that_does_not_track_is_no_success():
+    """The incomplete article setup (thesis 5.1): alarm 1 crosses its
+    threshold, but with the wrong shape; the table and the numbers say so."""
+    res = explore("article-incomplete", figure=False)
+    n, d, sim = res.numbers, res.design, res.sim
+    ideal = d.ideal_alarm(sim.t, sim.f)[:, 0]
+    corr, rel = _window_measures(sim, ideal, res.metrics.window)
+    assert corr < 0.7 or rel > 1.0        # independently: it does not track
+    assert n["detection_delays"][0] is not None and n["missed"] == 0
+    assert n["alarm_tracks"][0] is False and n["not_tracking"] == 1
+    # the slowest alarm's delay is no delay of a working diagnosis
+    assert math.isnan(n["detection_delay"])
+    # alarm 2 has no fault to track: not judged
+    assert n["alarm_tracks"][1] is None
+    table = numbers_table(n)
+    assert "does not track its fault" in table and '">no</b>' in table
+    assert "does not track it" in repr(res)
 
 
 # ------------------------------------------------------- thesis Figure 35
