@@ -12,13 +12,18 @@ import textwrap
 
 import numpy as np
 import matplotlib.pyplot as plt
+from matplotlib.ticker import FuncFormatter, NullLocator
 
-from fourdof_edu._validate import as_real_vector, as_statespace, describe
-from fourdof_edu.norms import _balanced, _ExactResponse, hamiltonian, sigma
+from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
+                                   balance_states, describe)
+from fourdof_edu.norms import hamiltonian, sigma
 
 __all__ = ["plot_sigma", "plot_weights", "plot_hamiltonian_eigenvalues",
            "plot_mu", "plot_simulation", "plot_scenario", "plot_implementation",
-           "plot_explore", "design_weights", "suptitle"]
+           "plot_explore", "design_weights", "suptitle",
+           # chapters 08 and 09 (CLAIMS' section at the end)
+           "plot_design_run", "plot_alarms_over_threshold", "design_row",
+           "markdown_table"]
 
 # line styles for curves the thesis does not name, after solid and dashed
 _STYLES = ["-", "--", "-.", ":"]
@@ -266,8 +271,8 @@ def plot_weights(weights, omega=None, ax=None, labels=None):
     fig, ax = _figure(ax)
     count = 0
     for i, W in enumerate(systems):
-        A, B, C, D = _balanced(W)
-        G = _ExactResponse(A, B, C, D)(omega)       # (N, p, m)
+        A, B, C, D = balance_states(W)
+        G = ExactResponse(A, B, C, D)(omega)        # (N, p, m)
         p, m = D.shape
         diag = np.abs(np.diagonal(G, axis1=1, axis2=2))   # (N, min(p, m))
         off = np.abs(G).copy()
@@ -610,7 +615,6 @@ def _lean(ax):
     Drawing the default log-axis labels (mathtext, ``$10^{-3}$``) and the
     minor ticks took most of the time of a redraw; ``1e-03`` reads as well.
     """
-    from matplotlib.ticker import FuncFormatter, NullLocator
     for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
         if scale == "log":
             axis.set_minor_locator(NullLocator())
