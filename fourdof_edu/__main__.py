@@ -122,15 +122,6 @@ def _count_from_one(metrics: dict) -> dict:
     return fix(metrics)
 
 
-def evaluate(design, result, scenario=None):
-    """Former home of :meth:`fourdof_edu.designs.Design.evaluate`; use that.
-
-    Kept so that code written against it keeps working; returns the same
-    :class:`fourdof_edu.designs.Evaluation`.
-    """
-    return design.evaluate(result, scenario)
-
-
 def provenance(command: str | None = None) -> dict:
     """Package and dependency versions, the date (UTC) and the command."""
     deps = {}
@@ -247,8 +238,6 @@ def summary(design, result, evaluation, seconds=None, *, command=None) -> dict:
 
 def write_figures(design, result, evaluation, folder: Path) -> list[str]:
     """Write the four thesis-style figures of a design into ``folder``."""
-    import matplotlib.pyplot as plt
-    from fourdof_edu import plotting
     sim = evaluation.sim
     figs = {
         # constants too (drawn flat), each labelled by its channel's name
@@ -270,8 +259,6 @@ def write_figures(design, result, evaluation, folder: Path) -> list[str]:
 
 def write_implementation_figure(design, evaluation, impl, folder: Path) -> str:
     """Full, reduced and sampled-with-noise runs: every output and every alarm."""
-    import matplotlib.pyplot as plt
-    from fourdof_edu import plotting
     runs = {"full": evaluation.sim,
             f"reduced ({impl.reduced.order} states)": impl.reduced.sim,
             f"sampled, Ts = {impl.Ts:.3g} s, noise": impl.sim_sampled}
@@ -393,6 +380,8 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
         impl = implement(design, result, evaluation)
     log(f"[{name}] reduced to order {impl.reduced.order} (mu {impl.reduced.mu_peak:.4g}); "
         f"sampled at Ts = {impl.Ts:.3g} s ({impl.method})")
+    for line in impl.metrics_sampled.verdicts():
+        log(f"[{name}]   sampled with noise: {line}")
     written = []
     for fname, sim in (("simulation.csv", evaluation.sim),
                        ("simulation_reduced.csv", impl.reduced.sim),
@@ -406,6 +395,8 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
     impl_dict = impl.as_dict()
     for key in ("reduced_alarm_metrics", "sampled_alarm_metrics"):
         impl_dict[key] = _count_from_one(impl_dict[key])
+    impl_dict["reduced_alarm_verdicts"] = impl.reduced.metrics.verdicts()
+    impl_dict["sampled_alarm_verdicts"] = impl.metrics_sampled.verdicts()
     summ["implementation"] = _jsonable(impl_dict)
     with open(folder / "summary.json", "w", encoding="utf-8") as fh:
         json.dump(summ, fh, indent=2, allow_nan=False)
