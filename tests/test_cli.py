@@ -188,6 +188,37 @@ def test_reproduce_writes_conventional_files(tmp_path, capsys):
     assert ch[0]["detections"], "alarm 1 detects the actuator-1 fault (Figure 24)"
     # the peak reported for alarm 1 is the CSV's
     assert ch[0]["peak"] == pytest.approx(np.abs(col["a1"]).max(), rel=1e-7)
+    # tracking (thesis 5.1): alarm 1 crosses its threshold but does not track
+    # W_d f; recomputed from the CSV with scipy's lsim and numpy
+    import scipy.signal
+    from fourdof_edu.diagnosis import TRACKING_MIN_CORRELATION
+    assert ch[0]["tracking_judged"] is True and ch[0]["tracking"] is False
+    assert ch[1]["tracking_judged"] is False and ch[1]["correlation"] is None
+    assert ch[1]["tracking"] is False
+    W = designs.build(NAME).alarm_target
+    _, ideal, _ = scipy.signal.lsim((W.A, W.B, W.C, W.D), col["f1"], col["t_s"])
+    ideal = np.ravel(ideal)
+    onset = col["t_s"][np.argmax(col["f1"] != 0)]
+    inside = col["t_s"] >= onset - s["alarm_metrics"]["window"]   # the fault stays on
+    x, y = col["a1"][inside], ideal[inside]
+    assert ch[0]["relative_error"] == pytest.approx(
+        np.linalg.norm(x - y) / np.linalg.norm(y), rel=1e-5)
+    assert ch[0]["correlation"] == pytest.approx(np.corrcoef(x, y)[0, 1], abs=1e-5)
+    assert s["alarm_metrics"]["tracking_criteria"]["min_correlation"] == TRACKING_MIN_CORRELATION
+    assert s["units"]["alarm_metrics"]["correlation"] == "1"
+    assert s["units"]["alarm_metrics"]["relative_error"] == "1"
+    assert set(s["definitions"]) >= {"correlation", "relative_error",
+                                     "sign_consistent", "tracking", "fault_window"}
+    # the words, in summary.json and on the screen: a detection that does not
+    # track never reads as a success
+    assert "does not track" in s["alarm_verdicts"][0]
+    printed = [line for line in log.splitlines() if "]   alarm 1 " in line]
+    assert len(printed) == 1 and "does not track" in printed[0], printed
+    sampled = [line for line in log.splitlines() if "sampled with noise: alarm" in line]
+    assert len(sampled) == 2         # one line per alarm for the sampled run too
+    assert s["implementation"]["sampled_alarm_verdicts"] == [
+        line.split("sampled with noise: ", 1)[1] for line in sampled]
+    assert "0 of 1 alarm with a fault tracks it" in log
     impl = s["implementation"]
     assert [c["channel"] for c in impl["sampled_alarm_metrics"]["channels"]] == [1, 2]
     assert impl["reduced_order"] <= s["controller_order"]
