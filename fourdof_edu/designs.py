@@ -48,8 +48,11 @@ Optional keys with a stated default: ``plant_system`` (the name of the
 process in ``systems``, default ``'G'``), ``plant_options`` (``{}``),
 ``alarm_gain`` (1), ``output_scale`` and ``output_labels`` (one per output,
 for figures), the scenario's ``input_gain`` and ``output_gain`` (1) and a
-fault's ``kind`` (``'additive'``). Keys ending in ``why`` explain a choice
-and are not read.
+fault's ``kind`` (``'additive'``), the scenario's ``method`` (``'auto'``:
+the integration method of :func:`fourdof_edu.simulate.simulate`) and
+``alarm_filters`` (one post-filter per alarm, each in ``alarm_filter``'s
+format, when the alarms need different ones; default: ``alarm_filter`` on
+every alarm). Keys ending in ``why`` explain a choice and are not read.
 """
 from __future__ import annotations
 
@@ -90,6 +93,8 @@ DESIGN_DIR = _data_path("designs")
 #: A design name: letters, digits, '-' and '_', never a path.
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 _PLANTS = ("tyler_morari", "pendulum", "pendulum-nd")
+#: The integration methods of fourdof_edu.simulate.simulate a scenario may name.
+_SIM_METHODS = ("auto", "foh", "etdrk4", "rk4", "Radau", "BDF", "LSODA")
 
 
 class DesignFileError(ValueError):
@@ -379,15 +384,25 @@ def _validate_spec(spec, path, name):
          "a positive integer")
     c.of(c.get(dk, "order", "dk."), "dk.order", lambda v: _is_int(v, 0),
          "a non-negative integer")
-    filt = c.get(spec, "alarm_filter")
-    for i, part in enumerate(filt if isinstance(filt, list) else
-                             [] if filt is None else [filt]):
-        key = "alarm_filter" if not isinstance(filt, list) else f"alarm_filter[{i}]"
-        if isinstance(part, str):
-            c.of(part, key, lambda v: v in weights and not isinstance(weights[v], list),
-                 f"the name of a one-weight entry of weights ({', '.join(weights)})")
-        else:
-            c.weight(part, key)
+    def post_filter(filt, name):
+        for i, part in enumerate(filt if isinstance(filt, list) else
+                                 [] if filt is None else [filt]):
+            key = name if not isinstance(filt, list) else f"{name}[{i}]"
+            if isinstance(part, str):
+                c.of(part, key, lambda v: v in weights and not isinstance(weights[v], list),
+                     f"the name of a one-weight entry of weights ({', '.join(weights)})")
+            else:
+                c.weight(part, key)
+
+    post_filter(c.get(spec, "alarm_filter"), "alarm_filter")
+    per_alarm = c.get(spec, "alarm_filters", optional=True, default=None)
+    if per_alarm is not None:
+        c.of(per_alarm, "alarm_filters",
+             lambda v: isinstance(v, list) and len(v) == n["n_a"],
+             f"a list of n_a = {n['n_a']} post-filters, one per alarm (each in "
+             "alarm_filter's format)")
+        for k, entry in enumerate(per_alarm):
+            post_filter(entry, f"alarm_filters[{k}]")
     c.of(c.get(spec, "alarm_gain", optional=True, default=1.0), "alarm_gain",
          _is_number, "a number")
     sc = c.get(spec, "scenario")
@@ -421,6 +436,9 @@ def _validate_spec(spec, path, name):
     for key in ("input_gain", "output_gain"):
         c.of(c.get(sc, key, "scenario.", optional=True, default=1.0),
              f"scenario.{key}", _is_number, "a number")
+    c.of(c.get(sc, "method", "scenario.", optional=True, default="auto"),
+         "scenario.method", lambda v: v in _SIM_METHODS,
+         " or ".join(repr(m) for m in _SIM_METHODS) + " (simulate's method)")
     c.of(c.get(spec, "threshold_fraction"), "threshold_fraction",
          lambda v: _is_number(v) and 0 < v <= 1, "a number in (0, 1]")
     c.of(c.get(spec, "thesis_values"), "thesis_values",
@@ -509,6 +527,11 @@ class Design:
         SISO filter that maps a physical fault to what an ideal alarm shows:
         ``alarm_gain`` (1, or 80 in thesis 6.2.4) times the alarm
         post-filter. Used to scale thresholds and to judge tracking.
+        With ``alarm_filters`` (one post-filter per alarm) it is the first
+        alarm's.
+    alarm_targets : tuple of control.StateSpace
+        One target per alarm (all equal to :attr:`alarm_target` unless the
+        design file gives ``alarm_filters``).
     spec : dict
         The design file, with every choice and its reason.
     """
@@ -530,6 +553,7 @@ class Design:
     alarm_filter: control.StateSpace
     alarm_target: control.StateSpace
     spec: dict = field(repr=False)
+    alarm_targets: tuple = field(default=(), repr=False)
 
     def siso_weights(self) -> dict:
         """Every distinct SISO weight by label (``'Wc[0]'`` for per-channel ones)."""
@@ -740,7 +764,14 @@ class Design:
         f = np.atleast_2d(np.asarray(f, float).T).T
         if f.shape[1] == 0:
             return f
-        out = [control.forced_response(self.alarm_target, t, f[:, j]).outputs
+        targets = [self.alarm_target] * f.shape[1]
+        if self.alarm_targets:
+            # one post-filter per alarm: fault j is judged by the target of the
+            # alarm that tracks it in the design's scenario
+            for k, j in enumerate(self.alarm_for(self.scenario())):
+                if j is not None and j < f.shape[1]:
+                    targets[j] = self.alarm_targets[k]
+        out = [control.forced_response(targets[j], t, f[:, j]).outputs
                for j in range(f.shape[1])]
         return np.column_stack(out)
 
@@ -759,7 +790,9 @@ class Design:
         fourdof_edu.simulate.SimResult
         """
         K = result.K if isinstance(result, DesignResult) else result
-        return simulate(self.plant, K, self.scenario() if scenario is None else scenario)
+        # the design file may name the integrator (etdrk4 for stiff loops)
+        return simulate(self.plant, K, self.scenario() if scenario is None else scenario,
+                        method=self.spec["scenario"].get("method", "auto"))
 
     def threshold(self, sim) -> float:
         """Alarm threshold: ``threshold_fraction`` times the ideal alarm's peak."""
@@ -1063,16 +1096,24 @@ def build(name: str, **weight_overrides) -> Design:
     sizes = spec["sizes"]
     n_a = sizes["n_a"]
     # the alarm post-filter: a product of weights (by name) and inline specs
-    parts = spec["alarm_filter"] or []
-    filt = control.ss([], [], [], [[1.0]])
-    for i, part in enumerate([parts] if isinstance(parts, (str, dict)) else parts):
-        F = (weights[part] if isinstance(part, str)
-             else _weight_from_spec(part, f"alarm_filter[{i}]"))
-        _check_weight(F, "alarm_filter")
-        filt = control.series(F, filt) if F.nstates or filt.nstates else F * filt
-    alarm_filter = daug(*([filt] * n_a))
+    def post_filter(parts, name):
+        filt = control.ss([], [], [], [[1.0]])
+        for i, part in enumerate([parts] if isinstance(parts, (str, dict)) else parts or []):
+            F = (weights[part] if isinstance(part, str)
+                 else _weight_from_spec(part, f"{name}[{i}]"))
+            _check_weight(F, name)
+            filt = control.series(F, filt) if F.nstates or filt.nstates else F * filt
+        return filt
+
+    filt = post_filter(spec["alarm_filter"], "alarm_filter")
+    per_alarm = spec.get("alarm_filters")
+    filters = ([post_filter(e, f"alarm_filters[{k}]") for k, e in enumerate(per_alarm)]
+               if per_alarm is not None else [filt] * n_a)
+    alarm_filter = daug(*filters)
     # an ideal alarm: the post-filter applied to alarm_gain times the fault
-    target = float(spec.get("alarm_gain", 1.0)) * filt
+    gain = float(spec.get("alarm_gain", 1.0))
+    targets = tuple(gain * F for F in filters)
+    target = targets[0] if per_alarm is not None else gain * filt
     om = spec["omega"]
     omega = np.logspace(om["start"], om["stop"], om["num"])
     design = Design(name=spec["name"], title=spec["title"], thesis=spec["thesis"],
@@ -1081,7 +1122,8 @@ def build(name: str, **weight_overrides) -> Design:
                     blk=blk, omega=omega,
                     n_r=sizes["n_r"], n_y=sizes["n_y"], n_a=n_a,
                     n_u=sizes["n_u"], alarm_filter=alarm_filter,
-                    alarm_target=target, spec=spec)
+                    alarm_target=target, spec=spec,
+                    alarm_targets=targets if per_alarm is not None else ())
     try:
         # the scenario is built now so that a bad one fails before any synthesis
         design.scenario()
