@@ -727,7 +727,9 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
     if ideal:
         target = np.atleast_2d(np.asarray(evaluation.ideal, float).T).T
         for j in range(target.shape[1]):
-            bottom.plot(sim.t, target[:, j], color="0.5", ls=":", lw=1,
+            # a colour per fault, so that two ideal alarms stay apart in the legend
+            bottom.plot(sim.t, target[:, j], color="0.5" if j == 0 else f"C{3 + j}",
+                        ls=":", lw=1,
                         label=("ideal alarm" if target.shape[1] == 1
                                else f"ideal alarm, fault {j + 1}"))
         bottom.legend(loc="best", fontsize=8)
@@ -768,8 +770,9 @@ def plot_alarms_over_threshold(evaluations, labels, channel=0, t_max=None,
         ideal = np.atleast_2d(np.asarray(ev.ideal, float).T).T
         ax.plot(ev.sim.t, ideal[:, min(channel, ideal.shape[1] - 1)] / ev.threshold,
                 color="0.6", ls=ls, lw=1, label=f"ideal alarm, {label}")
-    ax.axhline(1, color="0.6", lw=0.8, label="threshold")
-    ax.axhline(-1, color="0.6", lw=0.8)
+    # red dashed: the grey solid and dashed styles are the ideal alarms'
+    ax.axhline(1, color="C3", ls="--", lw=0.8, label="threshold")
+    ax.axhline(-1, color="C3", ls="--", lw=0.8)
     if t_max is not None:
         ax.set_xlim(0, t_max)
     ax.set_xlabel("time (s)")

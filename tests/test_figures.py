@@ -269,7 +269,20 @@ def _case_explore():
                                  evaluation.threshold, numbers)
 
 
-CASES = {"plot_sigma": _case_sigma, "plot_explore": _case_explore, "plot_weights": _case_weights,
+def _case_design_run():
+    design, result, evaluation = _cheap("pendulum-sensor-faults")
+    return plotting.plot_design_run(design, evaluation, title=design.title, measured=1)
+
+
+def _case_alarms_over_threshold():
+    design, result, evaluation = _cheap("pendulum-sensor-faults")
+    return plotting.plot_alarms_over_threshold([evaluation, evaluation],
+                                               ["first", "second"], channel=1)
+
+
+CASES = {"plot_sigma": _case_sigma, "plot_explore": _case_explore,
+         "plot_design_run": _case_design_run,
+         "plot_alarms_over_threshold": _case_alarms_over_threshold, "plot_weights": _case_weights,
          "plot_hamiltonian_eigenvalues": _case_hamiltonian, "plot_mu": _case_mu,
          "plot_simulation": _case_simulation, "plot_scenario": _case_scenario,
          "plot_implementation": _case_implementation}
