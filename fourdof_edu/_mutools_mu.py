@@ -35,6 +35,7 @@ import control
 from ._validate import as_statespace, describe
 from .dk import _dk_blocks, _check_orders, fit_dscale_info
 from .lti import daug
+from .mu import mussv
 
 __all__ = ["mu", "unwrapd", "musynfit"]
 
@@ -209,7 +210,6 @@ def mu(matin, blk, options=None):
     >>> bool(abs(np.linalg.det(np.eye(2) - M @ pvec)) < 1e-9)
     True
     """
-    from .mu import mussv
     if options is not None and not isinstance(options, str):
         raise TypeError(f"Parameter options should be a mu-Tools option string "
                         f"or None, but got {describe(options)}.")

@@ -103,13 +103,16 @@ Young and Doyle, IEEE TAC 42(1), 1997.
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg.lapack
+import scipy.optimize
 import control
 
-from fourdof_edu._validate import as_real_vector, as_statespace, describe
+from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
+                                   balance_states, describe, freqresp)
 
 __all__ = ["mussv", "MuResult", "mu_peak", "MuPeak"]
 
@@ -131,6 +134,58 @@ _HESS_FLOOR = 1e-14
 # to within _EARLY_RATIO (see _upper_one)
 _EARLY_DEC = 1e-9
 _EARLY_RATIO = 1e-3
+# Newton's method: the tests of convergence and of the path (relative to
+# lambda_max, "scale", or to the smoothing mu) in _upper_one
+_NEWTON_TOL = 1e-14         # Newton decrement at rounding level: converged
+_MU_END_SLACK = 1e-6        # mu counts as final within this (scale drifts)
+_CENTRED = 1e-3             # decrement <= this * mu: near the minimiser of f_mu
+_NEARLY_CENTRED = 1e-2      # ... or this, after _MU_PATIENCE iterations
+# weights below _ACTIVE_WEIGHT change f_mu and its derivatives by less than
+# 1e-16 relative (those eigenvalues are left out of the derivatives); below
+# _SMOOTH_WEIGHT in total, f_mu is lambda_max to rounding ("smooth")
+_ACTIVE_WEIGHT = 1e-18
+_SMOOTH_WEIGHT = 1e-17
+# the scale of the tolerances follows lambda_max down, but by at most this
+# factor per iteration (a bound that collapses towards 0 must not make every
+# test pass at once)
+_SCALE_DRIFT = 1e-3
+# Stagnation: an infimum approached only as a D-scale goes to 0 (with real
+# blocks) is reached slowly: after _STALL_START iterations, stop when the
+# last _STALL_WINDOW gained less than _STALL_GAIN relative
+_STALL_START = 30
+_STALL_WINDOW = 20
+_STALL_GAIN = 1e-8
+# Trust region (the textbook constants of More and Sorensen's method):
+# start and largest radius in the metric of _trust_region_trials (log D, so
+# 10 is a factor e^10), shrink by _SHRINK when the model predicted the
+# decrease poorly (ratio < _POOR_RATIO), grow by _GROW when well
+# (> _GOOD_RATIO) on the boundary (within _ON_BOUNDARY of the radius);
+# accept any step with ratio > _ACCEPT_RATIO; give up after _MAX_TRIALS
+# shrinks or below _RADIUS_MIN
+_RADIUS_START = 1.0
+_RADIUS_MAX = 10.0
+_RADIUS_MIN = 1e-14
+_SHRINK = 0.25
+_GROW = 2.0
+_POOR_RATIO = 0.25
+_GOOD_RATIO = 0.75
+_ON_BOUNDARY = 0.9
+_ACCEPT_RATIO = 1e-4
+_MAX_TRIALS = 40
+# A step on the boundary that the model predicted to within _EXTEND_RATIO is
+# extended to _EXTEND_FACTOR times its length while the extended step's
+# ratio stays in [_EXTEND_LOW, _EXTEND_HIGH] (the quadratic model still
+# right to about a third) and f_mu keeps falling
+_EXTEND_RATIO = 0.9
+_EXTEND_FACTOR = 4.0
+_EXTEND_LOW = 0.75
+_EXTEND_HIGH = 1.33
+# Balanced starts: every block norm gets this fraction of the largest added
+# (so the Perron vectors exist and are positive); Osborne's iteration is a
+# start only, a few sweeps to 1e-3 in log d are enough
+_IRREDUCIBLE = 1e-14
+_OSBORNE_SWEEPS = 30
+_OSBORNE_TOL = 1e-3
 # Lower bound: power iterations, and how many random starts beside the
 # deterministic ones.
 _POWER_ITERATIONS = 100
@@ -256,7 +311,6 @@ class MuResult:
         return "\n".join(lines)
 
     def _repr_html_(self):
-        import html
         head, rows = self._summary()
         body = "".join(f"<tr><td>{html.escape(a)}</td><td>{b:.6g}</td><td>{c:.6g}</td></tr>"
                        for a, b, c in rows)
@@ -552,7 +606,7 @@ def _as_stack(M, omega):
                 "Parameter omega holds negative frequencies "
                 f"(smallest {w.min()!r}); mu is evaluated at s = j*omega with "
                 "omega >= 0.")
-        stack = _frequency_response(M, w)
+        stack = freqresp(M, w, "M")
         _check_finite(stack, "M", w)
         return stack, w, False
     try:
@@ -585,42 +639,16 @@ def _as_stack(M, omega):
     return stack, w, single
 
 
-def _frequency_response(sys, omega):
-    """``G(s)`` at ``s = j omega`` (``z = exp(j omega dt)`` if discrete) as an
-    (N, p, m) array, with numpy only: a batched solve of ``(sI - A) X = B``
-    for a StateSpace, the polynomials for a TransferFunction. A pole on the
-    grid gives infinite entries (reported by the caller)."""
-    if sys.isdtime(strict=True):
-        dt = 1.0 if sys.dt is True else float(sys.dt)   # True: unspecified
-        s = np.exp(1j * omega * dt)
-    else:
-        s = 1j * omega
+def _response_function(sys):
+    """``omega -> G(j omega)`` as (N, p, m) for repeated evaluation (the
+    package's one evaluator, :func:`fourdof_edu._validate.freqresp`, with
+    the balanced realisation computed once); a pole on the axis gives
+    infinite entries (reported by the caller)."""
     if isinstance(sys, control.TransferFunction):
-        p, m = sys.noutputs, sys.ninputs
-        G = np.empty((omega.size, p, m), dtype=complex)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for i in range(p):
-                for j in range(m):
-                    num = np.polyval(np.asarray(sys.num[i][j], dtype=float), s)
-                    den = np.polyval(np.asarray(sys.den[i][j], dtype=float), s)
-                    G[:, i, j] = np.where(den != 0, num / np.where(den != 0, den, 1),
-                                          np.inf)
-        return G
-    A, B, C, D = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
-    n = A.shape[0]
-    if n == 0:
-        return np.broadcast_to(D.astype(complex), (omega.size,) + D.shape).copy()
-    S = s[:, None, None] * np.eye(n) - A
-    try:
-        return C @ np.linalg.solve(S, B.astype(complex)) + D
-    except np.linalg.LinAlgError:
-        G = np.full((omega.size,) + D.shape, np.inf, dtype=complex)
-        for k in range(omega.size):
-            try:
-                G[k] = C @ np.linalg.solve(S[k], B) + D
-            except np.linalg.LinAlgError:
-                pass
-        return G
+        return lambda omega: freqresp(sys, omega, "sys")
+    ss = as_statespace(sys, "sys", allow_discrete=True)
+    dt = 0 if ss.isctime(strict=False) else ss.dt
+    return ExactResponse(*balance_states(ss), dt=dt)
 
 
 def _check_finite(stack, name, omega):
@@ -709,7 +737,8 @@ def _balanced_starts(Mp, st):
         return np.ones((N, st.K)), None
     A2 = np.abs(Mp) ** 2
     F2 = np.add.reduceat(np.add.reduceat(A2, us, axis=1), us, axis=2)
-    F2 = F2 + 1e-14 * np.maximum(F2.max(axis=(1, 2)), _TINY)[:, None, None]  # irreducible
+    # irreducible (a positive matrix has positive Perron vectors)
+    F2 = F2 + _IRREDUCIBLE * np.maximum(F2.max(axis=(1, 2)), _TINY)[:, None, None]
     ev, V = np.linalg.eig(np.sqrt(F2))
     k = np.argmax(ev.real, axis=1)
     x = np.abs(np.take_along_axis(V, k[:, None, None], axis=2)[:, :, 0])
@@ -742,13 +771,15 @@ def _osborne(F2):
     F2 = F2.copy()
     np.fill_diagonal(F2, 0.0)
     logd = np.zeros(F2.shape[0])
-    for _ in range(30):
+    for _ in range(_OSBORNE_SWEEPS):
         d2 = np.exp(2 * logd)
         row = (F2 / d2[None, :]).sum(axis=1) * d2
         col = (F2 * d2[:, None]).sum(axis=0) / d2
+        # row * t + col / t (t = the change of d_i^2) is least at
+        # t = sqrt(col / row): d_i changes by (col / row)^(1/4)
         step = 0.25 * np.log(col / row)
         logd += step
-        if np.max(np.abs(step)) < 1e-3:
+        if np.max(np.abs(step)) < _OSBORNE_TOL:
             break
     return np.exp(logd)
 
@@ -1059,6 +1090,67 @@ def _try_evaluate(sc, Mp, state):
     return out
 
 
+def _unreliable(st, sc, Mt, lam, state):
+    """Scales whose bound rounding would blur: see ``_COND_CAP`` (only G
+    can make H much larger than lambda_max) and ``_D_COND_CAP`` (full
+    Hermitian D-scales)."""
+    if not st.diagonal and sc.condition(state) > _D_COND_CAP:
+        return True
+    return bool(st.pg) and sc.size(Mt, state) > _COND_CAP * abs(lam[0])
+
+
+def _best_start(Mp, st, starts, sc):
+    """``(lam, X, Mt, state)`` of the start with the smallest
+    ``lambda_max``, among those that evaluate and leave room to move (see
+    ``_START_COND``); the first start if none does (the balanced starts
+    have G = 0, so they always leave room)."""
+    best = None
+    for state in starts:
+        ev = _try_evaluate(sc, Mp, state)
+        if ev is None:
+            continue                   # a start that overflows: not a start
+        Mt, lam, X = ev
+        close = st.pg and sc.size(Mt, state) > _START_COND * abs(lam[0])
+        close = close or (not st.diagonal and sc.condition(state) > _D_COND_CAP)
+        if (best is None or lam[0] < best[0][0]) and not close:
+            best = (lam, X, Mt, state)
+    if best is None:
+        Mt, lam, X = sc.evaluate(Mp, starts[0])
+        best = (lam, X, Mt, starts[0])
+    return best
+
+
+def _newton_model(sc, Mt, state, lam, X, mu, P, p):
+    """The smoothed function ``f_mu`` at the current scales, its weights
+    ``w``, gradient, Hessian, the eigenvalue gradients ``dY`` of the
+    ``nq`` active eigenvalues, and the eigendecomposition of the Hessian."""
+    f0, w = _smoothed(lam, mu)
+    # only the nq eigenvalues of non-negligible weight count (the others
+    # change f_mu and its derivatives by less than 1e-16 relative)
+    nq = max(1, int(np.count_nonzero(w > _ACTIVE_WEIGHT)))
+    wq, lq = w[:nq], lam[:nq]
+    Y, Sw = sc.derivatives(Mt, state, X, wq, P)
+    dY = np.real(Y[:, np.arange(nq), np.arange(nq)])
+    grad = dY @ wq
+    # Hessian of the spectral function f_mu (Daleckii-Krein): divided
+    # differences of the weights between eigenvalue pairs (a, b), a
+    # active; a pair with b inactive stands for (b, a) too ...
+    D = lq[:, None] - lam[None, :]
+    aD = np.abs(D)
+    big = np.where(D > 0, wq[:, None], w[None, :])   # weight of the larger
+    Gam = np.where(aD > 0, -big * np.expm1(-aD / mu) / np.where(aD > 0, aD, 1.0), 0.0)
+    Gam[:, nq:] *= 2.0
+    Yf = Y.reshape(p, -1)
+    hess = np.real((Yf * Gam.reshape(-1)) @ Yf.conj().T)
+    # ... the weighted covariance of the eigenvalue gradients ...
+    dc = dY - grad[:, None]
+    hess += (dc * wq) @ dc.T / mu
+    # ... and the second derivatives of H itself
+    hess += Sw
+    hess = 0.5 * (hess + hess.T)
+    return f0, w, wq, lq, dY, grad, hess, _eigh_sym(hess)
+
+
 def _upper_one(Mp, st, starts, sc=None, gcap=None):
     """Minimise the upper bound (*) for one padded matrix.
 
@@ -1066,37 +1158,22 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
     :class:`_DiagonalScales` or :class:`_GeneralScales`); the one with the
     smallest ``lambda_max`` is used; ``gcap`` bounds G (see ``_G_CAP``).
     Returns ``(state, iterations)``.
+
+    Path following on the smoothing ``mu`` of f_mu: Newton steps (in a trust
+    region, :func:`_trust_region_trials`) until the minimiser of f_mu is
+    nearly reached ("centred"), then a smaller ``mu`` and a predictor step
+    along the path, until ``mu`` reaches ``_MU_END`` (or f_mu is
+    lambda_max to rounding: "smooth") and the Newton decrement is at
+    rounding level.
     """
     sc = sc or _scales_for(st)
-
-    def unreliable(Mt, lam, state):
-        # see _COND_CAP (only G can make H much larger than lambda_max), and
-        # _D_COND_CAP for full Hermitian D-scales
-        if not st.diagonal and sc.condition(state) > _D_COND_CAP:
-            return True
-        return st.pg and sc.size(Mt, state) > _COND_CAP * abs(lam[0])
-
-    best = None
-    for state in starts:
-        ev = _try_evaluate(sc, Mp, state)
-        if ev is None:
-            continue                   # a start that overflows: not a start
-        Mt, lam, X = ev
-        # a start close to the limit leaves no room to move (see _COND_CAP)
-        close = st.pg and sc.size(Mt, state) > _START_COND * abs(lam[0])
-        close = close or (not st.diagonal and sc.condition(state) > _D_COND_CAP)
-        if (best is None or lam[0] < best[0][0]) and not close:
-            best = (lam, X, Mt, state)
-    if best is None:                # (the balanced starts have G = 0)
-        Mt, lam, X = sc.evaluate(Mp, starts[0])
-        best = (lam, X, Mt, starts[0])
-    lam, X, Mt, state = best
+    lam, X, Mt, state = _best_start(Mp, st, starts, sc)
     p = st.pd + st.pg
     if p == 0 or lam[0] <= 0:
         return state, 0
     scale = abs(lam[0])
     mu = _MU_START * scale
-    radius = 1.0
+    radius = _RADIUS_START
     if gcap is None:
         gcap = _G_CAP * max(np.linalg.norm(Mp, 2), _TINY)
     history = []
@@ -1105,51 +1182,29 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
         if st.has_real and lam[0] < 0:
             break                              # bound 0: mu(M) = 0
         # stagnation: an infimum approached only as a D-scale goes to 0
-        # (it happens with real blocks) is reached slowly; stop when 20
-        # iterations gained less than 1e-8 relative
+        # (it happens with real blocks) is reached slowly
         history.append(lam[0])
-        if it > 30 and history[-21] - lam[0] <= 1e-8 * abs(lam[0]):
+        if (it > _STALL_START
+                and history[-_STALL_WINDOW - 1] - lam[0] <= _STALL_GAIN * abs(lam[0])):
             break
-        scale = max(abs(lam[0]), scale * 1e-3, _TINY)
+        scale = max(abs(lam[0]), scale * _SCALE_DRIFT, _TINY)
         mu = min(mu, _MU_START * scale)       # the smoothing follows lambda down
         P = st.directions(int(np.argmax(sc.block_scales(state))))
-        f0, w = _smoothed(lam, mu)
-        nq = max(1, int(np.count_nonzero(w > 1e-18)))
-        # only the nq eigenvalues of non-negligible weight count (the others
-        # change f_mu and its derivatives by less than 1e-16 relative)
-        wq, lq = w[:nq], lam[:nq]
-        Y, Sw = sc.derivatives(Mt, state, X, wq, P)
-        dY = np.real(Y[:, np.arange(nq), np.arange(nq)])
-        grad = dY @ wq
-        # Hessian of the spectral function f_mu (Daleckii-Krein): divided
-        # differences of the weights between eigenvalue pairs (a, b), a
-        # active; a pair with b inactive stands for (b, a) too ...
-        D = lq[:, None] - lam[None, :]
-        aD = np.abs(D)
-        big = np.where(D > 0, wq[:, None], w[None, :])   # weight of the larger
-        Gam = np.where(aD > 0, -big * np.expm1(-aD / mu) / np.where(aD > 0, aD, 1.0), 0.0)
-        Gam[:, nq:] *= 2.0
-        Yf = Y.reshape(p, -1)
-        hess = np.real((Yf * Gam.reshape(-1)) @ Yf.conj().T)
-        # ... the weighted covariance of the eigenvalue gradients ...
-        dc = dY - grad[:, None]
-        hess += (dc * wq) @ dc.T / mu
-        # ... and the second derivatives of H itself
-        hess += Sw
-        hess = 0.5 * (hess + hess.T)
-        ev, V = _eigh_sym(hess)
+        f0, w, wq, lq, dY, grad, hess, (ev, V) = _newton_model(
+            sc, Mt, state, lam, X, mu, P, p)
         gv = V.T @ grad
         # Newton decrement with |eigenvalues| (the convergence measure) and
         # the derivative of the minimiser of f_mu with respect to mu
         evp = np.maximum(np.abs(ev), _HESS_FLOOR * max(np.abs(ev).max(), scale))
         dec = np.sum(gv ** 2 / evp)
-        smooth = w[1:].sum() < 1e-17          # f_mu = lambda_max here
+        smooth = w[1:].sum() < _SMOOTH_WEIGHT     # f_mu = lambda_max here
         # mu at its end value (up to the drift of scale as lambda falls)
-        final = mu <= _MU_END * scale * (1 + 1e-6)
-        if (smooth or final) and dec <= 1e-14 * scale:
+        final = mu <= _MU_END * scale * (1 + _MU_END_SLACK)
+        if (smooth or final) and dec <= _NEWTON_TOL * scale:
             break                              # converged
         at_mu += 1
-        centred = dec <= 1e-3 * mu or (at_mu > _MU_PATIENCE and dec <= 1e-2 * mu)
+        centred = dec <= _CENTRED * mu or (at_mu > _MU_PATIENCE
+                                           and dec <= _NEARLY_CENTRED * mu)
         if not smooth and not final and centred:
             # close enough to the minimiser of f_mu (or nearly so and no
             # closer after _MU_PATIENCE iterations: the minimiser may lie at
@@ -1163,85 +1218,104 @@ def _upper_one(Mp, st, starts, sc=None, gcap=None):
             trial = _try_evaluate(sc, Mp, new)
             if (trial is not None
                     and _smoothed(trial[1], mun)[0] < _smoothed(lam, mun)[0]
-                    and not unreliable(trial[0], trial[1], new)):
+                    and not _unreliable(st, sc, trial[0], trial[1], new)):
                 state, (Mt, lam, X) = new, trial
             mu, at_mu = mun, 0
             continue
-        # trust-region Newton step in the metric |d log D|, |d G| / gscale;
-        # the metric is fixed for this iteration, so is the
-        # eigendecomposition of the scaled Hessian
-        if st.pg:
-            gscale = max(sc.g_size(state), np.sqrt(scale))
-            metric = np.ones(p)
-            metric[st.pd:] = 1.0 / gscale
-            eig = _eigh_sym(hess / metric[:, None] / metric[None, :])
-        else:
-            metric = np.ones(p)
-            eig = (ev, V)
-        accepted = False
-        for _ in range(40):
-            d, newton = _trust_region_step(grad, metric, radius, eig)
-            pred = -(grad @ d + 0.5 * d @ hess @ d)
-            if not pred > 0:
-                radius *= 0.25
-                continue
-            new = sc.move(state, d, P)
-            if st.pg and sc.g_unscaled(new) > gcap:
-                # an unbounded G would exploit imaginary parts at rounding
-                # level of data that is real up to rounding (see _G_CAP)
-                radius = 0.25 * np.linalg.norm(metric * d)
-                continue
-            trial = _try_evaluate(sc, Mp, new)
-            if trial is None or unreliable(trial[0], trial[1], new):
-                radius = 0.25 * np.linalg.norm(metric * d)
-                continue
-            f1, w1 = _smoothed(trial[1], mu)
-            ratio = (f0 - f1) / pred
-            size = np.linalg.norm(metric * d)
-            if ratio < 0.25:
-                radius = 0.25 * size
-            elif ratio > 0.75 and size > 0.9 * radius:
-                radius = min(2.0 * radius, 10.0)
-            if ratio > 1e-4:
-                accepted = True
-                break
-            if radius < 1e-14:
-                break
-        while accepted and not newton and ratio >= 0.9 and radius < 10.0:
-            # the model predicted a step on the boundary well: try a
-            # longer one from the same model before computing a new one
-            # (an iteration costs derivatives; a trial costs one eigh)
-            d2, newton2 = _trust_region_step(grad, metric, 4.0 * size, eig)
-            pred2 = -(grad @ d2 + 0.5 * d2 @ hess @ d2)
-            new2 = sc.move(state, d2, P)
-            if not pred2 > 0 or (st.pg and sc.g_unscaled(new2) > gcap):
-                break
-            trial2 = _try_evaluate(sc, Mp, new2)
-            if trial2 is None or unreliable(trial2[0], trial2[1], new2):
-                break
-            f2, w2 = _smoothed(trial2[1], mu)
-            ratio2 = (f0 - f2) / pred2
-            if not (0.75 <= ratio2 <= 1.33 and f2 < f1):
-                break
-            d, newton, new, trial, f1, w1, ratio = d2, newton2, new2, trial2, f2, w2, ratio2
-            size = np.linalg.norm(metric * d)
-            radius = min(max(radius, 2.0 * size), 10.0)
+        out = _trust_region_trials(Mp, st, sc, state, P, f0, grad, hess, (ev, V),
+                                   mu, radius, gcap, scale)
+        accepted, newton, new, trial, f1, w1, ratio, radius = out
         if not accepted:
             if final:
                 break
             mu, at_mu = max(mu * _MU_REDUCTION, _MU_END * scale), 0
-            radius = 1.0
+            radius = _RADIUS_START
             continue
         state, (Mt, lam, X) = new, trial
         if (newton and (smooth or final) and dec <= _EARLY_DEC * scale
                 and abs(ratio - 1.0) <= _EARLY_RATIO
-                and (final or w1[1:].sum() < 1e-17)):
+                and (final or w1[1:].sum() < _SMOOTH_WEIGHT)):
             # a full Newton step from a small decrement, predicted by the
             # quadratic model to within _EARLY_RATIO: Newton's method
             # converges quadratically here, so the next decrement would be
             # of the order of dec^2 / scale, far below the test above
             break
     return state, it
+
+
+def _trust_region_trials(Mp, st, sc, state, P, f0, grad, hess, eig_h, mu, radius,
+                         gcap, scale):
+    """One trust-region Newton step of :func:`_upper_one`: trial steps
+    that shrink the region until one decreases f_mu enough, then, if the
+    model predicted a step on the boundary well, longer steps along the
+    same model. Returns ``(accepted, newton, state, evaluation, f_mu,
+    weights, ratio, radius)``."""
+    p = grad.size
+    # the metric |d log D|, |d G| / gscale is fixed for this step, so is
+    # the eigendecomposition of the scaled Hessian
+    metric = np.ones(p)
+    if st.pg:
+        metric[st.pd:] = 1.0 / max(sc.g_size(state), np.sqrt(scale))
+        eig = _eigh_sym(hess / metric[:, None] / metric[None, :])
+    else:
+        eig = eig_h
+
+    def attempt(d):
+        """(new state, its evaluation) or None if it is not acceptable."""
+        new = sc.move(state, d, P)
+        if st.pg and sc.g_unscaled(new) > gcap:
+            # an unbounded G would exploit imaginary parts at rounding
+            # level of data that is real up to rounding (see _G_CAP)
+            return None
+        trial = _try_evaluate(sc, Mp, new)
+        if trial is None or _unreliable(st, sc, trial[0], trial[1], new):
+            return None
+        return new, trial
+
+    accepted = newton = False
+    new = trial = w1 = None
+    f1 = ratio = np.nan
+    size = 0.0
+    for _ in range(_MAX_TRIALS):
+        d, newton = _trust_region_step(grad, metric, radius, eig)
+        pred = -(grad @ d + 0.5 * d @ hess @ d)
+        if not pred > 0:
+            radius *= _SHRINK
+            continue
+        got = attempt(d)
+        if got is None:
+            radius = _SHRINK * np.linalg.norm(metric * d)
+            continue
+        new, trial = got
+        f1, w1 = _smoothed(trial[1], mu)
+        ratio = (f0 - f1) / pred
+        size = np.linalg.norm(metric * d)
+        if ratio < _POOR_RATIO:
+            radius = _SHRINK * size
+        elif ratio > _GOOD_RATIO and size > _ON_BOUNDARY * radius:
+            radius = min(_GROW * radius, _RADIUS_MAX)
+        if ratio > _ACCEPT_RATIO:
+            accepted = True
+            break
+        if radius < _RADIUS_MIN:
+            break
+    while accepted and not newton and ratio >= _EXTEND_RATIO and radius < _RADIUS_MAX:
+        # the model predicted a step on the boundary well: try a longer one
+        # from the same model before computing a new one (an iteration
+        # costs derivatives; a trial costs one eigh)
+        d2, newton2 = _trust_region_step(grad, metric, _EXTEND_FACTOR * size, eig)
+        pred2 = -(grad @ d2 + 0.5 * d2 @ hess @ d2)
+        got = attempt(d2) if pred2 > 0 else None
+        if got is None:
+            break
+        f2, w2 = _smoothed(got[1][1], mu)
+        ratio2 = (f0 - f2) / pred2
+        if not (_EXTEND_LOW <= ratio2 <= _EXTEND_HIGH and f2 < f1):
+            break
+        (new, trial), newton, f1, w1, ratio = got, newton2, f2, w2, ratio2
+        size = np.linalg.norm(metric * d2)
+        radius = min(max(radius, _GROW * size), _RADIUS_MAX)
+    return accepted, newton, new, trial, f1, w1, ratio, radius
 
 
 def _trust_region_step(grad, metric, radius, eig):
@@ -1300,9 +1374,6 @@ _BATCH_ITERATIONS = 40      # then the remaining matrices go to _upper_one
 _BATCH_MAX_STEP = 10.0      # largest step in the log-scales (a factor e^10)
 _BATCH_BACKTRACKS = 12      # step halvings before a step counts as failed
 _ARMIJO = 1e-4              # sufficient decrease, a fraction of the model's
-# weights below this leave f_mu equal to lambda_max to rounding (the test of
-# "smooth" in _upper_one)
-_SMOOTH_WEIGHT = 1e-17
 
 
 def _batch_evaluate(Mp, e):
@@ -1406,7 +1477,7 @@ def _upper_batch(Mp, st, e0):
             break
         b.iterations[act] += 1
         lam = b.lam[act]
-        sc = np.maximum(np.maximum(np.abs(lam[:, 0]), b.scale[act] * 1e-3), _TINY)
+        sc = np.maximum(np.maximum(np.abs(lam[:, 0]), b.scale[act] * _SCALE_DRIFT), _TINY)
         b.scale[act] = sc
         mu = np.minimum(b.mu[act], _MU_START * sc)
         f0, w = _batch_smoothed(lam, mu)
@@ -1417,11 +1488,12 @@ def _upper_batch(Mp, st, e0):
             np.abs(ev).max(axis=1), sc)[:, None])
         dec = np.sum(gv ** 2 / evp, axis=1)
         smooth = w[:, 1:].sum(axis=1) < _SMOOTH_WEIGHT
-        final = mu <= _MU_END * sc * (1 + 1e-6)
-        conv = (smooth | final) & (dec <= 1e-14 * sc)
+        final = mu <= _MU_END * sc * (1 + _MU_END_SLACK)
+        conv = (smooth | final) & (dec <= _NEWTON_TOL * sc)
         b.done[act[conv]] = True
         b.at_mu[act] += 1
-        centred = (dec <= 1e-3 * mu) | ((b.at_mu[act] > _MU_PATIENCE) & (dec <= 1e-2 * mu))
+        centred = (dec <= _CENTRED * mu) | ((b.at_mu[act] > _MU_PATIENCE)
+                                            & (dec <= _NEARLY_CENTRED * mu))
         predict = ~conv & ~smooth & ~final & centred
         mu_next = mu.copy()
         r = np.flatnonzero(predict)
@@ -1795,7 +1867,6 @@ class _MixedLower:
 
     def improve(self, x0):
         """Nelder-Mead on ``-lower(x)`` from ``x0``; returns the best x."""
-        import scipy.optimize
         n = x0.size
         simplex = [x0] + [x0 + 0.05 * max(np.max(np.abs(x0)), 1e-300)
                           * np.eye(n)[k] for k in range(n)]
@@ -2141,24 +2212,36 @@ def mussv(M, blk, omega=None) -> MuResult:
 
     How ``mussv`` works, step by step (each step is one function below):
 
-    1. check ``blk`` (``_parse_blk`` -> ``_Structure``, which pads
-       non-square full blocks to square ones) and ``M``, evaluating a system
-       on the grid (``_as_stack``, ``_frequency_response``, ``_check_shape``);
-    2. upper bound, matrix by matrix along the grid (``_upper_bounds``):
-       balanced starts (``_balanced_starts``, ``_osborne``), warm starts
-       from the previous matrix and their guarded extrapolation
-       (``_extrapolated``), the smoothed trust-region Newton minimisation of
-       the bound (``_upper_one`` with ``_DiagonalScales`` or
-       ``_GeneralScales`` and ``_trust_region_step``), every evaluation
-       guarded (``_try_evaluate``: a non-finite start or step is discarded),
-       a cold restart where a warm one fails (``_cold_starts``), and the
-       scales normalised at every matrix (``_normalised``) and returned
-       Hermitian (``_final_scales``, ``_hermitian_scales``);
+    1. check the arguments (``_check_mussv_args``): ``blk``
+       (``_parse_blk`` -> ``_Structure``, which pads non-square full blocks
+       to square ones) and ``M``, evaluating a system on the grid with the
+       package's one frequency-response evaluator (``_as_stack``,
+       ``fourdof_edu._validate.freqresp``, ``_check_finite``,
+       ``_check_shape``);
+    2. upper bound (``_upper_bounds``): balanced starts for every matrix
+       (``_balanced_starts``, ``_osborne``); for purely complex structures
+       with diagonal scales, the smoothed Newton minimisation on all
+       matrices at once (``_upper_batch`` with ``_batch_derivatives``,
+       ``_batch_predictor``, ``_batch_newton``); then, matrix by matrix
+       along the grid, every matrix the batch did not finish (and every
+       matrix of the other structures): warm starts from the previous
+       matrix and their guarded extrapolation (``_extrapolated``), the
+       smoothed trust-region Newton minimisation (``_upper_one`` with
+       ``_best_start``, ``_newton_model``, ``_trust_region_trials``,
+       ``_trust_region_step``, and ``_DiagonalScales`` or
+       ``_GeneralScales``), every evaluation guarded (``_try_evaluate``,
+       ``_unreliable``: a non-finite or badly conditioned start or step is
+       discarded), a cold restart where a warm one fails
+       (``_cold_starts``); the scales normalised at every matrix
+       (``_normalised``) and returned Hermitian (``_final_scales``,
+       ``_hermitian_scales``), with start vectors for the lower bound from
+       the optimum's top singular subspace (``_subspace_vectors``);
     3. lower bound (``_lower_bounds``): the power iteration
-       (``_PowerIteration``) on all matrices and starts at once, then
-       ``_complex_candidates`` for complex structures, or
-       ``_mixed_candidate`` (``_MixedLower``, ``_real_candidates``) with real
-       blocks;
+       (``_PowerIteration``) on all matrices and starts at once; for
+       complex structures (``_complex_lower``, ``_complex_candidates``,
+       ``_singular_batch``) the upper bound's start alone first and the
+       other starts only where the bounds stay apart; with real blocks
+       ``_mixed_candidate`` (``_MixedLower``, ``_real_candidates``);
     4. check every certificate and raise if one fails (``_verify``,
        ``_check_structure``).
 
@@ -2188,9 +2271,7 @@ def mussv(M, blk, omega=None) -> MuResult:
     >>> bool(np.allclose(np.linalg.det(np.eye(2) - M @ res.delta), 0))
     True
     """
-    st = _Structure(blk)
-    stack, w, single = _as_stack(M, omega)
-    _check_shape(stack, st, blk)
+    st, stack, w, single = _check_mussv_args(M, blk, omega)
     up = _upper_bounds(stack, st)
     Mp = st.pad(stack)
     # lower bound: power iteration from the upper bound's vector, from the
@@ -2205,6 +2286,16 @@ def mussv(M, blk, omega=None) -> MuResult:
         return MuResult(float(up.upper[0]), float(lower[0]), up.dl[0],
                         up.dr[0], delta[0], w, up.g[0])
     return MuResult(up.upper, lower, up.dl, up.dr, delta, w, up.g)
+
+
+def _check_mussv_args(M, blk, omega):
+    """Check mussv's arguments before any computation; returns the
+    structure, the (N, n, m) stack, the frequencies (or None) and whether
+    ``M`` was a single matrix."""
+    st = _Structure(blk)
+    stack, w, single = _as_stack(M, omega)
+    _check_shape(stack, st, blk)
+    return st, stack, w, single
 
 
 @dataclass(frozen=True)
@@ -2632,102 +2723,24 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
     >>> round(pk.upper, 4), round(pk.frequency, 4), pk.grid_upper < 5
     (50.0025, 0.9999, True)
     """
-    if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
-        raise TypeError(
-            "Parameter sys should be a control.StateSpace or "
-            f"control.TransferFunction (the peak is searched between grid "
-            f"points), but got {describe(sys)}; for sampled data use "
-            "np.max(mussv(M, blk).upper).")
-    st = _Structure(blk)
-    w = as_real_vector(omega, "omega", allow_empty=False)
-    if np.any(w < 0) or np.any(np.diff(w) <= 0):
-        raise ValueError(
-            "Parameter omega should be nonnegative and strictly increasing "
-            f"(rad/s), but got {w.size} values from {w.min()!r} to {w.max()!r} "
-            "that are not; sort them (np.sort) and drop repeats.")
-    if result is None:
-        result = mussv(sys, blk, w)
-    elif not isinstance(result, MuResult) or np.ndim(result.upper) != 1 or \
-            np.size(result.upper) != w.size:
-        raise ValueError(
-            "Parameter result should be the MuResult of mussv(sys, blk, "
-            f"omega) for these {w.size} frequencies, but got "
-            f"{describe(result)}.")
+    st, w, result = _check_mu_peak_args(sys, blk, omega, result)
     up = np.asarray(result.upper, dtype=float)
-    _as_stack(sys, w[:1])                        # validates sys (finite, ...)
-    cache = {}
-    sc = _scales_for(st)
-    _check_shape(_frequency_response(sys, w[:1]), st, blk)
-    warm = []                                    # the last point's scales
-
-    def upper_at(x):                             # x = log(omega)
-        if x in cache:
-            return cache[x]
-        stack = _frequency_response(sys, np.array([np.exp(x)]))
-        if not np.all(np.isfinite(stack)):
-            cache[x] = np.inf                    # a pole on the axis
-            return np.inf
-        Mp = st.pad(stack)[0]
-        # cold starts, and the scales of the point evaluated last (the search
-        # moves in small steps): the optimum is the same, found sooner
-        starts = _cold_starts(Mp, st, sc) + warm[-1:]
-        try:
-            state, _ = _upper_one(Mp, st, starts, sc)
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-            state, _ = _upper_one(Mp, st, _cold_starts(Mp, st, sc), sc)
-        ev = _try_evaluate(sc, Mp, state)
-        val = float(np.sqrt(max(ev[1][0], 0.0))) if ev is not None else -np.inf
-        if ev is not None:
-            warm[:] = [_normalised(state, sc, st)]
-        cache[x] = val
-        return val
-
+    upper_at = _UpperAt(sys, st)
     k0 = int(np.argmax(up))
     best_u, best_w = float(up[k0]), float(w[k0])
     lo_w, hi_w = w[0], w[-1]
-    brackets = []
-    N = w.size
-    if N >= 2:
-        peaks = [k for k in range(N)
-                 if (k == 0 or up[k] >= up[k - 1]) and (k == N - 1 or up[k] >= up[k + 1])
-                 and up[k] >= _PEAK_FRACTION * best_u]
-        peaks.sort(key=lambda k: -up[k])
-        for k in peaks[:_PEAK_CANDIDATES]:
-            brackets.append((w[max(k - 1, 0)], w[min(k + 1, N - 1)]))
-    for wp, h in _pole_frequencies(sys, lo_w, hi_w):
-        brackets.append((max(wp - _PEAK_WIDTHS * h, lo_w, wp / 2),
-                         min(wp + _PEAK_WIDTHS * h, hi_w, 2 * wp)))
-    import scipy.optimize
     # sample every bracket first; then refine, most promising first, those
     # whose samples come within _REFINE_FRACTION of the best value so far
     sampled = []
-    for a, b in brackets:
+    for a, b in _peak_brackets(sys, up, w, best_u):
         if a <= 0:
             a = b * 1e-6 if a == 0 and b > 0 else a  # log axis: start above 0
         if not 0 < a < b:
             continue
-        xs = np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES)
-        vals = [upper_at(x) for x in xs]
-        k = int(np.argmax(vals))
-        # a best sample at the end of its bracket says the maximum lies
-        # beyond it (two resonances close together: RELIAB dkiter seed 695
-        # stopped at 51.10 rad/s on the slope of a peak at 50.88): walk
-        # outwards, one spacing at a time, until the values fall again
-        step = xs[1] - xs[0]
-        lo_x, hi_x = np.log(max(lo_w, a * 1e-12)), np.log(hi_w)
-        while k in (0, xs.size - 1) and step > 0:
-            x_new = xs[0] - step if k == 0 else xs[-1] + step
-            if not lo_x - 1e-12 <= x_new <= hi_x + 1e-12:
-                break
-            v_new = upper_at(x_new)
-            if k == 0:
-                xs, vals = np.r_[x_new, xs], [v_new] + vals
-            else:
-                xs, vals = np.r_[xs, x_new], vals + [v_new]
-            k = int(np.argmax(vals))
-        sampled.append((vals[k], xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]))
-        if vals[k] > best_u:
-            best_u, best_w = vals[k], float(np.exp(xs[k]))
+        top, x_best, xa, xb = _sample_bracket(upper_at, a, b, lo_w, hi_w)
+        sampled.append((top, xa, xb))
+        if top > best_u:
+            best_u, best_w = top, float(np.exp(x_best))
     sampled.sort(key=lambda item: -item[0])
     for top, xa, xb in sampled:
         if top < _REFINE_FRACTION * best_u:
@@ -2737,7 +2750,7 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
             options=dict(xatol=_PEAK_XATOL, maxiter=_PEAK_MAXITER))
         if -res.fun > best_u:
             best_u, best_w = -res.fun, float(np.exp(res.x))
-    for x, val in cache.items():                 # every evaluated point counts
+    for x, val in upper_at.cache.items():        # every evaluated point counts
         if val > best_u:
             best_u, best_w = val, float(np.exp(x))
     if not np.isfinite(best_u):
@@ -2757,4 +2770,113 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
         best_u = float(up[k0])
     return MuPeak(upper=best_u, frequency=best_w, lower=lower,
                   grid_upper=float(up[k0]), grid_frequency=float(w[k0]),
-                  evaluations=len(cache))
+                  evaluations=len(upper_at.cache))
+
+
+def _check_mu_peak_args(sys, blk, omega, result):
+    """Check mu_peak's arguments before any long computation; returns the
+    structure, the grid and the grid's MuResult (computed if not given)."""
+    if not isinstance(sys, (control.StateSpace, control.TransferFunction)):
+        raise TypeError(
+            "Parameter sys should be a control.StateSpace or "
+            f"control.TransferFunction (the peak is searched between grid "
+            f"points), but got {describe(sys)}; for sampled data use "
+            "np.max(mussv(M, blk).upper).")
+    st = _Structure(blk)
+    w = as_real_vector(omega, "omega", allow_empty=False)
+    if np.any(w < 0) or np.any(np.diff(w) <= 0):
+        raise ValueError(
+            "Parameter omega should be nonnegative and strictly increasing "
+            f"(rad/s), but got {w.size} values from {w.min()!r} to {w.max()!r} "
+            "that are not; sort them (np.sort) and drop repeats.")
+    if result is not None and (not isinstance(result, MuResult)
+                               or np.ndim(result.upper) != 1
+                               or np.size(result.upper) != w.size):
+        raise ValueError(
+            "Parameter result should be the MuResult of mussv(sys, blk, "
+            f"omega) for these {w.size} frequencies, but got "
+            f"{describe(result)}.")
+    _as_stack(sys, w[:1])                        # validates sys (finite, ...)
+    _check_shape(freqresp(sys, w[:1], "sys"), st, blk)
+    if result is None:
+        result = mussv(sys, blk, w)
+    return st, w, result
+
+
+class _UpperAt:
+    """The upper bound of ``sys`` at ``omega = exp(x)``, cached by ``x``;
+    ``inf`` at a pole on the axis."""
+
+    def __init__(self, sys, st):
+        self.response = _response_function(sys)
+        self.st = st
+        self.sc = _scales_for(st)
+        self.cache = {}
+        self.warm = []                           # the last point's scales
+
+    def __call__(self, x):                       # x = log(omega)
+        if x in self.cache:
+            return self.cache[x]
+        st, sc = self.st, self.sc
+        stack = self.response(np.array([np.exp(x)]))
+        if not np.all(np.isfinite(stack)):
+            self.cache[x] = np.inf               # a pole on the axis
+            return np.inf
+        Mp = st.pad(stack)[0]
+        # cold starts, and the scales of the point evaluated last (the search
+        # moves in small steps): the optimum is the same, found sooner
+        starts = _cold_starts(Mp, st, sc) + self.warm[-1:]
+        try:
+            state, _ = _upper_one(Mp, st, starts, sc)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            state, _ = _upper_one(Mp, st, _cold_starts(Mp, st, sc), sc)
+        ev = _try_evaluate(sc, Mp, state)
+        val = float(np.sqrt(max(ev[1][0], 0.0))) if ev is not None else -np.inf
+        if ev is not None:
+            self.warm[:] = [_normalised(state, sc, st)]
+        self.cache[x] = val
+        return val
+
+
+def _peak_brackets(sys, up, w, best_u):
+    """Frequency brackets to search: around the grid's highest local maxima
+    and around the lightly damped poles inside the grid's range."""
+    brackets = []
+    N = w.size
+    if N >= 2:
+        peaks = [k for k in range(N)
+                 if (k == 0 or up[k] >= up[k - 1]) and (k == N - 1 or up[k] >= up[k + 1])
+                 and up[k] >= _PEAK_FRACTION * best_u]
+        peaks.sort(key=lambda k: -up[k])
+        for k in peaks[:_PEAK_CANDIDATES]:
+            brackets.append((w[max(k - 1, 0)], w[min(k + 1, N - 1)]))
+    lo_w, hi_w = w[0], w[-1]
+    for wp, h in _pole_frequencies(sys, lo_w, hi_w):
+        brackets.append((max(wp - _PEAK_WIDTHS * h, lo_w, wp / 2),
+                         min(wp + _PEAK_WIDTHS * h, hi_w, 2 * wp)))
+    return brackets
+
+
+def _sample_bracket(upper_at, a, b, lo_w, hi_w):
+    """Sample ``[a, b]`` at ``_PEAK_SAMPLES`` log-spaced points; returns the
+    best value, its log-frequency and the neighbours that bracket it."""
+    xs = np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES)
+    vals = [upper_at(x) for x in xs]
+    k = int(np.argmax(vals))
+    # a best sample at the end of its bracket says the maximum lies
+    # beyond it (two resonances close together: RELIAB dkiter seed 695
+    # stopped at 51.10 rad/s on the slope of a peak at 50.88): walk
+    # outwards, one spacing at a time, until the values fall again
+    step = xs[1] - xs[0]
+    lo_x, hi_x = np.log(max(lo_w, a * 1e-12)), np.log(hi_w)
+    while k in (0, xs.size - 1) and step > 0:
+        x_new = xs[0] - step if k == 0 else xs[-1] + step
+        if not lo_x - 1e-12 <= x_new <= hi_x + 1e-12:
+            break
+        v_new = upper_at(x_new)
+        if k == 0:
+            xs, vals = np.r_[x_new, xs], [v_new] + vals
+        else:
+            xs, vals = np.r_[xs, x_new], vals + [v_new]
+        k = int(np.argmax(vals))
+    return vals[k], xs[k], xs[max(k - 1, 0)], xs[min(k + 1, xs.size - 1)]
