@@ -12,6 +12,7 @@ import textwrap
 
 import numpy as np
 import matplotlib.pyplot as plt
+from matplotlib.patches import Circle, FancyBboxPatch
 from matplotlib.ticker import FuncFormatter, NullLocator
 
 from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
@@ -21,6 +22,7 @@ from fourdof_edu.norms import hamiltonian, sigma
 __all__ = ["plot_sigma", "plot_weights", "plot_hamiltonian_eigenvalues",
            "plot_mu", "plot_simulation", "plot_scenario", "plot_implementation",
            "plot_explore", "design_weights", "suptitle",
+           "plot_observer_diagram", "plot_4dof_loop", "plot_gamma_iteration",
            # chapters 08 and 09 (CLAIMS' section at the end)
            "plot_design_run", "plot_alarms_over_threshold", "design_row",
            "markdown_table"]
@@ -675,6 +677,197 @@ def plot_explore(design, result, sim, threshold, numbers, fig=None):
     suptitle(fig, f"{design.name} ({result.method}): gamma {numbers['gamma']:.4g}, "
                   f"mu {numbers['mu_peak']:.3g}, controller order "
                   f"{numbers['controller_order']}", fontsize=10)
+    return fig
+
+
+
+# ----------------------------------------------------------------------------
+# diagrams and iteration plots of chapters 01, 02 and 05 (moved out of the
+# notebooks' reading flow)
+# ----------------------------------------------------------------------------
+
+def _wire(ax, *points, label="", at=None, arrow=True, fontsize=10):
+    """A polyline whose last segment carries an arrow head, with a label."""
+    xs, ys = zip(*points)
+    ax.plot(xs[:-1] if arrow else xs, ys[:-1] if arrow else ys, "k", lw=1.1)
+    if arrow:
+        ax.annotate("", xy=points[-1], xytext=points[-2],
+                    arrowprops=dict(arrowstyle="->", lw=1.1))
+    if label:
+        ax.text(*at, label, ha="center", va="bottom", fontsize=fontsize)
+
+
+def _box(ax, center, text, w=2.2, h=0.9, color="#dde8f5", fontsize=9):
+    ax.add_patch(FancyBboxPatch((center[0] - w / 2, center[1] - h / 2), w, h,
+                                boxstyle="round,pad=0.03", fc=color, ec="k"))
+    ax.text(*center, text, ha="center", va="center", fontsize=fontsize)
+
+
+def _summer(ax, center, radius=0.18, fontsize=10):
+    ax.add_patch(Circle(center, radius, fc="w", ec="k"))
+    ax.text(*center, "+", ha="center", va="center", fontsize=fontsize)
+
+
+def plot_observer_diagram(ax=None):
+    """Model-based diagnosis with an observer, as in thesis Figures 1 and 4.
+
+    The process and an observer (a model of the nominal process) see the
+    same input ``u``; the difference of the measured and the estimated
+    output is the residual, and a decision turns it into an alarm.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = _figure(ax, figsize=(9.5, 3.6))
+    _box(ax, (3, 2.4), "process\n(actuators, plant, sensors)", color="#f5e3dd")
+    _box(ax, (3, 0.5), "observer\n(model of the\nnominal process)")
+    _box(ax, (7.9, 0.35), "decision\n(threshold,\nsignatures)", w=1.8, color="#e3f5dd")
+    ax.add_patch(Circle((5.6, 0.35), 0.16, fc="w", ec="k"))
+    _wire(ax, (0.4, 2.4), (1.9, 2.4), label="u", at=(0.8, 2.45))
+    _wire(ax, (1.2, 2.4), (1.2, 0.5), (1.9, 0.5))
+    _wire(ax, (3, 3.5), (3, 2.85), label="faults f, noise n, model error", at=(3, 3.55))
+    _wire(ax, (4.1, 2.4), (5.6, 2.4), (5.6, 0.51), label="y", at=(5.0, 2.45))
+    _wire(ax, (4.7, 2.4), (4.7, 0.8), (4.1, 0.8))
+    _wire(ax, (4.1, 0.35), (5.44, 0.35), label=r"$\hat y$", at=(4.85, 0.05))
+    ax.text(5.68, 0.6, "+", fontsize=10)
+    ax.text(5.3, 0.42, "$-$", fontsize=10)
+    _wire(ax, (5.76, 0.35), (7.0, 0.35), label="residual r", at=(6.4, 0.42))
+    _wire(ax, (8.8, 0.35), (9.9, 0.35), label="alarm", at=(9.35, 0.42))
+    ax.set_xlim(0.3, 10.0)
+    ax.set_ylim(-0.2, 3.9)
+    ax.axis("off")
+    ax.set_title("model-based diagnosis with an observer (thesis Figures 1 and 4)")
+    return fig
+
+
+def plot_4dof_loop(ax=None):
+    """The 4DOF loop of thesis Figure 6 with the signals where
+    :func:`fourdof_edu.fourdof.closed_loop_maps` puts them.
+
+    Input noise and actuator fault enter at the plant input, the output
+    disturbance at its output, measurement noise and sensor fault at the
+    measurement; the controller feeds back positively.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = _figure(ax, figsize=(9, 4.2))
+    ax.set_xlim(0, 12.4)
+    ax.set_ylim(0.6, 6.2)
+    ax.axis("off")
+
+    def line(points):
+        _wire(ax, *points)
+
+    _box(ax, (3.0, 3.5), "$K$\n\n$K_{11}\\;\\; K_{12}$\n$K_{21}\\;\\; K_{22}$",
+         w=2.0, h=2.0, color="#e8eef7", fontsize=12)
+    _box(ax, (6.9, 3.0), "$G$", w=1.8, h=0.8, color="#e8eef7", fontsize=12)
+    for center in ((5.2, 3.0), (9.0, 3.0), (10.4, 1.3)):
+        _summer(ax, center, radius=0.22, fontsize=11)
+    line([(0.5, 4.0), (2.0, 4.0)])
+    ax.text(0.5, 4.15, "$r$", fontsize=12)
+    line([(3.0, 4.55), (3.0, 5.6), (12.0, 5.6)])
+    ax.text(11.0, 5.75, "alarm $a$", fontsize=12)
+    line([(4.05, 3.0), (4.98, 3.0)])
+    ax.text(4.25, 3.15, "$u_c$", fontsize=12)
+    line([(5.2, 4.2), (5.2, 3.22)])
+    ax.text(4.85, 4.3, "$n_i + f_i$", fontsize=11)
+    line([(5.42, 3.0), (6.0, 3.0)])
+    ax.text(5.5, 3.15, "$u$", fontsize=12)
+    line([(7.85, 3.0), (8.78, 3.0)])
+    line([(9.0, 4.2), (9.0, 3.22)])
+    ax.text(8.9, 4.3, "$w$", fontsize=12)
+    line([(9.22, 3.0), (12.0, 3.0)])
+    ax.text(11.4, 3.15, "$y$", fontsize=12)
+    line([(10.4, 3.0), (10.4, 1.52)])
+    line([(12.0, 1.3), (10.62, 1.3)])
+    ax.text(10.9, 1.45, "$n_o + f_o$", fontsize=11)
+    line([(10.18, 1.3), (1.2, 1.3), (1.2, 3.0), (2.0, 3.0)])
+    ax.text(1.25, 3.15, "$y_m$", fontsize=12)
+    ax.text(6.2, 0.75, "$u_c = K_{21} r + K_{22} y_m$ (positive feedback),   "
+            "$a = K_{11} r + K_{12} y_m$", ha="center", fontsize=11)
+    return fig
+
+
+# marker of each failed test of a gamma trial (fourdof_edu.hinf.GammaTrial.test)
+_TEST_MARKERS = {"positive_semidefinite": "v", "imaginary_axis": "s",
+                 "spectral_radius": "X", "complementarity": "D", "symmetry": "P",
+                 "parrott": "<"}
+
+
+def plot_gamma_iteration(result, gamma_ref, ref_label, ax=None):
+    """Every gamma that :func:`fourdof_edu.hinf.hinfsyn` tried, and how close.
+
+    Left: the levels in the order tried, green if feasible, red (with the
+    failed test as the marker) if not, and the bracket [largest infeasible,
+    smallest feasible] so far as steps. Right: each trial's relative
+    distance from a reference value (the known optimum), on a log scale.
+
+    Parameters
+    ----------
+    result : fourdof_edu.hinf.HinfResult
+        With its ``history`` of gamma trials.
+    gamma_ref : float
+        The reference level (e.g. the optimum known in closed form).
+    ref_label : str
+        How the reference is named on the axis (mathtext allowed).
+    ax : pair of matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    history = list(getattr(result, "history", None) or [])
+    if not history:
+        raise ValueError("Parameter result has no gamma trials in its history: "
+                         f"pass a HinfResult from hinfsyn, got {describe(result)}.")
+    if ax is None:
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4), layout="constrained")
+    else:
+        axes = list(ax) if isinstance(ax, (list, tuple, np.ndarray)) else []
+        if len(axes) != 2:
+            raise ValueError("Parameter ax should be a pair of Axes, but got "
+                             f"{describe(ax)}.")
+        (ax1, ax2), fig = axes, axes[0].figure
+    lo, hi, los, his = 0.0, np.inf, [], []
+    for i, t in enumerate(history, 1):
+        if t.feasible:
+            hi = min(hi, t.gamma)
+            style = dict(marker="o", color="C2", label="feasible")
+        else:
+            lo = max(lo, t.gamma)
+            style = dict(marker=_TEST_MARKERS.get(t.test, "x"), color="C3",
+                         label=f"fails {t.stage}: {t.test}")
+        los.append(lo)
+        his.append(hi)
+        for axis, y in ((ax1, t.gamma), (ax2, abs(t.gamma - gamma_ref) / gamma_ref)):
+            axis.plot(i, y, ls="none", ms=8, **style)
+    trials = np.arange(1, len(history) + 1)
+    ax1.step(trials, los, where="post", color="C3", lw=0.8, alpha=0.6)
+    ax1.step(trials, np.where(np.isfinite(his), his, np.nan), where="post",
+             color="C2", lw=0.8, alpha=0.6)
+    ax1.axhline(gamma_ref, color="k", ls=":", lw=1, label=f"reference {ref_label}")
+    ax1.set_ylabel(r"$\gamma$ tried (lines: the bracket so far)")
+    ax2.set_yscale("log")
+    ax2.set_ylabel(rf"$|\gamma - \gamma_{{ref}}| / \gamma_{{ref}}$, "
+                   rf"$\gamma_{{ref}}$ = {ref_label}")
+    for axis in (ax1, ax2):
+        axis.set_xlabel("trial")
+        axis.grid(True, alpha=0.3)
+    # one legend entry per kind of trial, not per trial
+    handles, labels = ax1.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    ax1.legend(unique.values(), unique.keys(), fontsize="small")
     return fig
 
 

@@ -33,6 +33,7 @@ from matplotlib.text import Text  # noqa: E402
 
 from fourdof_edu import designs, plotting  # noqa: E402
 from fourdof_edu.__main__ import write_figures, write_implementation_figure  # noqa: E402
+from fourdof_edu.hinf import hinfsyn  # noqa: E402
 from fourdof_edu.mu import mussv  # noqa: E402
 
 # a text may touch the canvas' edge; antialiasing can spill half a pixel
@@ -280,7 +281,18 @@ def _case_alarms_over_threshold():
                                                ["first", "second"], channel=1)
 
 
+def _case_gamma_iteration():
+    # chapter 05's closed-form example: x' = x + w1 + u, optimum 1 + sqrt(3)
+    P1 = control.ss([[1.0]], [[1.0, 0.0, 1.0]], [[1.0], [0.0], [1.0]],
+                    [[0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]])
+    res = hinfsyn(P1, nmeas=1, ncon=1)
+    return plotting.plot_gamma_iteration(res, 1 + np.sqrt(3), r"$1+\sqrt{3}$")
+
+
 CASES = {"plot_sigma": _case_sigma, "plot_explore": _case_explore,
+         "plot_observer_diagram": plotting.plot_observer_diagram,
+         "plot_4dof_loop": plotting.plot_4dof_loop,
+         "plot_gamma_iteration": _case_gamma_iteration,
          "plot_design_run": _case_design_run,
          "plot_alarms_over_threshold": _case_alarms_over_threshold, "plot_weights": _case_weights,
          "plot_hamiltonian_eigenvalues": _case_hamiltonian, "plot_mu": _case_mu,
