@@ -989,9 +989,11 @@ def test_article_incomplete_alarm_1_detects_but_does_not_track():
     wrong_sign = np.sign(sim.a[first, 0]) != np.sign(np.ravel(ideal)[ideal_first])
     assert c.sign_consistent == (not wrong_sign)
     assert wrong_sign or corr < TRACKING_MIN_CORRELATION or rel > TRACKING_MAX_RELATIVE_ERROR
-    # Design.evaluate's own metrics agree once it passes the ideal alarm
-    if ev.metrics.ideal_known:
-        assert ev.metrics.tracking.tolist() == m.tracking.tolist()
+    # Design.evaluate judges tracking itself, with the same result
+    assert ev.metrics.ideal_known
+    assert ev.metrics.tracking.tolist() == m.tracking.tolist() == [False, False]
+    assert ev.metrics.relative_error[0] == pytest.approx(c.relative_error, rel=1e-12)
+    assert "does not track" in repr(ev)
 
 
 def test_check_detection_refuses_a_detection_that_does_not_track():
