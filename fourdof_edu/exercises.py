@@ -2210,17 +2210,19 @@ def check_largest(value, works, *, step: float, name: str = "value",
 # ----------------------------------------------------------------------------
 
 def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
-                        rtol: float = 0.03) -> Feedback:
+                        rtol: float = 0.03, plant=None) -> Feedback:
     """Does the predicted mu peak agree with the computed one, and for the right reason?
 
-    In the incomplete article setup (thesis 5.1) the unweighted noise hides
-    the fault, the best alarm is no alarm, and mu settles on the peak of
-    ``|W_d|``: the cost of ``W_d (a - f)`` with ``a = 0``. A prediction is
-    compared with the computed ``mu_peak`` (from the DK-iteration of the
-    scaled design) and, when it is off, with the numbers the usual slips
-    give: the mu of the design before ``W_d`` was scaled, a scale applied
-    twice, or a value below the peak of ``|W_d|`` (impossible: no controller
-    does better than not diagnosing there).
+    In the incomplete article setup (thesis 5.1) the unweighted noise is as
+    large as the fault and enters where the fault's effect shows, so no
+    controller gets mu below ``sup_w |W_d| / sqrt(1 + sigma_min(G)^2)``
+    (chapter 07); the DK-iteration reaches that bound, which for this
+    process is the peak of ``|W_d|`` to four digits (``sigma_min(G)`` stays
+    below 0.011). A prediction is compared with the computed ``mu_peak``
+    (from the DK-iteration of the scaled design) and, when it is off, with
+    the numbers the usual slips give: the mu of the design before ``W_d``
+    was scaled, a scale applied twice, or a value below the bound
+    (impossible for any controller).
 
     Parameters
     ----------
@@ -2234,6 +2236,10 @@ def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
         The factor by which ``W_d`` was scaled.
     rtol : float, optional
         Allowed relative difference.
+    plant : control.StateSpace, optional
+        The process G; with it the bound uses ``sigma_min(G)``, without it
+        the peak of ``|W_d|`` (the bound for a process with tiny
+        ``sigma_min``).
 
     Returns
     -------
@@ -2260,29 +2266,35 @@ def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
         mu = as_positive_float(mu_peak, "mu_peak")
     W = as_statespace(Wd, "Wd")
     w = _grid(W, num=2000)
-    peak = float(np.nanmax(_sigma_max(_freqresp(W, w))))
+    mag = _sigma_max(_freqresp(W, w))
+    if plant is not None:
+        Gs = _freqresp(as_statespace(plant, "plant"), w)
+        smin = np.linalg.svd(Gs, compute_uv=False)[..., -1]
+        mag = mag / np.sqrt(1 + smin ** 2)
+    peak = float(np.nanmax(mag))
+    what = "the bound |W_d| / sqrt(1 + sigma_min(G)^2)" if plant is not None else "the peak of |W_d|"
     if abs(x - mu) <= rtol * mu:
         return Feedback(True, (
-            f"predicted {x:.4g}, computed {mu:.4g}: mu sits on the peak of |W_d| "
-            f"({peak:.4g}), the cost of not diagnosing where the unweighted noise hides "
-            "the fault."))
+            f"predicted {x:.4g}, computed {mu:.4g}: mu sits on {what} ({peak:.4g}), "
+            "the cost of an alarm that cannot see the fault through noise of the same size "
+            "in the process' weak direction."))
     head = f"your prediction is {_about((x - mu) / mu)} {'above' if x > mu else 'below'} the computed mu: "
     if scale is not None:
         k = as_positive_float(scale, "scale")
         if abs(x * k - mu) <= rtol * mu:
             return Feedback(False, head + (
                 "it is the mu of the design before W_d was scaled. mu is not fixed by "
-                "the plant here: it is set by the diagnosis weight (the alarm cannot do "
-                "better than a = 0, whose cost is |W_d|), so scaling W_d scales mu."))
+                "the plant alone here: the bound it sits on is proportional to |W_d|, "
+                "so scaling W_d scales mu."))
         if abs(x - k * mu) <= rtol * mu or abs(x * k - mu * k * k) <= rtol * mu * k:
             return Feedback(False, head + (
                 "the scale has been applied twice: W_d(a - f) is linear in W_d, so its "
                 "cost grows by the factor once."))
     if x < peak * (1 - rtol):
         return Feedback(False, head + (
-            "it is below the peak of |W_d|, which no controller can beat here: with "
-            "the fault hidden by the noise the best alarm is a = 0, and W_d(a - f) then "
-            "costs |W_d| at every frequency."))
+            f"it is below {what}, which no controller can beat here: whatever the alarm "
+            "does with y = G f + n, the diagnosis error in the weak direction of G stays "
+            "at least 1 / sqrt(1 + sigma_min^2) times the fault."))
     return Feedback(False, head + (
         "look at what limits the design: where |W_d| peaks, can the alarm see the "
         "fault at all through the unweighted noise? What does W_d(a - f) cost then?"))

@@ -159,3 +159,18 @@ def test_reproduce_gives_the_thesis_numbers(tmp_path, capsys):
              if h["iteration"] == summ["dk"]["best_iteration"]]
     assert best["fit_orders"] == [4, 4]
     assert best["controller_order"] == THESIS_ORDER
+
+
+def test_the_mu_prediction_checker_uses_the_bound_with_the_plant():
+    """check_mu_prediction(..., plant=G) judges against the bound of this
+    file (recomputed here on its own grid), not only against |W_d|'s peak."""
+    from fourdof_edu.exercises import check_mu_prediction
+    d = designs.build(NAME)
+    w = np.logspace(-3, 1, 4001)
+    b = diagnosis_bound(d, w).max()
+    Wd = 2.5 * d.weights["Wd"]
+    assert check_mu_prediction(2.5 * b, 2.5 * b * 1.001, Wd, scale=2.5, plant=d.G).passed
+    fb = check_mu_prediction(0.8 * 2.5 * b, 2.5 * b, Wd, scale=2.5, plant=d.G)
+    assert not fb.passed and "sigma_min" in fb.message
+    fb = check_mu_prediction(b, 2.5 * b, Wd, scale=2.5, plant=d.G)     # the unscaled mu
+    assert not fb.passed and "before W_d was scaled" in fb.message
