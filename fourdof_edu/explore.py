@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fourdof_edu import cache as _cache
 from fourdof_edu._validate import as_positive_float, describe
 from fourdof_edu.designs import build, load_spec
 from fourdof_edu.diagnosis import alarm_metrics
@@ -622,9 +623,30 @@ def _draw(design, result, sim, threshold, numbers):
     return fig
 
 
+def _simulation(key: str, design, result):
+    """The thesis scenario simulated (what the cache stores under ``key``)."""
+    return design.simulate(result, design.scenario())
+
+
+def _simulate(design, result, method: str, cache: bool):
+    """:meth:`Design.simulate` of the thesis scenario, through the design cache.
+
+    A simulation is decided by the same things as the synthesis before it
+    (plant, weights, design file with its scenario, method, library source
+    and versions: :meth:`Design.cache_key`), so a second Run All of a
+    chapter, or a tradeoff map run again, loads it instead of integrating
+    the nonlinear pendulum again.
+    """
+    mem = _cache.memory() if cache else None
+    if mem is None:
+        return _simulation("", design, result)
+    key = "explore-simulation:" + design.cache_key(method)
+    return mem.cache(_simulation, ignore=["design", "result"])(key, design, result)
+
+
 def explore(name: str, *, method: str = "hinf", progress=False,
             figure: bool = True, on_stage=None, callback=None,
-            **weights) -> ExploreResult:
+            cache: bool = True, **weights) -> ExploreResult:
     """Redesign a design with other weights, simulate it and score its alarm.
 
     Parameters
@@ -648,6 +670,11 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     callback : callable, optional
         ``method='dk'`` only: called with each iteration's
         :class:`fourdof_edu.dk.DKIteration` record (the widget's bar uses it).
+    cache : bool
+        Look the synthesis and the simulation up in, and store them into,
+        the design cache (:mod:`fourdof_edu.cache`; ``FOURDOF_EDU_CACHE=off``
+        switches it off everywhere). Its key holds everything that decides
+        them, so a cached result equals a computed one.
     **weights : float
         Parameter values by name, see :func:`parameters`; the others keep
         the design file's values.
@@ -690,7 +717,7 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     1
     """
     params, overrides = _check_explore_args(name, method, on_stage, callback,
-                                            weights)
+                                            cache, weights)
     values = {k: float(weights.get(k, p.default)) for k, p in params.items()}
     stage = on_stage or (lambda done, total, text: None)
     total = 4 if figure else 3
@@ -701,15 +728,15 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     design = build(name, **overrides)
     if method == "dk":
         result = design.synthesize(method, progress=bool(progress),
-                                   callback=callback)
+                                   callback=callback, cache=cache)
     else:
-        result = design.synthesize(method)
+        result = design.synthesize(method, cache=cache)
     seconds["synthesis"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     stage(1, total, "simulation")
     scenario = design.scenario()
-    sim = design.simulate(result, scenario)
+    sim = _simulate(design, result, method, cache)
     seconds["simulation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -734,7 +761,7 @@ def explore(name: str, *, method: str = "hinf", progress=False,
                          seconds=seconds)
 
 
-def _check_explore_args(name, method, on_stage, callback, weights):
+def _check_explore_args(name, method, on_stage, callback, cache, weights):
     """Check :func:`explore`'s arguments before any synthesis.
 
     Returns the design's parameters and the weight overrides the values
@@ -747,6 +774,9 @@ def _check_explore_args(name, method, on_stage, callback, weights):
         if fn is not None and not callable(fn):
             raise TypeError(f"Parameter {label} should be a function (or "
                             f"None), but got {describe(fn)}.")
+    if not isinstance(cache, bool):
+        raise TypeError(f"Parameter cache should be True or False, but got "
+                        f"{describe(cache)}.")
     if callback is not None and method != "dk":
         raise ValueError("Parameter callback is called once per DK-iteration: "
                          "give it with method='dk' only (an H-infinity design "

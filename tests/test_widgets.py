@@ -225,6 +225,23 @@ def test_figure_shows_weights_mu_and_the_simulation():
     plt.close(fig)
 
 
+def test_a_cached_simulation_equals_a_computed_one(tmp_path, monkeypatch):
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", str(tmp_path))
+    first = explore(NAME, figure=False, Wc1_gain=3.0)      # computed, stored
+    assert any(tmp_path.rglob("*.pkl"))
+    again = explore(NAME, figure=False, Wc1_gain=3.0)      # loaded
+    fresh = explore(NAME, figure=False, Wc1_gain=3.0, cache=False)
+    np.testing.assert_array_equal(again.sim.a, first.sim.a)
+    np.testing.assert_array_equal(again.sim.y, first.sim.y)
+    np.testing.assert_allclose(fresh.sim.a, first.sim.a, rtol=1e-12, atol=0)
+    assert again.numbers == first.numbers
+    # another weight is another key: not the stored run
+    other = explore(NAME, figure=False, Wc1_gain=10.0)
+    assert not np.allclose(other.sim.y, first.sim.y)
+    with pytest.raises(TypeError, match="Parameter cache should be True or False"):
+        explore(NAME, cache="yes")
+
+
 # ------------------------------------------------- does the alarm track?
 def _window_measures(sim, ideal, window):
     """Correlation and relative L2 error of alarm 1 against an ideal alarm,
