@@ -281,13 +281,14 @@ def write_csv(design, sim, path: Path) -> None:
 
 
 def _tracking_count(metrics) -> str:
-    """'1 of 2 alarms with a fault track it', or why tracking was not judged."""
+    """'1 of 2 alarms track their fault', or why tracking was not judged."""
     judged = [c for c in metrics.channels if c.judged]
     if not judged:
         return "alarm tracking not judged (no ideal alarm)"
     n = sum(c.tracking for c in judged)
-    return (f"{n} of {len(judged)} alarm{'s' if len(judged) != 1 else ''} "
-            f"with a fault track{'s' if len(judged) == 1 else ''} it")
+    if len(judged) == 1:
+        return f"{n} of 1 alarm tracks its fault"
+    return f"{n} of {len(judged)} alarms track their fault"
 
 
 def _iteration_line(name, rec) -> str:

@@ -218,7 +218,7 @@ def test_reproduce_writes_conventional_files(tmp_path, capsys):
     assert len(sampled) == 2         # one line per alarm for the sampled run too
     assert s["implementation"]["sampled_alarm_verdicts"] == [
         line.split("sampled with noise: ", 1)[1] for line in sampled]
-    assert "0 of 1 alarm with a fault tracks it" in log
+    assert "0 of 1 alarm tracks its fault" in log
     impl = s["implementation"]
     assert [c["channel"] for c in impl["sampled_alarm_metrics"]["channels"]] == [1, 2]
     assert impl["reduced_order"] <= s["controller_order"]
