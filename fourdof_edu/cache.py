@@ -37,6 +37,7 @@ import os
 from pathlib import Path
 
 import control
+import joblib
 import numpy as np
 import scipy
 
@@ -87,9 +88,6 @@ copyreg.pickle(control.StateSpace, _reduce_statespace)
 
 @functools.lru_cache(maxsize=None)
 def _memory(folder: str):
-    # joblib is imported here, on first use, so that importing the library
-    # stays cheap for a grader who never synthesises
-    import joblib
     return joblib.Memory(folder, verbose=0)
 
 

@@ -80,8 +80,8 @@ from fourdof_edu.mu import mu_peak as refined_peak
 from fourdof_edu.mu import mussv
 from fourdof_edu.norms import hinfnorm
 from fourdof_edu import plants
+from fourdof_edu.plants import numerator_denominator
 from fourdof_edu.simulate import Fault, Scenario, ramp, simulate, step
-from fourdof_edu.uncertainty import numerator_denominator
 
 __all__ = ["names", "scan", "load_spec", "build", "Design", "DesignResult",
            "Evaluation", "DesignFileError", "DESIGN_DIR"]
@@ -829,9 +829,13 @@ class Design:
                             f"{describe(sc)}.")
         sim = self.simulate(result, sc)
         threshold = self.threshold(sim)
-        metrics = alarm_metrics(sim, threshold, alarm_for=self.alarm_for(sc))
+        # each alarm is judged by whether it tracks its fault's ideal alarm,
+        # not only by whether it crosses the threshold
+        ideal = self.ideal_alarm(sim.t, sim.f)
+        metrics = alarm_metrics(sim, threshold, alarm_for=self.alarm_for(sc),
+                                ideal=ideal)
         return Evaluation(sim=sim, threshold=threshold, metrics=metrics,
-                          ideal=self.ideal_alarm(sim.t, sim.f))
+                          ideal=ideal)
 
     def units(self, scenario=None) -> dict:
         """The unit of every simulated signal, per signal kind.
@@ -902,9 +906,11 @@ class Evaluation:
 
     def __repr__(self):
         m = self.metrics
-        return (f"<Evaluation: {self.sim.t.size} samples to t = {self.sim.t[-1]:g} s, "
-                f"threshold {self.threshold:.4g}, {len(m.channels)} alarm(s), "
-                f"{m.n_false_alarms} false alarm(s), isolated {m.isolated}>")
+        head = (f"Evaluation: {self.sim.t.size} samples to t = {self.sim.t[-1]:g} s, "
+                f"threshold {self.threshold:.4g}, {m.n_false_alarms} false alarm(s), "
+                f"isolated {m.isolated}")
+        # one line per alarm: a detection that does not track says so
+        return "\n".join([head] + [f"  {v}" for v in m.verdicts()])
 
 
 @dataclass(frozen=True)

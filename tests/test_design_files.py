@@ -146,8 +146,9 @@ def test_optional_keys_take_their_stated_defaults(folder):
 
 def test_one_bad_file_does_not_break_the_others(folder, capsys, tmp_path, no_synthesis):
     f = edit(folder, "pendulum-nd", ("thesis",), delete=True)
+    files = sorted(folder.glob("*.json"))
     good, bad = designs.scan()
-    assert "pendulum-nd" not in good and len(good) == 7
+    assert "pendulum-nd" not in good and len(good) == len(files) - 1
     assert [e.path for e in bad] == [str(f)] and bad[0].key == "thesis"
     # list prints every good design and one line naming the bad file
     assert main(["list"]) == 2
@@ -176,5 +177,6 @@ def test_a_bad_file_stops_the_cli_before_any_synthesis(folder, capsys, tmp_path,
 
 def test_a_file_named_like_a_path_is_reported(folder):
     shutil.copy(folder / f"{NAME}.json", folder / "my design.json")
+    files = sorted(folder.glob("*.json"))
     good, bad = designs.scan()
-    assert len(good) == 8 and len(bad) == 1 and "my design.json" in str(bad[0])
+    assert len(good) == len(files) - 1 and len(bad) == 1 and "my design.json" in str(bad[0])
