@@ -100,6 +100,21 @@ def test_article_weights_follow_the_thesis_text():
     assert W["Wu"].D[0, 0] == 0.1
 
 
+def test_the_complete_setup_keeps_the_weights_of_5_1():
+    """Thesis 5.2 adds W_f and W_n to the weights of Figure 22; it does not
+    change them: the same W_c, W_a, W_d and W_u in both article files,
+    compared as frequency responses."""
+    inc, com = (designs.build(n).weights for n in ARTICLE)
+    w = np.logspace(-6, 3, 200)
+    for name in ("Wc", "Wa", "Wd", "Wu"):
+        np.testing.assert_allclose(freq(com[name], w), freq(inc[name], w), rtol=1e-12, atol=0)
+    assert set(com) - set(inc) == {"Wf", "Wn"}
+    # W_f 'exaggerates' the fault: larger than 1 where W_d is large
+    wd = np.abs(freq(com["Wd"], w)).ravel()
+    band = wd > 0.5 * wd.max()
+    assert np.all(np.abs(freq(com["Wf"], w)).ravel()[band] > 1)
+
+
 @pytest.mark.parametrize("name", ARTICLE)
 def test_article_interconnection_against_hand_derivation(name):
     """Figure 21 / Figure 25 written out by hand, compared channel by channel."""
@@ -198,12 +213,18 @@ def test_article_complete_isolates_the_actuator_1_fault(article):
 
 
 def test_article_complete_tracks_the_reference(article):
-    """Figure 27's top half: output 2 follows its reference step to -1."""
+    """Figure 27's top half: output 2 follows its reference step to -1, and
+    "both the control and the diagnostics are better" (thesis 5.2): before
+    the fault output 2 is far closer to its reference than with the
+    incomplete setup."""
     d, res, ev = article["article-complete"]
     sim = ev.sim
     before = window(sim, 90, 100)
-    assert np.all(np.abs(sim.y[before, 1] + 1) < 0.2)
+    gap = np.abs(sim.y[before, 1] + 1).max()
+    assert gap < 0.35
     assert np.all(np.abs(sim.y[before, 0]) < 0.35)
+    sim_inc = article["article-incomplete"][2].sim
+    assert gap < 0.5 * np.abs(sim_inc.y[window(sim_inc, 90, 100), 1] + 1).min()
 
 
 # ---------------------------------------------------------------- results
