@@ -9,7 +9,8 @@ returns python-control systems or numpy arrays. One module per idea:
 ``norms``         hinfnorm, h2norm, sigma, hamiltonian
 ``hinf``          hinfsyn, h2syn (Riccati synthesis, thesis 4.3.2)
 ``mu``            mussv (structured singular value bounds, thesis 4.4.1)
-``dk``            fit_dscale, dkiter (D-scale fitting and DK-iteration, 4.4.2)
+``dscale``        fit_dscale: stable minimum-phase D-scale fits (4.4.2, step 3)
+``dk``            dkiter: DK-iteration (thesis 4.4.2)
 ``fourdof``       FourDOF, c_from_k, k_from_c, closed_loop_maps (thesis ch. 3)
 ``uncertainty``   lft, input/output multiplicative, additive (thesis 4.2)
 ``plants``        tyler_morari, the rotary pendulum and its numerator-
@@ -20,11 +21,15 @@ returns python-control systems or numpy arrays. One module per idea:
 ``reduce``        balanced truncation: hankel_singular_values, balred, balred_info
 ``implementation`` reduced and sampled controllers, measurement noise
 ``robustness``    real-parameter mu, checked by a direct search
-``widgets``       weight_explorer and its plain function explore
+``explore``       explore: the headless redesign behind the weight explorer
+``widgets``       weight_explorer (ipywidgets over explore)
 ``tradeoff``      tradeoff maps over two weights
 ``plotting``      plot_sigma, plot_weights, plot_mu, plot_simulation, ...
 ``exercises``     checkers for the course's exercises
 ``mutools``       the mu-Tools names of thesis Appendix A
+
+The layers (which module may import which) are in ``ARCHITECTURE.md`` beside
+this file, enforced by ``tests/test_layers.py``.
 
 The command line ``python -m fourdof_edu reproduce NAME --out DIR``
 designs, simulates and draws any design of the thesis.
@@ -41,8 +46,8 @@ from .norms import (hinfnorm, hinfnorm_info, HinfNormInfo, h2norm, sigma,
 from .hinf import (hinfsyn, h2syn, HinfResult, H2Result, GammaTrial,
                    AssumptionError, SynthesisError)
 from .mu import mussv, MuResult, mu_peak, MuPeak
-from .dk import (fit_dscale, fit_dscale_info, DScaleFitResult, dkiter, DKResult,
-                 DKIteration, scaled_plant)
+from .dscale import fit_dscale, fit_dscale_info, DScaleFitResult
+from .dk import dkiter, DKResult, DKIteration, scaled_plant
 from .fourdof import (FourDOF, standard_problem, c_from_k, k_from_c,
                       closed_loop_maps, is_stabilising)
 from .uncertainty import (lft, WellPosednessError, input_multiplicative,
@@ -66,7 +71,8 @@ from .robustness import (real_mu, RealMuResult, direct_search_mu,
                          RealMarginMismatch, pole_sweep_margin)
 from .implementation import (reduce_controller, sampling_period,
                              sample_controller, implement)
-from .widgets import explore, weight_explorer
+from .explore import explore
+from .widgets import weight_explorer
 from .tradeoff import tradeoff_map, plot_tradeoff
 from . import implementation, robustness, widgets, tradeoff
 from . import plotting

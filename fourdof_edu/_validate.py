@@ -35,7 +35,8 @@ import scipy.linalg.lapack
 import scipy.signal
 import control
 
-__all__ = ["as_statespace", "as_real_vector", "as_positive_float", "as_matrix",
+__all__ = ["as_statespace", "as_real_vector", "as_float", "as_positive_float",
+           "as_matrix",
            "describe", "check_count", "indexed_labels", "unique_labels",
            "STAB_TOL", "unstable_poles", "freqresp", "ExactResponse",
            "largest_singular_values", "balance_states", "lower_lft",
@@ -248,14 +249,19 @@ def as_real_vector(values, name: str, *, allow_empty: bool = True,
     return arr
 
 
-def as_positive_float(value, name: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float > 0 (or >= 0), or raise."""
+def as_float(value, name: str) -> float:
+    """Return ``value`` as a float (NaN and inf pass: the caller checks the range)."""
     try:
-        x = float(value)
+        return float(value)
     except (TypeError, ValueError):
         raise TypeError(
             f"Parameter {name} should be a real number, but got "
             f"{describe(value)}.") from None
+
+
+def as_positive_float(value, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float > 0 (or >= 0), or raise."""
+    x = as_float(value, name)
     if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"Parameter {name} should be finite and {bound}, but got {x!r}.")
@@ -393,15 +399,20 @@ def unique_labels(labels) -> list[str]:
 # stability
 # ----------------------------------------------------------------------------
 
-def unstable_poles(sys) -> np.ndarray:
+def unstable_poles(sys, dt=None) -> np.ndarray:
     """The poles of ``sys`` (a StateSpace, or a square matrix A) that are not stable.
 
     Continuous time: ``Re(p) >= -STAB_TOL * max(1, |p|)``; discrete time
-    (a StateSpace with ``dt > 0``): ``|p| >= 1 - STAB_TOL``. A pole on the
-    boundary counts as unstable. An empty array means stable.
+    (a StateSpace with ``dt > 0``, or a matrix with ``dt`` given and
+    nonzero): ``|p| >= 1 - STAB_TOL``. A pole on the boundary counts as
+    unstable. An empty array means stable.
     """
-    discrete = isinstance(sys, control.StateSpace) and not sys.isctime(strict=False)
-    A = sys.A if isinstance(sys, control.StateSpace) else np.asarray(sys, float)
+    if isinstance(sys, control.StateSpace):
+        discrete = not sys.isctime(strict=False)
+        A = sys.A
+    else:
+        discrete = bool(dt)
+        A = np.asarray(sys, float)
     if A.size == 0:
         return np.zeros(0, dtype=complex)
     p = np.linalg.eigvals(A)

@@ -30,15 +30,14 @@ stabilising ``K`` and every stabilising ``K`` a stable ``C``.
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 import control
 
-from ._validate import (as_statespace, describe, freqresp, lower_lft,
-                        unstable_poles)
+from ._validate import (as_statespace, check_count, describe, freqresp,
+                        lower_lft, unstable_poles)
 
 __all__ = ["FourDOF", "standard_problem", "c_from_k", "k_from_c",
            "closed_loop_maps", "is_stabilising"]
@@ -69,13 +68,7 @@ def _select(sys: control.StateSpace, rows, cols) -> control.StateSpace:
 
 
 def _as_size(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"Parameter {name} should be a positive integer (a "
-                        f"number of signals), but got {describe(value)}.")
-    if value < 1:
-        raise ValueError(f"Parameter {name} should be a positive integer (a "
-                         f"number of signals), but got {value}.")
-    return int(value)
+    return check_count(value, name, "a number of signals")
 
 
 # ----------------------------------------------------------------------------

@@ -73,11 +73,43 @@ General ``D11 != 0`` is handled by the Glover-Doyle formulas themselves: the
 Riccati equations and the controller contain ``D11``, and gamma must exceed
 the Parrott bound ``max(sigma([D1111, D1112]), sigma([D1111; D1121]))``,
 the part of ``D11`` no controller can change.
+
+The thesis' Riccati equations beside the general ones
+-----------------------------------------------------
+Thesis 4.3.2 states the equations for the simplified problem (``D11 = 0``,
+``D22 = 0``, and implicitly ``D12 = [0; I]``, ``D21 = [0, I]`` with
+``D12' C1 = 0`` and ``B1 D21' = 0``)::
+
+    0 = X A + A' X + C1' C1 - X (B2 B2' - gamma^-2 B1 B1') X
+    0 = A Y + Y A' + B1 B1' - Y (C2' C2 - gamma^-2 C1' C1) Y
+
+with ``X, Y >= 0``, ``rho(X Y) < gamma^2`` (the thesis writes
+``gamma^2 Y^-1 - X > 0``) and ``A - (B2 B2' - gamma^-2 B1 B1') X`` stable.
+``X`` is the stabilising solution of the Hamiltonian::
+
+    H_X = [ A         gamma^-2 B1 B1' - B2 B2' ]
+          [ -C1' C1   -A'                      ]
+
+This module solves the general form (Zhou, Doyle and Glover 17.1;
+``_x_hamiltonian``), which holds for any ``D11`` and any full-rank
+``D12``, ``D21``::
+
+    H_X = [ A  0 ; -C1'C1  -A' ] - [ B ; -C1' D1. ] R^-1 [ D1.' C1 , B' ]
+    R   = D1.' D1. - diag(gamma^2 I, 0),  B = [B1 B2],  D1. = [D11 D12]
+
+and the same for ``Y`` with the dual data (``A'``, ``[C1; C2]'``, ``B1'``,
+``[D11; D21]'``). With the thesis' assumptions ``D1.' C1 = 0`` and
+``R^-1 = diag(-gamma^-2 I, I)``, so the second term is
+``[B R^-1 B' ; 0] = [B2 B2' - gamma^-2 B1 B1' ; 0]`` and the general
+``H_X`` is the thesis' one term for term (``tests/test_hinf.py`` checks this
+on a plant that meets the assumptions). The tests of step 3 (``_riccati``,
+``_feasibility``) are the thesis' conditions: a stabilising solution,
+``X >= 0``, ``Y >= 0`` and ``rho(X Y) < gamma^2`` (``_spectral_radius``).
 """
 
 from __future__ import annotations
 
-import numbers
+import html
 import warnings
 from dataclasses import dataclass
 
@@ -85,8 +117,10 @@ import numpy as np
 import scipy.linalg
 import control
 
-from ._validate import as_statespace, as_positive_float, describe
-from fourdof_edu.norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
+from ._validate import (WellPosednessError, as_positive_float, as_statespace,
+                        check_count, describe, lower_lft, unique_labels,
+                        unstable_poles)
+from .norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
 
 __all__ = ["hinfsyn", "h2syn", "HinfResult", "H2Result", "GammaTrial",
            "AssumptionError", "SynthesisError"]
@@ -230,7 +264,6 @@ def _fmt(x, digits=6):
 
 def _html_table(title, rows):
     """A two-column HTML table for notebooks (values already formatted)."""
-    import html
     body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
                    f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
                    for k, v in rows)
@@ -238,8 +271,24 @@ def _html_table(title, rows):
             f"{html.escape(title)}</b></caption>{body}</table>")
 
 
-@dataclass(frozen=True)
-class HinfResult:
+class _TableRepr:
+    """A result's repr (aligned rows) and notebook HTML table, from its
+    ``_rows()`` and ``_TITLE``."""
+
+    _TITLE = ""
+
+    def __repr__(self):
+        rows = self._rows()
+        width = max(len(k) for k, _ in rows)
+        return "\n".join([self._TITLE] +
+                          [f"  {k:<{width}}  {v}" for k, v in rows])
+
+    def _repr_html_(self):
+        return _html_table(self._TITLE, self._rows())
+
+
+@dataclass(frozen=True, repr=False)
+class HinfResult(_TableRepr):
     """Result of ``hinfsyn``.
 
     Prints as a few lines (gamma achieved, the bracket on the optimum, the
@@ -304,6 +353,8 @@ class HinfResult:
     - 1`` how far the achieved norm may be from the optimum.
     """
 
+    _TITLE = "HinfResult (hinfsyn)"
+
     K: control.StateSpace
     CL: control.StateSpace
     gamma: float
@@ -367,18 +418,10 @@ class HinfResult:
             ("gamma trials", f"{len(self.history)} ({trials})"),
         ]
 
-    def __repr__(self):
-        rows = self._rows()
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(["HinfResult (hinfsyn)"] +
-                         [f"  {k:<{width}}  {v}" for k, v in rows])
-
-    def _repr_html_(self):
-        return _html_table("HinfResult (hinfsyn)", self._rows())
 
 
-@dataclass(frozen=True)
-class H2Result:
+@dataclass(frozen=True, repr=False)
+class H2Result(_TableRepr):
     """Result of ``h2syn``.
 
     Prints as a few lines and as a table in a notebook.
@@ -395,6 +438,8 @@ class H2Result:
         The stabilizing solutions of the control and filter Riccati
         equations, in the state coordinates of ``P``.
     """
+
+    _TITLE = "H2Result (h2syn)"
 
     K: control.StateSpace
     CL: control.StateSpace
@@ -414,14 +459,6 @@ class H2Result:
                              f"{_fmt(_norm2(self.Y), 3)}"),
         ]
 
-    def __repr__(self):
-        rows = self._rows()
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(["H2Result (h2syn)"] +
-                         [f"  {k:<{width}}  {v}" for k, v in rows])
-
-    def _repr_html_(self):
-        return _html_table("H2Result (h2syn)", self._rows())
 
 
 # ---------------------------------------------------------------------------
@@ -449,23 +486,16 @@ class _Plant:
                 self.C1.shape[0], self.C2.shape[0])
 
 
-def _check_count(value, name, total, what):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(
-            f"Parameter {name} should be an integer (the number of {what}), "
-            f"but got {describe(value)}.")
-    value = int(value)
-    if not 1 <= value < total:
-        raise ValueError(
-            f"Parameter {name} is {value} but P has {total} "
-            f"{'outputs' if name == 'nmeas' else 'inputs'}: {name} counts the "
-            f"{what}, which are the LAST {name} "
-            f"{'outputs' if name == 'nmeas' else 'inputs'} of P, and must be "
-            f"between 1 and {total - 1} (at least one "
-            f"{'output z' if name == 'nmeas' else 'input w'} must remain). "
-            "Check the order of inputvar/outputvar (mu-Tools puts the "
-            "controls and measurements last).")
-    return value
+def _check_count(value, name, total):
+    """nmeas or ncon: at least 1, and at least one z (or w) must remain."""
+    side = "outputs" if name == "nmeas" else "inputs"
+    what = "the measurements y" if name == "nmeas" else "the controls u"
+    other = "output z" if name == "nmeas" else "input w"
+    return check_count(
+        value, name, f"{what}, the LAST {name} {side} of P", high=total - 1,
+        hint=f"P has {total} {side} and at least one {other} must remain. "
+        "Check the order of inputvar/outputvar (mu-Tools puts the controls "
+        "and measurements last).")
 
 
 def _partition(P, nmeas, ncon) -> _Plant:
@@ -1305,42 +1335,24 @@ def _to_caller(Kn, Pn: _Normalized):
     return Ak, Bk, Ck, Dk
 
 
-def _lower_lft(Pl: _Plant, K):
-    """Closed loop z = F_l(P, K) w, state [x; x_K]; None if ill-posed."""
-    Ak, Bk, Ck, Dk = K
-    n, nk = Pl.A.shape[0], Ak.shape[0]
-    E = np.eye(Dk.shape[0]) - Dk @ Pl.D22         # u = E^-1 (...)
-    if np.linalg.cond(E) > 1e12:
+def _closed_loop(P, Pl: _Plant, K):
+    """Matrices of z = F_l(P, K) w, state [x; x_K], by the package's
+    ``lower_lft``; None if the loop is not well posed (for a candidate
+    controller that is a failed design level, not the caller's error)."""
+    n, m1, m2, p1, p2 = Pl.sizes
+    try:
+        CL = lower_lft(P, control.StateSpace(*K), p2, m2)
+    except WellPosednessError:
         return None
-    Cu = np.linalg.solve(E, np.hstack([Dk @ Pl.C2, Ck]))
-    Du = np.linalg.solve(E, Dk @ Pl.D21)
-    Cy = np.hstack([Pl.C2, np.zeros((Pl.C2.shape[0], nk))]) + Pl.D22 @ Cu
-    Dy = Pl.D21 + Pl.D22 @ Du
-    A0 = scipy.linalg.block_diag(Pl.A, Ak)
-    Bu = np.vstack([Pl.B2, np.zeros((nk, Pl.B2.shape[1]))])
-    By = np.vstack([np.zeros((n, Bk.shape[1])), Bk])
-    Acl = A0 + Bu @ Cu + By @ Cy
-    Bcl = np.vstack([Pl.B1, np.zeros((nk, Pl.B1.shape[1]))]) + Bu @ Du + By @ Dy
-    Ccl = np.hstack([Pl.C1, np.zeros((Pl.C1.shape[0], nk))]) + Pl.D12 @ Cu
-    Dcl = Pl.D11 + Pl.D12 @ Du
-    return Acl, Bcl, Ccl, Dcl
-
-
-def _unique(names):
-    seen, out = {}, []
-    for x in names:
-        k = seen.get(x, 0)
-        out.append(x if k == 0 else f"{x}#{k}")
-        seen[x] = k + 1
-    return out
+    return CL.A, CL.B, CL.C, CL.D
 
 
 def _systems(P, Pl, K, CLm):
     n, m1, m2, p1, p2 = Pl.sizes
-    y_names = _unique(_labels(P.output_labels, p1, p1 + p2, "y"))
-    u_names = _unique(_labels(P.input_labels, m1, m1 + m2, "u"))
-    w_names = _unique(_labels(P.input_labels, 0, m1, "w"))
-    z_names = _unique(_labels(P.output_labels, 0, p1, "z"))
+    y_names = unique_labels(_labels(P.output_labels, p1, p1 + p2, "y"))
+    u_names = unique_labels(_labels(P.input_labels, m1, m1 + m2, "u"))
+    w_names = unique_labels(_labels(P.input_labels, 0, m1, "w"))
+    z_names = unique_labels(_labels(P.output_labels, 0, p1, "z"))
     Ksys = control.StateSpace(*K, inputs=y_names, outputs=u_names)
     CL = control.StateSpace(*CLm, inputs=w_names, outputs=z_names)
     return Ksys, CL
@@ -1463,8 +1475,8 @@ def _prepare(P, nmeas, ncon):
             "measurements y) and two inputs (the exogenous inputs w, then "
             "the controls u). Build P with fourdof_edu.sysic or "
             "control.augw from the plant and its weights.")
-    nmeas = _check_count(nmeas, "nmeas", P.noutputs, "measurements y")
-    ncon = _check_count(ncon, "ncon", P.ninputs, "controls u")
+    nmeas = _check_count(nmeas, "nmeas", P.noutputs)
+    ncon = _check_count(ncon, "ncon", P.ninputs)
     Pl = _partition(P, nmeas, ncon)
     _check_sizes(Pl, P, nmeas, ncon)
     _check_d12_d21(Pl, P)
@@ -1491,6 +1503,30 @@ def _prepare(P, nmeas, ncon):
 def _to_caller_riccati(Pn, X, Y):
     T = Pn.T
     return X / T[:, None] / T[None, :], Y * T[:, None] * T[None, :]
+
+
+def _check_hinfsyn_args(tol, gmin, gmax):
+    """hinfsyn's scalar arguments, checked before any work (as SciPy's
+    ``_are_validate_args``): returns ``tol, gmin, gmax`` as floats or None."""
+    tol = as_positive_float(tol, "tol")
+    if not _TOL_FLOOR <= tol < 1:
+        raise ValueError(
+            f"Parameter tol is {tol!r} but should satisfy {_TOL_FLOOR:g} <= "
+            "tol < 1: it is the relative width of the final bracket on the "
+            "optimal gamma. Closer to the optimum the Riccati tests are "
+            "decided by rounding and the central controller is ill "
+            "conditioned, so a finer tol cannot give a better controller. "
+            "Use e.g. tol=1e-3 (the default) or tol=1e-5; below "
+            f"{_VERIFY_TOL:g} the achieved gamma is limited by the "
+            "verification's own resolution, not by tol.")
+    if gmin is not None:
+        gmin = as_positive_float(gmin, "gmin")
+    if gmax is not None:
+        gmax = as_positive_float(gmax, "gmax")
+    if gmin is not None and gmax is not None and not gmin < gmax:
+        raise ValueError(f"Parameters gmin = {gmin!r} and gmax = {gmax!r}: "
+                         "gmin should be below gmax.")
+    return tol, gmin, gmax
 
 
 def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
@@ -1586,24 +1622,7 @@ def hinfsyn(P, nmeas, ncon, gmin=None, gmax=None, tol=1e-3) -> HinfResult:
     >>> [t.phase for t in res.history][-1]
     'design'
     """
-    tol = as_positive_float(tol, "tol")
-    if not _TOL_FLOOR <= tol < 1:
-        raise ValueError(
-            f"Parameter tol is {tol!r} but should satisfy {_TOL_FLOOR:g} <= "
-            "tol < 1: it is the relative width of the final bracket on the "
-            "optimal gamma. Closer to the optimum the Riccati tests are "
-            "decided by rounding and the central controller is ill "
-            "conditioned, so a finer tol cannot give a better controller. "
-            "Use e.g. tol=1e-3 (the default) or tol=1e-5; below "
-            f"{_VERIFY_TOL:g} the achieved gamma is limited by the "
-            "verification's own resolution, not by tol.")
-    if gmin is not None:
-        gmin = as_positive_float(gmin, "gmin")
-    if gmax is not None:
-        gmax = as_positive_float(gmax, "gmax")
-    if gmin is not None and gmax is not None and not gmin < gmax:
-        raise ValueError(f"Parameters gmin = {gmin!r} and gmax = {gmax!r}: "
-                         "gmin should be below gmax.")
+    tol, gmin, gmax = _check_hinfsyn_args(tol, gmin, gmax)
     P, Pl, Pn = _prepare(P, nmeas, ncon)
     history = []
     search = _Search(Pn, history)
@@ -1991,14 +2010,16 @@ def _design(P, Pl, Pn, sol, tol):
     K = _to_caller(Kn, Pn)
     if K is None:
         return "ill_conditioned: the D22 loop shift is singular"
-    CLm = _lower_lft(Pl, K)
+    if not all(np.all(np.isfinite(M)) for M in K):
+        return "ill_conditioned: the controller has non-finite entries"
+    CLm = _closed_loop(P, Pl, K)
     if CLm is None:
         return "ill_conditioned: the closed loop is not well posed (I - Dk D22)"
-    if not all(np.all(np.isfinite(M)) for M in (*K, *CLm)):
-        return "ill_conditioned: the controller has non-finite entries"
-    poles = np.linalg.eigvals(CLm[0]) if CLm[0].size else np.zeros(0)
-    if poles.size and not np.max(poles.real) < 0:
-        return (f"unstable: closed-loop pole at {_format_s(poles[np.argmax(poles.real)])}")
+    if not all(np.all(np.isfinite(M)) for M in CLm):
+        return "ill_conditioned: the closed loop has non-finite entries"
+    bad = unstable_poles(CLm[0])
+    if bad.size:
+        return (f"unstable: closed-loop pole at {_format_s(bad[np.argmax(bad.real)])}")
     Ksys, CL = _systems(P, Pl, K, CLm)
     # hinfnorm warns about a pole it counts as on the axis (relative to a
     # huge ||A|| of an ill-conditioned controller): here that is a verdict
@@ -2130,14 +2151,14 @@ def h2syn(P, nmeas, ncon) -> H2Result:
     L = -(Y @ N.C2.T + N.B1 @ N.D21.T)
     Kn = (N.A + N.B2 @ F + L @ N.C2, -L, F, np.zeros((m2, p2)))
     K = _to_caller(Kn, Pn)
-    CLm = _lower_lft(Pl, K) if K is not None else None
+    CLm = _closed_loop(P, Pl, K) if K is not None else None
     if CLm is None:
         raise SynthesisError("The H2 controller gives an ill-posed loop.")
-    poles = np.linalg.eigvals(CLm[0]) if CLm[0].size else np.zeros(0)
-    if poles.size and not np.max(poles.real) < 0:
+    bad = unstable_poles(CLm[0])
+    if bad.size:
         raise SynthesisError(
             f"The H2 controller does not stabilize the loop (pole at "
-            f"{_format_s(poles[np.argmax(poles.real)])}): numerical failure.")
+            f"{_format_s(bad[np.argmax(bad.real)])}): numerical failure.")
     Ksys, CL = _systems(P, Pl, K, CLm)
     norm = float(h2norm(CL))
     if not np.isfinite(norm):

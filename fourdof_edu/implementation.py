@@ -359,7 +359,8 @@ def implement(design, result, evaluation=None, *, method="tustin",
     sim_free = simulate(design.plant, Kd, free, n_r=design.n_r, n_a=design.n_a)
     thr = np.maximum(design.threshold(sim),
                      threshold_from_fault_free(sim_free, margin=1.5))
-    m = alarm_metrics(sim, thr, alarm_for=design.alarm_for(sc))
+    m = alarm_metrics(sim, thr, alarm_for=design.alarm_for(sc),
+                      ideal=design.ideal_alarm)
     return Implementation(full_order=result.controller_order, reduced=red,
                           Ts=Ts, omega_c=wc, method=method, K_sampled=Kd,
                           sim_sampled=sim, metrics_sampled=m, noise=nz,

@@ -52,7 +52,7 @@ import control
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from ._validate import as_statespace, describe
+from ._validate import as_statespace, describe, indexed_labels, unique_labels
 
 __all__ = [
     "sysic",
@@ -463,21 +463,6 @@ def _check_name(name, what: str) -> str:
     return name
 
 
-def _labels(base: str, width: int) -> list[str]:
-    """'r' for a scalar signal, 'n[0]', 'n[1]' for a vector (python-control style)."""
-    return [base] if width == 1 else [f"{base}[{k}]" for k in range(width)]
-
-
-def _unique(labels: list[str]) -> list[str]:
-    """Make repeated labels distinct ('r', 'r#2'): python-control merges duplicates."""
-    seen: dict[str, int] = {}
-    out = []
-    for label in labels:
-        seen[label] = seen.get(label, 0) + 1
-        out.append(label if seen[label] == 1 else f"{label}#{seen[label]}")
-    return out
-
-
 def _check_loops(DL: np.ndarray, owner: list[str]) -> None:
     """Raise AlgebraicLoopError if I - D L is (numerically) singular.
 
@@ -510,6 +495,151 @@ def _check_loops(DL: np.ndarray, owner: list[str]) -> None:
                 f"{scale:.3g}), so the interconnection is not well posed. Break "
                 "the loop with dynamics (a strictly proper block, e.g. a far-away "
                 "pole) or change the loop gain so that it is not 1.", names)
+
+
+def _check_sysic_args(systems, input_to, name) -> dict:
+    """sysic's containers, checked before any parsing: the subsystems as
+    StateSpace, in the order given (mu-Tools' systemnames)."""
+    if isinstance(systems, str):
+        raise TypeError(
+            "Parameter systems should be a dict {name: system} in the order of "
+            "mu-Tools' systemnames, e.g. {'Process': G, 'Wu': 0.1}, but got the "
+            f"string {systems!r}; pass the systems themselves, not their names.")
+    if not isinstance(systems, Mapping):
+        raise TypeError("Parameter systems should be a dict {name: system}, but "
+                        f"got {describe(systems)}.")
+    if not isinstance(input_to, Mapping):
+        raise TypeError("Parameter input_to should be a dict {subsystem name: "
+                        "'[signals]'}, e.g. {'Process': '[u + Wf]'}, but got "
+                        f"{describe(input_to)}.")
+    if name is not None and not isinstance(name, str):
+        raise TypeError(f"Parameter name should be a string or None, but got {describe(name)}.")
+
+    subsystems: dict[str, control.StateSpace] = {}
+    for key, value in systems.items():
+        _check_name(key, "Parameter systems")
+        subsystems[key] = as_statespace(value, f"systems[{key!r}]")
+
+    return subsystems
+
+
+def _declarations(inputvar, subsystems) -> list:
+    """The external inputs of inputvar, each declared once and not a subsystem."""
+    declarations = _parse(inputvar, "inputvar", "declaration")
+    if not declarations:
+        raise SysicError("Parameter inputvar declares no inputs ('[]'); list the "
+                         "external inputs, e.g. '[r; n{2}; u]'.")
+    seen: dict[str, _Declaration] = {}
+    for decl in declarations:
+        if decl.name in seen:
+            raise SysicNameError(
+                f"inputvar: the input {decl.name!r} is declared twice (positions "
+                f"{seen[decl.name].pos} and {decl.pos}); give each input its own "
+                f"name, or declare one vector input such as {decl.name}{{2}}."
+                + _pointer(inputvar, decl.pos))
+        if decl.name in subsystems:
+            raise SysicNameError(
+                f"inputvar: {decl.name!r} is both an external input and the name of "
+                "a subsystem, so a signal called that would be ambiguous; rename "
+                "the input or the subsystem." + _pointer(inputvar, decl.pos))
+        seen[decl.name] = decl
+
+    return declarations
+
+
+def _signal_sources(subsystems, declarations):
+    """Where each named signal sits in s = [y; w] (subsystem outputs, then
+    inputs): the sources, the number of subsystem outputs and len(s)."""
+    sources: dict[str, _Source] = {}
+    offset = 0
+    for key, sys in subsystems.items():
+        sources[key] = _Source(offset, sys.noutputs, "subsystem")
+        offset += sys.noutputs
+    ny = offset
+    for decl in declarations:
+        sources[decl.name] = _Source(offset, decl.width, "input")
+        offset += decl.width
+    ncols = offset
+
+    return sources, ny, ncols
+
+
+def _input_routing(subsystems, input_to, sources, ncols) -> np.ndarray:
+    """What feeds each subsystem: the rows [L M] of v = L y + M w."""
+    for key in input_to:
+        if key not in subsystems:
+            hint = ""
+            if isinstance(key, str) and key.startswith("input_to_") and key[9:] in subsystems:
+                hint = f" Drop the prefix: use the key {key[9:]!r}."
+            else:
+                close = difflib.get_close_matches(str(key), list(subsystems), n=3)
+                if close:
+                    hint = f" Did you mean {' or '.join(repr(c) for c in close)}?"
+            raise SysicNameError(
+                f"input_to has an entry for {key!r}, which is not a subsystem.{hint} "
+                f"Subsystems: {', '.join(subsystems) or 'none'}.")
+    routing_in = []
+    for key, sys in subsystems.items():
+        if key not in input_to:
+            raise SysicNameError(
+                f"input_to has no entry for subsystem {key!r} ({sys.ninputs} "
+                f"input{'s' if sys.ninputs != 1 else ''}); every subsystem needs one, "
+                f"e.g. input_to[{key!r}] = '[u]' (mu-Tools' input_to_{key}).")
+        what = f"input_to[{key!r}]"
+        text = input_to[key]
+        channels = _parse(text, what, "channel")
+        rows = [_channel_rows(ch, sources, ncols, what, text) for ch in channels]
+        width = sum(r.shape[0] for r in rows)
+        if width != sys.ninputs:
+            parts = " + ".join(f"{r.shape[0]} ('{ch.label()}')" for ch, r in zip(channels, rows))
+            raise SysicWidthError(
+                f"{what} = {text!r} gives {width} signal{'s' if width != 1 else ''} "
+                f"[{parts or 'none'}], but subsystem {key} has {sys.ninputs} "
+                f"input{'s' if sys.ninputs != 1 else ''}; list exactly one signal per "
+                "input, in the order of the subsystem's inputs.")
+        routing_in.append(np.vstack(rows) if rows else np.zeros((0, ncols)))
+
+    return np.vstack(routing_in) if routing_in else np.zeros((0, ncols))
+
+
+def _output_routing(outputvar, sources, ncols):
+    """The outputs: the rows [P Q] of z = P y + Q w, and their labels."""
+    out_channels = _parse(outputvar, "outputvar", "channel")
+    if not out_channels:
+        raise SysicError("Parameter outputvar lists no outputs ('[]'); write at "
+                         "least one channel, e.g. '[Process]'.")
+    out_rows = [_channel_rows(ch, sources, ncols, "outputvar", outputvar)
+                for ch in out_channels]
+    output_labels = []
+    for ch, rows in zip(out_channels, out_rows):
+        output_labels += indexed_labels(ch.label(), rows.shape[0])
+
+    return np.vstack(out_rows), output_labels
+
+
+def _stack(subsystems, ny):
+    """The subsystems side by side: A, B, C, D of the block-diagonal system,
+    the subsystem owning each output, and the state labels."""
+    blocks = list(subsystems.values())
+    nx = sum(s.nstates for s in blocks)
+    nv = sum(s.ninputs for s in blocks)
+    A = np.zeros((nx, nx))
+    B = np.zeros((nx, nv))
+    C = np.zeros((ny, nx))
+    D = np.zeros((ny, nv))
+    ix = iv = iy = 0
+    owner = []
+    state_labels = []
+    for key, s in subsystems.items():
+        n, m, p = s.nstates, s.ninputs, s.noutputs
+        A[ix:ix + n, ix:ix + n] = s.A
+        B[ix:ix + n, iv:iv + m] = s.B
+        C[iy:iy + p, ix:ix + n] = s.C
+        D[iy:iy + p, iv:iv + m] = s.D
+        owner += [key] * p
+        state_labels += [f"{key}_{label}" for label in s.state_labels]
+        ix, iv, iy = ix + n, iv + m, iy + p
+    return A, B, C, D, owner, state_labels
 
 
 def sysic(systems, inputvar, outputvar, input_to, *, name=None) -> control.StateSpace:
@@ -592,127 +722,15 @@ def sysic(systems, inputvar, outputvar, input_to, *, name=None) -> control.State
     >>> float(P.D[0, 0]), float(P.D[1, 0])
     (1.0, 1.0)
     """
-    # -- check the containers -----------------------------------------------
-    if isinstance(systems, str):
-        raise TypeError(
-            "Parameter systems should be a dict {name: system} in the order of "
-            "mu-Tools' systemnames, e.g. {'Process': G, 'Wu': 0.1}, but got the "
-            f"string {systems!r}; pass the systems themselves, not their names.")
-    if not isinstance(systems, Mapping):
-        raise TypeError("Parameter systems should be a dict {name: system}, but "
-                        f"got {describe(systems)}.")
-    if not isinstance(input_to, Mapping):
-        raise TypeError("Parameter input_to should be a dict {subsystem name: "
-                        "'[signals]'}, e.g. {'Process': '[u + Wf]'}, but got "
-                        f"{describe(input_to)}.")
-    if name is not None and not isinstance(name, str):
-        raise TypeError(f"Parameter name should be a string or None, but got {describe(name)}.")
+    subsystems = _check_sysic_args(systems, input_to, name)
+    declarations = _declarations(inputvar, subsystems)
+    sources, ny, ncols = _signal_sources(subsystems, declarations)
+    LM = _input_routing(subsystems, input_to, sources, ncols)
+    PQ, output_labels = _output_routing(outputvar, sources, ncols)
+    A, B, C, D, owner, state_labels = _stack(subsystems, ny)
+    nx, nw = A.shape[0], ncols - ny
 
-    subsystems: dict[str, control.StateSpace] = {}
-    for key, value in systems.items():
-        _check_name(key, "Parameter systems")
-        subsystems[key] = as_statespace(value, f"systems[{key!r}]")
-
-    # -- external inputs ----------------------------------------------------
-    declarations = _parse(inputvar, "inputvar", "declaration")
-    if not declarations:
-        raise SysicError("Parameter inputvar declares no inputs ('[]'); list the "
-                         "external inputs, e.g. '[r; n{2}; u]'.")
-    seen: dict[str, _Declaration] = {}
-    for decl in declarations:
-        if decl.name in seen:
-            raise SysicNameError(
-                f"inputvar: the input {decl.name!r} is declared twice (positions "
-                f"{seen[decl.name].pos} and {decl.pos}); give each input its own "
-                f"name, or declare one vector input such as {decl.name}{{2}}."
-                + _pointer(inputvar, decl.pos))
-        if decl.name in subsystems:
-            raise SysicNameError(
-                f"inputvar: {decl.name!r} is both an external input and the name of "
-                "a subsystem, so a signal called that would be ambiguous; rename "
-                "the input or the subsystem." + _pointer(inputvar, decl.pos))
-        seen[decl.name] = decl
-
-    # -- the signal vector s = [y; w]: subsystem outputs, then inputs -------
-    sources: dict[str, _Source] = {}
-    offset = 0
-    for key, sys in subsystems.items():
-        sources[key] = _Source(offset, sys.noutputs, "subsystem")
-        offset += sys.noutputs
-    ny = offset
-    for decl in declarations:
-        sources[decl.name] = _Source(offset, decl.width, "input")
-        offset += decl.width
-    ncols = offset
-    nw = ncols - ny
-
-    # -- what feeds each subsystem: rows [L M] -------------------------------
-    for key in input_to:
-        if key not in subsystems:
-            hint = ""
-            if isinstance(key, str) and key.startswith("input_to_") and key[9:] in subsystems:
-                hint = f" Drop the prefix: use the key {key[9:]!r}."
-            else:
-                close = difflib.get_close_matches(str(key), list(subsystems), n=3)
-                if close:
-                    hint = f" Did you mean {' or '.join(repr(c) for c in close)}?"
-            raise SysicNameError(
-                f"input_to has an entry for {key!r}, which is not a subsystem.{hint} "
-                f"Subsystems: {', '.join(subsystems) or 'none'}.")
-    routing_in = []
-    for key, sys in subsystems.items():
-        if key not in input_to:
-            raise SysicNameError(
-                f"input_to has no entry for subsystem {key!r} ({sys.ninputs} "
-                f"input{'s' if sys.ninputs != 1 else ''}); every subsystem needs one, "
-                f"e.g. input_to[{key!r}] = '[u]' (mu-Tools' input_to_{key}).")
-        what = f"input_to[{key!r}]"
-        text = input_to[key]
-        channels = _parse(text, what, "channel")
-        rows = [_channel_rows(ch, sources, ncols, what, text) for ch in channels]
-        width = sum(r.shape[0] for r in rows)
-        if width != sys.ninputs:
-            parts = " + ".join(f"{r.shape[0]} ('{ch.label()}')" for ch, r in zip(channels, rows))
-            raise SysicWidthError(
-                f"{what} = {text!r} gives {width} signal{'s' if width != 1 else ''} "
-                f"[{parts or 'none'}], but subsystem {key} has {sys.ninputs} "
-                f"input{'s' if sys.ninputs != 1 else ''}; list exactly one signal per "
-                "input, in the order of the subsystem's inputs.")
-        routing_in.append(np.vstack(rows) if rows else np.zeros((0, ncols)))
-
-    # -- the outputs: rows [P Q] ---------------------------------------------
-    out_channels = _parse(outputvar, "outputvar", "channel")
-    if not out_channels:
-        raise SysicError("Parameter outputvar lists no outputs ('[]'); write at "
-                         "least one channel, e.g. '[Process]'.")
-    out_rows = [_channel_rows(ch, sources, ncols, "outputvar", outputvar)
-                for ch in out_channels]
-    output_labels = []
-    for ch, rows in zip(out_channels, out_rows):
-        output_labels += _labels(ch.label(), rows.shape[0])
-    PQ = np.vstack(out_rows)
-
-    # -- stack the subsystems and solve the loop equations ----------------------
-    blocks = list(subsystems.values())
-    nx = sum(s.nstates for s in blocks)
-    nv = sum(s.ninputs for s in blocks)
-    A = np.zeros((nx, nx))
-    B = np.zeros((nx, nv))
-    C = np.zeros((ny, nx))
-    D = np.zeros((ny, nv))
-    ix = iv = iy = 0
-    owner = []
-    state_labels = []
-    for key, s in subsystems.items():
-        n, m, p = s.nstates, s.ninputs, s.noutputs
-        A[ix:ix + n, ix:ix + n] = s.A
-        B[ix:ix + n, iv:iv + m] = s.B
-        C[iy:iy + p, ix:ix + n] = s.C
-        D[iy:iy + p, iv:iv + m] = s.D
-        owner += [key] * p
-        state_labels += [f"{key}_{label}" for label in s.state_labels]
-        ix, iv, iy = ix + n, iv + m, iy + p
-    LM = np.vstack(routing_in) if routing_in else np.zeros((0, ncols))
+    # -- solve the loop equations -------------------------------------------
     L, M = LM[:, :ny], LM[:, ny:]
     P, Q = PQ[:, :ny], PQ[:, ny:]
 
@@ -736,9 +754,9 @@ def sysic(systems, inputvar, outputvar, input_to, *, name=None) -> control.State
 
     input_labels = []
     for decl in declarations:
-        input_labels += _labels(decl.name, decl.width)
+        input_labels += indexed_labels(decl.name, decl.width)
     kwargs = {} if name is None else {"name": name}
     return control.StateSpace(Acl, Bcl, Ccl, Dcl,
                               inputs=input_labels,
-                              outputs=_unique(output_labels),
+                              outputs=unique_labels(output_labels),
                               states=state_labels, **kwargs)

@@ -50,8 +50,10 @@ import numbers
 import numpy as np
 import scipy.linalg
 import control
+import matplotlib.pyplot as plt
 
-from ._validate import as_statespace, as_real_vector, as_positive_float, describe
+from ._validate import (as_statespace, as_real_vector, as_positive_float,
+                        describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
 from fourdof_edu.norms import h2norm as _h2norm
@@ -91,24 +93,19 @@ def _constant(x, name: str) -> np.ndarray:
     return as_statespace(x, name).D.copy()
 
 
-def _freqresp(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:
-    """G(j omega) as a (noutputs, ninputs, len(omega)) complex array."""
-    A, B, C, D = sys.A, sys.B, sys.C, sys.D
-    out = np.empty((sys.noutputs, sys.ninputs, omega.size), dtype=complex)
-    eye = np.eye(sys.nstates)
-    for k, w in enumerate(omega):
-        if sys.nstates:
-            try:
-                X = np.linalg.solve(1j * w * eye - A, B)
-            except np.linalg.LinAlgError:
-                raise ValueError(
-                    f"The system has a pole at s = {1j * w} (on the imaginary "
-                    f"axis): its frequency response is infinite at omega = "
-                    f"{w}. Remove that frequency from omega.") from None
-            out[:, :, k] = C @ X + D
-        else:
-            out[:, :, k] = D
-    return out
+def _freqresp(sys, omega: np.ndarray, name: str) -> np.ndarray:
+    """G(j omega) as a (noutputs, ninputs, len(omega)) complex array (mu-Tools'
+    axis order), from the package's one evaluator; a pole on the axis is an
+    error here, because a varying matrix with an infinite entry is useless."""
+    G = freqresp(sys, omega, name)
+    bad = ~np.all(np.isfinite(G), axis=(1, 2))
+    if np.any(bad):
+        w = float(omega[np.flatnonzero(bad)[0]])
+        raise ValueError(
+            f"Parameter {name} has a pole at s = {1j * w} (on the imaginary "
+            f"axis): its frequency response is infinite at omega = {w}. "
+            "Remove that frequency from omega.")
+    return np.moveaxis(G, 0, -1)
 
 
 def _scalar(x, name: str, allow_complex: bool):
@@ -162,7 +159,7 @@ def _operands(mats, fname: str):
         elif isinstance(x, _FRD):
             items.append(np.asarray(x.frdata, dtype=complex))
         elif kind == "varying":
-            items.append(_freqresp(as_statespace(x, name), omega))
+            items.append(_freqresp(as_statespace(x, name), omega, name))
         elif kind == "constant":
             items.append(_constant(x, name))
         else:
@@ -599,7 +596,7 @@ def frsp(sys, omega) -> control.FrequencyResponseData:
         raise ValueError(
             f"Parameter omega contains negative frequencies (smallest "
             f"{omega.min():g}); give frequencies in rad/s, >= 0.")
-    return _FRD(_freqresp(ss, omega), omega)
+    return _FRD(_freqresp(ss, omega, "sys"), omega)
 
 
 _VPLOT_SPECS = {
@@ -693,8 +690,6 @@ def vplot(axis_spec, *frds, ax=None):
     >>> fig.axes[0].get_yscale()
     'log'
     """
-    import matplotlib.pyplot as plt
-
     if not isinstance(axis_spec, str):
         frds = (axis_spec,) + frds
         axis_spec = "iv,d"

@@ -58,7 +58,8 @@ import scipy.linalg
 import scipy.linalg.lapack
 import control
 
-from fourdof_edu._validate import as_real_vector, as_statespace, describe
+from fourdof_edu._validate import (as_float, as_real_vector, as_statespace,
+                                   balance_states, describe)
 from fourdof_edu.norms import hinfnorm, sigma
 
 __all__ = ["hankel_singular_values", "stable_unstable_split", "balred",
@@ -184,35 +185,12 @@ class _Split:
 
 
 def _check_rtol(rtol):
-    try:
-        x = float(rtol)
-    except (TypeError, ValueError):
-        raise TypeError(
-            f"Parameter rtol should be a real number, but got "
-            f"{describe(rtol)}.") from None
+    x = as_float(rtol, "rtol")
     if not np.isfinite(x) or x < 0 or x >= 1:
         raise ValueError(
             f"Parameter rtol should be in [0, 1) (a tolerance relative to "
             f"||A||), but got {x!r}; the default is {DEFAULT_RTOL}.")
     return x
-
-
-def _balanced_state_scaling(ss):
-    """A, B, C, D after the diagonal similarity that balances A.
-
-    ``dgebal`` scales by powers of 2 (no rounding) so that rows and columns
-    of A have similar norms; G(s) is unchanged, and the Schur form and the
-    Lyapunov equations that follow are far better conditioned when the poles
-    span many decades.
-    """
-    A, B, C, D = (np.array(x, dtype=float) for x in (ss.A, ss.B, ss.C, ss.D))
-    if A.shape[0] == 0:
-        return A, B, C, D
-    _, _, _, scale, info = scipy.linalg.lapack.dgebal(A, scale=1, permute=0)
-    if info != 0:                                       # pragma: no cover
-        raise np.linalg.LinAlgError(f"LAPACK dgebal failed (info={info}).")
-    A = A * scale[None, :] / scale[:, None]
-    return A, B / scale[:, None], C * scale[None, :], D
 
 
 def _pair_partner(wi, j):
@@ -225,7 +203,7 @@ def _pair_partner(wi, j):
 
 
 def _split(ss, rtol):
-    A, B, C, D = _balanced_state_scaling(ss)
+    A, B, C, D = balance_states(ss)
     n = A.shape[0]
     if n == 0:
         z = np.zeros((0, 0))

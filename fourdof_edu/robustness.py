@@ -28,11 +28,17 @@ disagreement raises :class:`RealMarginMismatch`.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import control
+from scipy.linalg import block_diag, eig
+from scipy.optimize import brentq, minimize_scalar
 
-from fourdof_edu._validate import describe
+from fourdof_edu._validate import (ExactResponse, as_statespace, describe,
+                                   freqresp, unstable_poles)
+from fourdof_edu.mu import mussv
 
 __all__ = ["real_blk", "RealMuResult", "real_mu", "direct_search_mu",
            "worst_case_parameters", "RealMargin", "RealMarginMismatch",
@@ -258,13 +264,18 @@ def _real_scalar_sizes(blk):
     return None
 
 
-def _freqresp(A, B, C, D, w):
-    """``C (jw I - A)^-1 B + D`` for one frequency (``w = inf`` gives ``D``)."""
-    if not np.isfinite(w):
-        return D.astype(complex)
-    if A.shape[0] == 0:
-        return D.astype(complex)
-    return C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
+def _response(A, B, C, D):
+    """``x -> C (jx I - A)^-1 B + D`` at one frequency (``x = inf`` gives ``D``).
+
+    The package's one evaluator (:class:`fourdof_edu._validate.ExactResponse`),
+    set up once per system because the root finders below call it one
+    frequency at a time.
+    """
+    exact = ExactResponse(A, B, C, D)
+
+    def at(x):
+        return D.astype(complex) if not np.isfinite(x) else exact(x)[0]
+    return at
 
 
 def _scan_grid(A, omega):
@@ -287,8 +298,6 @@ def _siso_crossings(A, b, c, d, scan):
     touching zero (a double root) is found as well; (2) sign changes of
     ``Im m(jw)`` on the dense scan grid, refined by Brent's method.
     """
-    from scipy.linalg import eig, block_diag
-    from scipy.optimize import brentq
     n = A.shape[0]
     found = [0.0]
     if n == 0:
@@ -302,8 +311,10 @@ def _siso_crossings(A, b, c, d, scan):
     axis = z[np.abs(z.real) <= 1e-5 * np.abs(z) + 1e-9 * size]
     found += [float(abs(v.imag)) for v in axis]
 
+    response = _response(A, b, c, d)
+
     def im(w):
-        return float(np.imag(_freqresp(A, b, c, d, w)[0, 0]))
+        return float(np.imag(response(w)[0, 0]))
 
     vals = np.array([im(w) for w in scan])
     for i in np.flatnonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0):
@@ -416,7 +427,6 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     1e-5. A crossing pole of the loop is well conditioned, so it is found
     to full accuracy.
     """
-    from scipy.linalg import eig
     if np.any(D11):
         # det(I - D11 Delta) is 1 at Delta = 0; where it changes sign a pole
         # has passed through infinity and come back from the right (a static
@@ -489,7 +499,6 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     delta : numpy.ndarray
         The destabilising parameters (one per scalar).
     """
-    from scipy.optimize import minimize_scalar
     k = len(sizes)
     rep = np.repeat(np.arange(k), sizes)
     if _closed_loop_abscissa(A, B1, C1, D11, np.zeros(rep.size)) > 0:
@@ -499,6 +508,19 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     def alpha(t, c):
         return _closed_loop_abscissa(A, B1, C1, D11, t * c[rep])
 
+    # A pole crossing at s = 0 is exact without eigenvalues: it happens where
+    # det(I - M(0) t diag(c)) = 0, i.e. at t = 1/lambda for each real positive
+    # eigenvalue lambda of M(0) diag(c). A slow pole (the DK loops' poles near
+    # -1e-5) crosses so slowly that its real part stays inside the eigenvalue
+    # rounding slack of _closed_loop_abscissa for a while, and the scan alone
+    # would put the crossing late (0.26 % on article-incomplete).
+    M0 = D11 + C1 @ np.linalg.solve(-A, B1) if A.shape[0] else D11
+
+    def at_zero(c):
+        lam = np.linalg.eigvals(M0 * c[rep])
+        real = lam[(np.abs(lam.imag) <= 1e-9 * np.abs(lam)) & (lam.real > 0)].real
+        return float(1 / real.max()) if real.size else np.inf
+
     if steps is None:
         steps = 400 if k == 1 else 150
     ts = np.linspace(0, t_max, steps + 1)[1:]
@@ -507,6 +529,12 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     def first(c, t_stop=np.inf):
         # the first scale along the ray t c at which a pole crosses; inf if
         # none up to t_stop (a ray beyond the best one found cannot win)
+        t0 = at_zero(c)
+        t_stop = min(t_stop, t0 if t0 <= t_max else np.inf)
+        crossing = scan_ray(c, t_stop)
+        return min(crossing, t0) if t0 <= t_max else crossing
+
+    def scan_ray(c, t_stop):
         lo = 0.0
         for t in ts:
             if lo >= t_stop:
@@ -548,23 +576,24 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     i = int(np.argmin(tt))
     best_t, best_c = tt[i], ds[i]
     if k == 2 and np.isfinite(best_t):
-        # refine over the direction on the face of the best ray
+        # refine over the direction on the face of the best ray; a corner
+        # lies on two faces, and the minimum may be on either of them
         c0 = ds[i]
-        face = int(np.argmax(np.abs(c0)))
-        other = 1 - face
         step = 2.0 / (rays // 4)
+        for face in np.flatnonzero(np.abs(c0) == 1.0):
+            other = 1 - int(face)
 
-        def along(u):
-            c = c0.copy()
-            c[other] = np.clip(u, -1, 1)
-            return min(first(c, best_t), 2 * best_t)
-        u0 = c0[other]
-        r = minimize_scalar(along, bounds=(max(-1, u0 - step), min(1, u0 + step)),
-                            method="bounded", options={"xatol": 1e-6})
-        if r.fun < best_t:
-            best_c = c0.copy()
-            best_c[other] = np.clip(r.x, -1, 1)
-            best_t = float(r.fun)
+            def along(u, other=other):
+                c = c0.copy()
+                c[other] = np.clip(u, -1, 1)
+                return min(first(c, best_t), 2 * best_t)
+            u0 = c0[other]
+            r = minimize_scalar(along, bounds=(max(-1, u0 - step), min(1, u0 + step)),
+                                method="bounded", options={"xatol": 1e-6})
+            if r.fun < best_t:
+                best_c = c0.copy()
+                best_c[other] = np.clip(r.x, -1, 1)
+                best_t = float(r.fun)
     return float(best_t), best_t * best_c
 
 
@@ -657,9 +686,6 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     >>> round(m.mu, 6), m.frequency, round(m.margin, 6), round(m.sweep_margin, 6)
     (0.666667, 0.0, 1.5, 1.5)
     """
-    import warnings
-    from fourdof_edu._validate import as_statespace
-    from fourdof_edu.mu import mussv
     sys = as_statespace(M11, "M11")
     b = np.asarray(blk, int).reshape(-1, 2)
     nw = int(sum(abs(r) for r, c in b))
@@ -675,28 +701,25 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         raise ValueError(f"Parameter omega should hold finite frequencies >= 0, "
                          f"but got {describe(omega)}.")
     A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
-    if A.shape[0] and np.max(np.linalg.eigvals(A).real) >= 0:
+    if unstable_poles(A).size:
         raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
                          "only defined around a stable closed loop.")
     sizes = _real_scalar_sizes(b)
+    fr = _response(A, B, C, D)
     if not w.size:
         grid_mu = 0.0
     elif sizes == [1, 1]:      # exact per frequency, and much cheaper than mussv's bound
-        grid_mu = max(_two_scalars(_freqresp(A, B, C, D, x))[0] for x in w)
+        grid_mu = max(_two_scalars(fr(x))[0] for x in w)
     else:
         grid_mu = float(np.max(mussv(sys, b, w).upper))
     scan = _scan_grid(A, w)
     extra = [0.0] + ([np.inf] if np.any(D) else [])
-
-    def fr(x):
-        return _freqresp(A, B, C, D, x)
 
     if sizes is not None and len(sizes) == 1:
         method = "crossings"
         if sizes[0] == 1:
             extra += list(_siso_crossings(A, B, C, D, scan))
         else:   # a repeated scalar: sign changes of Im of every eigenvalue on the scan
-            from scipy.optimize import brentq
             # eigenvalues are tracked by sorting on the real part, which can
             # swap them; the dense scan and the sweep below guard against it
             ev = np.array([np.sort_complex(np.linalg.eigvals(fr(x))) for x in scan])
@@ -708,7 +731,6 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         freqs = np.unique(np.r_[extra])
         vals = [_one_scalar(fr(x), sizes[0]) for x in freqs]
     elif sizes is not None and sizes == [1, 1]:
-        from scipy.optimize import brentq, minimize_scalar
         method = "two-scalars"
 
         def disc(x):
@@ -859,13 +881,11 @@ def real_mu(design, result, omega=None, *, check="raise", rtol=2e-3) -> RealMuRe
     >>> bool(r.peak_real <= r.peak_complex * (1 + 1e-9)), r.stability.certified
     (True, True)
     """
-    import control
-    from fourdof_edu.mu import mussv
     w = design.omega if omega is None else np.asarray(omega, float)
     bc = np.asarray(design.blk, int)
     br = real_blk(bc)
     CL = result.CL
-    H = np.moveaxis(np.atleast_3d(CL(1j * w)), -1, 0)     # (N, z, w)
+    H = freqresp(CL, w, "result.CL")                    # (N, z, w)
     mc = mussv(H, bc, w)
     mr = mussv(H, br, w)
     # robust stability: the uncertainty channels only
@@ -879,7 +899,7 @@ def real_mu(design, result, omega=None, *, check="raise", rtol=2e-3) -> RealMuRe
     # and for the complex robust-stability mu (never below the real one at
     # the same frequency)
     extra = np.unique([0.0, rs.frequency if np.isfinite(rs.frequency) else 0.0])
-    He = np.array([_freqresp(CL.A, CL.B, CL.C, CL.D, x) for x in extra])
+    He = freqresp(CL, extra, "result.CL")
     if np.any(CL.D):
         He = np.concatenate([He, CL.D[None].astype(complex)])
         extra = np.r_[extra, np.inf]

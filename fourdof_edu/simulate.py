@@ -109,17 +109,17 @@ import scipy.linalg
 import scipy.signal
 import control
 
-from fourdof_edu._validate import (as_positive_float, as_real_vector,
-                                   as_statespace, describe)
+from fourdof_edu._validate import (as_float, as_positive_float, as_real_vector,
+                                   as_statespace, check_count, describe,
+                                   unstable_poles)
 from fourdof_edu.fourdof import FourDOF
 
 __all__ = ["PiecewiseLinear", "step", "ramp", "constant", "Fault", "Noise",
            "Scenario", "NonlinearPlant", "SimResult", "simulate",
            "SimulationError", "UnstableLoopWarning"]
 
-#: A closed-loop pole counts as unstable when Re(p) >= -_STAB_TOL max(1, |p|)
-#: (the rule of fourdof.is_stabilising).
-_STAB_TOL = 1e-10
+# A closed-loop pole counts as unstable by _validate.unstable_poles (the rule
+# of fourdof.is_stabilising).
 #: Noise samples: bandwidth * T_n <= _NOISE_STEP.
 _NOISE_STEP = 0.05
 #: More noise samples than this would not fit a reasonable run.
@@ -311,11 +311,7 @@ class PiecewiseLinear:
 
 
 def _finite(value, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"Parameter {name} should be a real number, but got "
-                        f"{describe(value)}.") from None
+    x = as_float(value, name)
     if not np.isfinite(x):
         raise ValueError(f"Parameter {name} should be finite, but got {x!r}.")
     return x
@@ -447,13 +443,7 @@ def _sample_signal(sig, t: np.ndarray, side: str, name: str) -> np.ndarray:
 # ----------------------------------------------------------------------------
 
 def _as_index(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"Parameter {name} should be an integer (a 0-based "
-                        f"channel index), but got {describe(value)}.")
-    if value < 0:
-        raise ValueError(f"Parameter {name} should be >= 0 (a 0-based channel "
-                         f"index), but got {value}.")
-    return int(value)
+    return check_count(value, name, "a 0-based channel index", low=0)
 
 
 def _as_gain(value, name: str):
@@ -1410,13 +1400,8 @@ def _warn_if_unstable(plant: _PlantModel, K: _Controller, gi, go, x0):
     Uk = np.linalg.solve(M, K.Cu)
     Acl = np.block([[Fx + Fu @ Gi @ Ux, Fu @ Gi @ Uk],
                     [K.By @ Go @ (H + D @ Gi @ Ux), K.A + K.By @ Go @ D @ Gi @ Uk]])
-    poles = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0)
-    if K.Ts is None:
-        bad = poles[poles.real >= -_STAB_TOL * np.maximum(1.0, np.abs(poles))]
-        what = "poles"
-    else:
-        bad = poles[np.abs(poles) >= 1 - _STAB_TOL]
-        what = "poles (discrete time, |z| >= 1)"
+    bad = unstable_poles(Acl, dt=K.Ts)
+    what = "poles" if K.Ts is None else "poles (discrete time, |z| >= 1)"
     if bad.size:
         where = ("" if plant.lin is not None
                  else " (linearised at an equilibrium with u = 0)")

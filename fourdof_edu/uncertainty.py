@@ -51,16 +51,6 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    # TRANSITION (remove when designs.py imports them from plants): the
-    # pendulum's numerator-denominator model moved to plants (layer 5), which
-    # this generic module (layer 3) must not import at its top.
-    if name in ("numerator_denominator", "numerator_denominator_blk"):
-        from . import plants
-        return getattr(plants, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 # ---------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------
@@ -75,9 +65,11 @@ def _as_matrix(value, name: str) -> np.ndarray:
             value, (numbers.Number, np.ndarray, list, tuple)):
         # a system is handled by the caller: say that it is allowed too
         raise TypeError(
-            f"Parameter {name} should be a control.StateSpace, a "
-            "control.TransferFunction, a number or a matrix, but got "
-            f"{describe(value)}.")
+            f"Parameter {name} should be a control.StateSpace or "
+            "control.TransferFunction, a number or a numpy array (a static "
+            f"gain), but got {describe(value)}. Build a system with "
+            "control.ss(A, B, C, D), control.tf(num, den) or "
+            "fourdof_edu.nd2sys(num, den).")
     return as_matrix(value, name)
 
 
@@ -265,15 +257,16 @@ def _weight(weight, size: int, what: str) -> control.StateSpace:
     return W
 
 
-def _sys_labels(G: control.StateSpace) -> tuple[list[str], list[str]]:
-    return list(G.input_labels), list(G.output_labels)
-
-
-def _build(A, B, C, D, inputs, outputs, states, name):
-    return control.ss(A, B, C, D, inputs=unique_labels(inputs),
-                      outputs=unique_labels(outputs),
-                      states=unique_labels(states) if len(states) else None,
-                      name=name)
+def _build(A, B, C, D, G, W, n_in, n_out, name):
+    """The generalised plant with the perturbation channel first: inputs
+    ``pertin`` (``n_in`` of them) then G's, outputs ``pertout`` (``n_out``)
+    then G's, states G's then the weight's."""
+    states = list(G.state_labels) + [f"W_{s}" for s in W.state_labels]
+    return control.ss(
+        A, B, C, D,
+        inputs=unique_labels(indexed_labels("pertin", n_in) + list(G.input_labels)),
+        outputs=unique_labels(indexed_labels("pertout", n_out) + list(G.output_labels)),
+        states=unique_labels(states) if states else None, name=name)
 
 
 def input_multiplicative(G, weight) -> control.StateSpace:
@@ -326,10 +319,7 @@ def input_multiplicative(G, weight) -> control.StateSpace:
     B = np.block([[G.B, G.B], [np.zeros((nw, m)), W.B]])
     C = np.block([[np.zeros((m, n)), W.C], [G.C, np.zeros((p, nw))]])
     D = np.block([[np.zeros((m, m)), W.D], [G.D, G.D]])
-    ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, indexed_labels("pertin", m) + ins, indexed_labels("pertout", m) + outs,
-                  list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
-                  "input_multiplicative")
+    return _build(A, B, C, D, G, W, m, m, "input_multiplicative")
 
 
 def output_multiplicative(G, weight) -> control.StateSpace:
@@ -381,10 +371,7 @@ def output_multiplicative(G, weight) -> control.StateSpace:
     B = np.block([[np.zeros((n, p)), G.B], [W.B, np.zeros((nw, m))]])
     C = np.block([[G.C, np.zeros((p, nw))], [G.C, W.C]])
     D = np.block([[np.zeros((p, p)), G.D], [W.D, G.D]])
-    ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, indexed_labels("pertin", p) + ins, indexed_labels("pertout", p) + outs,
-                  list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
-                  "output_multiplicative")
+    return _build(A, B, C, D, G, W, p, p, "output_multiplicative")
 
 
 def additive(G, weight) -> control.StateSpace:
@@ -426,7 +413,4 @@ def additive(G, weight) -> control.StateSpace:
     B = np.block([[np.zeros((n, p)), G.B], [np.zeros((nw, p)), W.B]])
     C = np.block([[np.zeros((m, n)), W.C], [G.C, np.zeros((p, nw))]])
     D = np.block([[np.zeros((m, p)), W.D], [np.eye(p), G.D]])
-    ins, outs = _sys_labels(G)
-    return _build(A, B, C, D, indexed_labels("pertin", p) + ins, indexed_labels("pertout", m) + outs,
-                  list(G.state_labels) + [f"W_{s}" for s in W.state_labels],
-                  "additive")
+    return _build(A, B, C, D, G, W, p, m, "additive")

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import control
 
+from conftest import random_stable_ss
 from fourdof_edu import WellPosednessError
 from fourdof_edu.fourdof import (FourDOF, standard_problem, c_from_k, k_from_c,
                                  closed_loop_maps, is_stabilising)
@@ -20,15 +21,6 @@ SIZES = [(1, 1, 1, 1), (2, 2, 3, 2), (2, 3, 1, 2)]   # (n_r, n_y, n_a, n_u)
 
 
 # ---------------------------------------------------------------- helpers
-
-def rand_stable(rng, n, p, m, dscale=0.3):
-    """Random stable state-space system: A shifted so Re(eig) <= -0.5."""
-    A = rng.standard_normal((n, n))
-    A -= (np.linalg.eigvals(A).real.max() + 0.5 + rng.random()) * np.eye(n)
-    return control.ss(A, rng.standard_normal((n, m)),
-                      rng.standard_normal((p, n)),
-                      dscale * rng.standard_normal((p, m)))
-
 
 def fr(sys, omega=OMEGA):
     """Independent frequency response, shape (N, p, m)."""
@@ -49,8 +41,8 @@ def setup(seed, sizes):
     """Random stable G and C, and K = k_from_c(C, G)."""
     n_r, n_y, n_a, n_u = sizes
     rng = np.random.default_rng(seed)
-    G = rand_stable(rng, 3, n_y, n_u)
-    C = FourDOF(rand_stable(rng, 3, n_a + n_u, n_r + n_y), n_r, n_y, n_a, n_u)
+    G = random_stable_ss(rng, 3, n_y, n_u, d_scale=0.3, random_margin=True)
+    C = FourDOF(random_stable_ss(rng, 3, n_a + n_u, n_r + n_y, d_scale=0.3, random_margin=True), n_r, n_y, n_a, n_u)
     return rng, G, C, k_from_c(C, G)
 
 
@@ -147,8 +139,8 @@ def test_c_is_stable_exactly_when_k_stabilises():
     rng = np.random.default_rng(7)
     outcomes = []
     for trial in range(30):
-        G = rand_stable(rng, 3, 2, 2)
-        K = FourDOF(control.ss(rand_stable(rng, 2, 3, 3).A,
+        G = random_stable_ss(rng, 3, 2, 2, d_scale=0.3, random_margin=True)
+        K = FourDOF(control.ss(random_stable_ss(rng, 2, 3, 3, d_scale=0.3, random_margin=True).A,
                                rng.standard_normal((2, 3)),
                                rng.standard_normal((3, 2)),
                                (0.5 + 2 * trial / 30) * rng.standard_normal((3, 3))),
@@ -222,7 +214,7 @@ def test_rhp_zero_of_plant_is_in_t_af_i():
     # G = (1 - s) / (s + 1)^2 has a zero at s = 1 that T_af_i = C12 G keeps
     G = control.ss(control.tf([-1, 1], [1, 2, 1]))
     rng = np.random.default_rng(40)
-    C = FourDOF(rand_stable(rng, 2, 2, 2), 1, 1, 1, 1)
+    C = FourDOF(random_stable_ss(rng, 2, 2, 2, d_scale=0.3, random_margin=True), 1, 1, 1, 1)
     T = closed_loop_maps(G, k_from_c(C, G))["T_af_i"]
     assert abs(fr(T, [-1j])[0, 0, 0]) < 1e-9            # s = jw = 1
     assert abs(fr(T, [-0.5j])[0, 0, 0]) > 1e-3
@@ -341,7 +333,7 @@ def pointwise_lft(P, Kj, nmeas, ncon):
 def test_standard_problem_closed_loop_is_the_4dof_loop(shared):
     rng = np.random.default_rng(80)
     nz, nd, ny, nu, n_r, n_a = 2, 3, 2, 2, 1, 2
-    P = rand_stable(rng, 4, nz + ny, nd + nu)
+    P = random_stable_ss(rng, 4, nz + ny, nd + nu, d_scale=0.3, random_margin=True)
     if shared:
         def sl(r, c):
             return control.ss(P.A, P.B[:, c], P.C[r, :], P.D[np.ix_(r, c)])
@@ -349,12 +341,12 @@ def test_standard_problem_closed_loop_is_the_4dof_loop(shared):
         d, u = list(range(nd)), list(range(nd, nd + nu))
         g = (sl(z, d), sl(z, u), sl(y, d), sl(y, u))
     else:
-        g = tuple(rand_stable(rng, 2, p, m)
+        g = tuple(random_stable_ss(rng, 2, p, m, d_scale=0.3, random_margin=True)
                   for p, m in ((nz, nd), (nz, nu), (ny, nd), (ny, nu)))
     Gt = standard_problem(*g, n_r=n_r, n_a=n_a)
     assert (Gt.noutputs, Gt.ninputs) == (nz + n_a + n_r + ny, nd + n_r + n_a + nu)
     assert Gt.nstates == (4 if shared else 8)
-    K = FourDOF(rand_stable(rng, 3, n_a + nu, n_r + ny), n_r, ny, n_a, nu)
+    K = FourDOF(random_stable_ss(rng, 3, n_a + nu, n_r + ny, d_scale=0.3, random_margin=True), n_r, ny, n_a, nu)
     # LFT of G-tilde with K, point by point
     cl = pointwise_lft(fr(Gt), fr(K.K), n_r + ny, n_a + nu)
     # the 4DOF loop directly: z = G11 d + G12 u, y = G21 d + G22 u,
@@ -380,13 +372,13 @@ def test_fourdof_errors():
         FourDOF(K, 2, 2, 1, 1)
     with pytest.raises(ValueError, match=r"n_a \+ n_u = 3 outputs"):
         FourDOF(K, 1, 2, 2, 1)
-    with pytest.raises(TypeError, match="Parameter n_r should be a positive "
-                       "integer.*float 1.0"):
+    with pytest.raises(TypeError, match=r"Parameter n_r should be an integer \(a number "
+                       r"of signals\), but got float 1.0"):
         FourDOF(K, 1.0, 2, 1, 1)
-    with pytest.raises(TypeError, match="Parameter n_u should be a positive integer"):
+    with pytest.raises(TypeError, match="Parameter n_u should be an integer \\(a number of signals\\)"):
         FourDOF(K, 1, 2, 1, True)
-    with pytest.raises(ValueError, match="Parameter n_a should be a positive "
-                       "integer.*got 0"):
+    with pytest.raises(ValueError, match=r"Parameter n_a is 0 but should be at least 1 "
+                       r"\(a number of signals\)"):
         FourDOF(K, 1, 2, 0, 2)
     with pytest.raises(TypeError, match="Parameter K should be"):
         FourDOF("K", 1, 2, 1, 1)
@@ -447,7 +439,7 @@ def test_standard_problem_errors():
     with pytest.raises(ValueError, match="Parameter G21 has 2 inputs but G11 "
                        "has 1; blocks in the same column"):
         standard_problem(a, a, np.ones((1, 2)), a, n_r=1, n_a=1)
-    with pytest.raises(ValueError, match="Parameter n_r should be a positive"):
+    with pytest.raises(ValueError, match="Parameter n_r is 0 but should be at least 1"):
         standard_problem(a, a, a, a, n_r=0, n_a=1)
     with pytest.raises(TypeError, match="Parameter G22 should be"):
         standard_problem(a, a, a, None, n_r=1, n_a=1)

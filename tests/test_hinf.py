@@ -790,8 +790,10 @@ def test_sizes_that_cannot_satisfy_a2():
 
 @pytest.mark.parametrize("nmeas, ncon, error, text", [
     (0, 1, ValueError, "nmeas is 0"),
-    (3, 1, ValueError, "nmeas is 3 but P has 3 outputs"),
-    (1, 2, ValueError, "ncon is 2 but P has 2 inputs"),
+    (3, 1, ValueError, r"nmeas is 3 but should be between 1 and 2 \(the measurements"
+                       r" y, the LAST nmeas outputs of P\)\. P has 3 outputs"),
+    (1, 2, ValueError, r"ncon is 2 but should be exactly 1 \(the controls u, the LAST"
+                       r" ncon inputs of P\)\. P has 2 inputs"),
     (1.0, 1, TypeError, "nmeas should be an integer"),
     (1, True, TypeError, "ncon should be an integer"),
 ])
@@ -876,3 +878,36 @@ def test_hinf_textbook_value():
     assert np.sqrt(5) < res.gamma <= np.sqrt(5) * (1 + TOL)
     assert res.gamma_lower < np.sqrt(5)
     check_verified(P, res, 1, 1)
+
+
+def test_general_hamiltonian_is_the_thesis_one_under_its_assumptions():
+    """Thesis 4.3.2's Riccati equations are the general (ZDG 17.1) ones when
+    D11 = 0, D12 = [0; I], D21 = [0, I], D12' C1 = 0 and B1 D21' = 0: the
+    Hamiltonians agree term by term, and the stabilising X solves the
+    thesis' equation (checked by its residual)."""
+    from fourdof_edu import hinf
+    rng = np.random.default_rng(3)
+    n, m1, m2, p1, p2 = 4, 3, 1, 3, 1
+    A = rng.standard_normal((n, n))
+    B1 = np.hstack([rng.standard_normal((n, m1 - p2)), np.zeros((n, p2))])
+    B2 = rng.standard_normal((n, m2))
+    C1 = np.vstack([rng.standard_normal((p1 - m2, n)), np.zeros((m2, n))])
+    C2 = rng.standard_normal((p2, n))
+    D12 = np.vstack([np.zeros((p1 - m2, m2)), np.eye(m2)])
+    D21 = np.hstack([np.zeros((p2, m1 - p2)), np.eye(p2)])
+    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, C2]),
+                   np.block([[np.zeros((p1, m1)), D12], [D21, np.zeros((p2, m2))]]))
+    assert np.all(D12.T @ C1 == 0) and np.all(B1 @ D21.T == 0)
+    gamma = 7.0
+    Hx, Hy = hinf._hamiltonians(hinf._partition(P, p2, m2), gamma)
+    thesis_x = np.block([[A, B1 @ B1.T / gamma ** 2 - B2 @ B2.T], [-C1.T @ C1, -A.T]])
+    thesis_y = np.block([[A.T, C1.T @ C1 / gamma ** 2 - C2.T @ C2], [-B1 @ B1.T, -A]])
+    np.testing.assert_allclose(Hx, thesis_x, atol=1e-12)
+    np.testing.assert_allclose(Hy, thesis_y, atol=1e-12)
+    # the stable invariant subspace of H_X gives X of the thesis' equation
+    T, Z, sdim = scipy.linalg.schur(thesis_x, sort="lhp")
+    assert sdim == n
+    X = Z[n:, :n] @ np.linalg.inv(Z[:n, :n])
+    residual = (X @ A + A.T @ X + C1.T @ C1
+                - X @ (B2 @ B2.T - B1 @ B1.T / gamma ** 2) @ X)
+    assert np.linalg.norm(residual) < 1e-9 * (1 + np.linalg.norm(X) ** 2)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fourdof_edu import designs
-from fourdof_edu.dk import _lower_lft
+from fourdof_edu._validate import lower_lft
 from fourdof_edu.implementation import (SAMPLING_RATIO, compare_alarms, implement,
                                         measurement_noise, reduce_controller,
                                         sample_controller, sampling_period)
@@ -30,7 +30,7 @@ def test_the_reduced_controller_is_the_lowest_order_that_keeps_mu_and_alarms(pen
     assert red.n_unstable <= red.order < res.controller_order
     assert red.K_raw.nstates == red.order
     # mu recomputed independently on the reduced closed loop
-    CL = _lower_lft(d.P, red.K_raw, d.nmeas, d.ncon)
+    CL = lower_lft(d.P, red.K_raw, d.nmeas, d.ncon)
     assert np.max(np.linalg.eigvals(CL.A).real) < 0
     mu = mussv(CL, d.blk, d.omega)
     assert np.max(mu.upper) <= 1.05 * res.mu_peak

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import control
 
+from conftest import random_stable_ss
 from fourdof_edu.interconnect import (
     AlgebraicLoopError,
     ChannelIndexError,
@@ -76,16 +77,6 @@ def _match_sets(a, b, tol):
             return False
         b.pop(k)
     return True
-
-
-def random_stable(rng, n, p, m, with_d=True) -> control.StateSpace:
-    """A seeded random stable system (eigenvalues of A shifted into Re < -0.5)."""
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5 + rng.random()) * np.eye(n)
-    B = rng.standard_normal((n, m))
-    C = rng.standard_normal((p, n))
-    D = rng.standard_normal((p, m)) if with_d else np.zeros((p, m))
-    return control.ss(A, B, C, D)
 
 
 # ---------------------------------------------------------------------------
@@ -282,8 +273,8 @@ def test_appendix_b_against_control_interconnect_with_dummy_block():
 
 def test_series_parallel_and_passthrough():
     rng = np.random.default_rng(1)
-    G1 = random_stable(rng, 3, 2, 2)
-    G2 = random_stable(rng, 2, 2, 2)
+    G1 = random_stable_ss(rng, 3, 2, 2, random_margin=True)
+    G2 = random_stable_ss(rng, 2, 2, 2, random_margin=True)
     P = sysic({"G1": G1, "G2": G2}, "[u{2}; r{2}]",
               "[G2; G1 + G2; G1 - r; r]",
               {"G1": "[u]", "G2": "[G1]"})
@@ -328,9 +319,9 @@ def test_mimo_loop_matches_frequency_domain_loop_equations():
     # each frequency from the same loop equations written with the block
     # responses: (I - Gd L) y = Gd M w.
     rng = np.random.default_rng(7)
-    A = random_stable(rng, 3, 2, 2)
-    B = random_stable(rng, 2, 1, 2)
-    C = random_stable(rng, 1, 2, 1)
+    A = random_stable_ss(rng, 3, 2, 2, random_margin=True)
+    B = random_stable_ss(rng, 2, 1, 2, random_margin=True)
+    C = random_stable_ss(rng, 1, 2, 1, random_margin=True)
     P = sysic({"A": A, "B": B, "C": C}, "[w{2}; v]",
               "[A(2); B + C(1); w(1) - 0.5*C(2)]",
               {"A": "[w(1) - 0.3*C(1); v + B]", "B": "[A([2 1])]", "C": "[0.2*A(1) + v]"})
@@ -363,7 +354,7 @@ def test_mimo_loop_matches_frequency_domain_loop_equations():
 
 def test_channel_selection_and_reordering():
     rng = np.random.default_rng(3)
-    G = random_stable(rng, 4, 3, 1)
+    G = random_stable_ss(rng, 4, 3, 1, random_margin=True)
     P = sysic({"G": G}, "[u]",
               "[G(3); G([2 1]); G(2:3); G(1,3); G([1, 3]); G(1:2:3); -2*G(2)]",
               {"G": "[u]"})
@@ -379,7 +370,7 @@ def test_channel_selection_and_reordering():
 
 def test_vector_inputs_and_their_selection():
     rng = np.random.default_rng(4)
-    G = random_stable(rng, 3, 2, 2)
+    G = random_stable_ss(rng, 3, 2, 2, random_margin=True)
     P = sysic({"G": G}, "[n{3}; u{2}]", "[G + n(1:2); n(3); n([3 1])]",
               {"G": "[u(2); u(1)]"})
     assert P.input_labels == ["n[0]", "n[1]", "n[2]", "u[0]", "u[1]"]
@@ -415,7 +406,7 @@ def test_constants_as_systems():
 
 def test_optional_width_and_brackets():
     rng = np.random.default_rng(5)
-    G = random_stable(rng, 2, 1, 2)
+    G = random_stable_ss(rng, 2, 1, 2, random_margin=True)
     a = sysic({"G": G}, "[r{1}; u{1}]", "[G - r]", {"G": "[u; r]"})
     b = sysic({"G": G}, "r; u", "G-r", {"G": "u;r"})
     for part in "ABCD":
@@ -437,8 +428,8 @@ def test_well_posed_feedthrough_loop():
 
 def test_well_posed_mimo_feedthrough_loop():
     rng = np.random.default_rng(11)
-    G = random_stable(rng, 3, 2, 2)
-    K = random_stable(rng, 2, 2, 2)
+    G = random_stable_ss(rng, 3, 2, 2, random_margin=True)
+    K = random_stable_ss(rng, 2, 2, 2, random_margin=True)
     P = sysic({"G": G, "K": K}, "[r{2}]", "[G]", {"G": "[K]", "K": "[r - G]"})
     for w in OMEGA[::2]:
         gk = freq(G, w) @ freq(K, w)

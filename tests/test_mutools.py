@@ -713,26 +713,5 @@ def test_reexports_are_the_lti_functions():
         assert name in mutools.__doc__
 
 
-def test_library_runs_without_slycot():
-    code = (
-        "import sys; sys.modules['slycot'] = None\n"
-        "import numpy as np\n"
-        "from fourdof_edu.mutools import *\n"
-        "from fourdof_edu.weights import makeweight, lowpass, highpass, bandpass\n"
-        "G = daug(zp2sys([-1], [-10], 6000), nd2sys(1, [1, 1]), makeweight(10, 1, 0.1))\n"
-        "G = madd(mmult(G, minv(madd(G, np.eye(3)))), np.eye(3))\n"
-        "z = szeros(mmult(np.ones((1, 3)), G, np.ones((3, 1))))\n"
-        "f = frsp(sel(G, [1, 2], ':'), np.logspace(-2, 2, 5))\n"
-        "P = pck([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]], [[1, 0], [0, 1.0], [1, 0]])\n"
-        "k, g, gfin, *_ = hinfsyn(P, 1, 1, 1, 10, 0.01)\n"
-        "k2, g2, norms, *_ = h2syn(pck([[1.0]], [[1.0, 0, 1]], [[1.0], [0], [1]], [[0, 0, 0], [0, 0, 1.0], [0, 1.0, 0]]), 1, 1)\n"
-        "print(len(spoles(G)), z.size, f.frdata.shape, 'slycot' in sys.modules and sys.modules['slycot'] is not None)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split()[0] == "6" and out.stdout.split()[-1] == "False"
-    from fourdof_edu import hinf, norms
-    for module in (lti, mutools, weights, hinf, norms):
-        with open(module.__file__) as f:
-            src = f.read()
-        assert "import slycot" not in src and "from slycot" not in src
+# Running without slycot: tests/test_layers.py::test_numerics_run_without_slycot
+# (one check for every numerics module and mutools).

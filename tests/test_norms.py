@@ -17,8 +17,6 @@ file was written; only ``sb10ad`` (synthesis) is known to hang.
 
 from __future__ import annotations
 
-import ast
-import pathlib
 import warnings
 
 import numpy as np
@@ -33,7 +31,6 @@ from fourdof_edu.norms import (HinfNormInfo, ImaginaryAxisPoleWarning,
                                h2norm, hamiltonian, hinfnorm, hinfnorm_info,
                                sigma)
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 # ---------------------------------------------------------------------------
@@ -531,21 +528,9 @@ def test_bad_omega_is_rejected():
 
 
 # ---------------------------------------------------------------------------
-# slycot stays a test dependency
+# slycot stays a test dependency: tests/test_layers.py (no module imports it,
+# and every numerics module runs with slycot unimportable)
 # ---------------------------------------------------------------------------
-
-@pytest.mark.parametrize("module", ["norms.py", "plotting.py"])
-def test_library_does_not_use_slycot(module):
-    path = ROOT / "fourdof_edu" / module
-    tree = ast.parse(path.read_text())
-    imported = {alias.name.split(".")[0] for node in ast.walk(tree)
-                if isinstance(node, (ast.Import, ast.ImportFrom))
-                for alias in node.names}
-    imported |= {node.module.split(".")[0] for node in ast.walk(tree)
-                 if isinstance(node, ast.ImportFrom) and node.module}
-    assert "slycot" not in imported
-    called = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
-    assert not called & {"linfnorm", "hinfsyn", "minreal", "balred", "ab13dd"}
 
 
 # ---------------------------------------------------------------------------

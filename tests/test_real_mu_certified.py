@@ -250,3 +250,21 @@ def test_repeated_and_three_real_scalars_on_decoupled_loops():
     assert three.method == "mussv" and three.certified
     assert three.margin == pytest.approx(1 / 3, rel=2e-3)
     assert three.sweep_margin == pytest.approx(1 / 3, rel=1e-6)
+
+
+def test_a_slow_pole_crossing_at_zero_is_found_exactly():
+    # A pole at -1e-5 beside a fast, large part (||A_cl|| ~ 1e6): the pole
+    # crosses s = 0 so slowly that an eigenvalue test cannot see it inside
+    # its rounding slack for a while. The crossing is where
+    # det(1 - M(0) delta) = 0, i.e. delta = 1 / M(0) (found by the lead on
+    # article-incomplete, 0.26 % late before).
+    from fourdof_edu.robustness import pole_sweep_margin
+    A = np.diag([-1e-5, -1e6])
+    B = np.array([[1.0], [1e3]])
+    C = np.array([[0.5e-5, 1e3]])
+    D = np.zeros((1, 1))
+    M0 = (D + C @ np.linalg.solve(-A, B))[0, 0]          # 0.5 + 1 = 1.5
+    margin, delta = pole_sweep_margin(A, B, C, D, [1], 2.0)
+    assert np.isclose(margin, 1 / M0, rtol=1e-9)
+    closed = A + B @ (delta[None] * C)
+    assert abs(np.linalg.eigvals(closed).real.max()) < 1e-12

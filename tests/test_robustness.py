@@ -1,5 +1,7 @@
 """Real-parameter mu (beyond the thesis) against a brute-force search over
 the box of real parameters, on every design of the thesis."""
+import functools
+
 import numpy as np
 import pytest
 
@@ -47,19 +49,31 @@ def test_direct_search_validates_its_arguments():
         direct_search_mu(np.eye(2), [[-1, 0], [1, 1]], points=1)
 
 
-@pytest.fixture(scope="module")
-def analyses():
-    out = {}
-    for name in designs.names():
-        d = designs.build(name)
-        res = d.synthesize("hinf")
-        out[name] = (d, res, real_mu(d, res))
-    return out
+@functools.lru_cache(maxsize=None)
+def analysis(name):
+    """One design's H-infinity synthesis and real-mu analysis (computed once,
+    and only for the designs a run selects: one failure names its design)."""
+    d = designs.build(name)
+    res = d.synthesize("hinf")
+    return d, res, real_mu(d, res)
 
 
-@pytest.mark.parametrize("name", designs.names())
-def test_real_mu_is_checked_by_a_search_over_the_parameter_box(analyses, name):
-    d, res, r = analyses[name]
+#: One design of each kind of uncertainty (input gain, the article's two
+#: actuators, numerator-denominator, sensor gain) runs by default; every
+#: other design of data/designs/ runs as a slow test (CI runs both).
+REPRESENTATIVE = ("article-incomplete", "pendulum-input", "pendulum-nd",
+                  "pendulum-output-uncertainty")
+ALL_DESIGNS = [n if n in REPRESENTATIVE else pytest.param(n, marks=pytest.mark.slow)
+               for n in designs.names()]
+
+
+def test_the_representative_designs_exist():
+    assert set(REPRESENTATIVE) <= set(designs.names())
+
+
+@pytest.mark.parametrize("name", ALL_DESIGNS)
+def test_real_mu_is_checked_by_a_search_over_the_parameter_box(name):
+    d, res, r = analysis(name)
     # real uncertainty is never worse than complex uncertainty of the same size
     assert r.peak_real <= r.peak_complex * (1 + 1e-9)
     assert r.stability_real <= r.stability_complex * (1 + 1e-9)

@@ -23,6 +23,8 @@ from fourdof_edu.simulate import (PiecewiseLinear, step, ramp, constant, Fault,
                                   simulate, SimulationError,
                                   UnstableLoopWarning)
 
+from conftest import random_stable_ss
+
 
 # ---------------------------------------------------------------- helpers
 
@@ -31,21 +33,12 @@ def peak_gain(sys, omega):
     return max(np.abs(sys(1j * w)).max() for w in omega)
 
 
-def rand_stable(rng, n, p, m, shift=0.5, dscale=0.0):
-    """Random stable system with Re(eig A) <= -shift."""
-    A = rng.standard_normal((n, n))
-    A -= (np.linalg.eigvals(A).real.max() + shift) * np.eye(n)
-    return control.ss(A, rng.standard_normal((n, m)),
-                      rng.standard_normal((p, n)),
-                      dscale * rng.standard_normal((p, m)))
-
-
 def rand_loop(seed, n_r=1, n_y=2, n_a=2, n_u=2, plant_d=0.0, k_d=0.0,
               nk=4):
     """A random stable plant and a small-gain (hence stabilising) 4DOF K."""
     rng = np.random.default_rng(seed)
-    G = rand_stable(rng, 3, n_y, n_u, shift=0.5, dscale=plant_d)
-    Kr = rand_stable(rng, nk, n_a + n_u, n_r + n_y, shift=0.3, dscale=k_d)
+    G = random_stable_ss(rng, 3, n_y, n_u, margin=0.5, d_scale=plant_d)
+    Kr = random_stable_ss(rng, nk, n_a + n_u, n_r + n_y, margin=0.3, d_scale=k_d)
     Kss = control.ss(Kr.A, Kr.B, 0.2 * Kr.C, Kr.D)
     # scale the feedback part so that ||K22|| ||G|| < 1 on a grid
     w = np.logspace(-3, 3, 400)

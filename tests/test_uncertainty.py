@@ -22,6 +22,8 @@ from fourdof_edu.uncertainty import (WellPosednessError, additive,
                                      input_multiplicative, lft,
                                      output_multiplicative)
 
+from conftest import random_stable_ss
+
 OMEGA = np.logspace(-2, 3, 300)
 
 
@@ -40,14 +42,6 @@ def assert_same_response(got, expected, rtol=1e-10, omega=OMEGA):
     k = int(np.argmax(err))
     assert err[k] <= rtol, (f"relative error {err[k]:.3g} > {rtol:g} at "
                             f"omega = {omega[k]:.4g} rad/s")
-
-
-def random_ss(rng, n, p, m, feedthrough=True):
-    """A stable random system (poles moved left of -0.5) with optional D."""
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5 + rng.uniform()) * np.eye(n)
-    D = 0.5 * rng.standard_normal((p, m)) if feedthrough else np.zeros((p, m))
-    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)), D)
 
 
 def named(sys, inputs, outputs):
@@ -73,8 +67,8 @@ def test_upper_lft_equals_python_control_feedback_algebra(seed):
     # Delta have direct feedthrough, so the loop is algebraic at infinity.
     rng = np.random.default_rng(seed)
     nu, ny = 1 + seed % 2, 1 + (seed // 2) % 2      # Delta is nu-by-ny
-    P = random_ss(rng, 3 + seed % 3, ny + 2, nu + 1)
-    Delta = random_ss(rng, 1 + seed % 2, nu, ny)
+    P = random_stable_ss(rng, 3 + seed % 3, ny + 2, nu + 1, d_scale=0.5, random_margin=True)
+    Delta = random_stable_ss(rng, 1 + seed % 2, nu, ny, d_scale=0.5, random_margin=True)
     P11, P12, P21, P22 = blocks(P, ny, nu)
     reference = P22 + P21 * control.feedback(Delta, P11, sign=1) * P12
     got = lft(P, Delta)
@@ -87,8 +81,8 @@ def test_upper_lft_equals_python_control_feedback_algebra(seed):
 def test_lower_lft_equals_python_control_lft_and_feedback(seed):
     rng = np.random.default_rng(100 + seed)
     nu, ny = 1 + seed % 2, 1 + (seed // 2) % 2      # K is nu-by-ny
-    P = random_ss(rng, 2 + seed % 4, 2 + ny, 1 + nu)
-    K = random_ss(rng, 2, nu, ny)
+    P = random_stable_ss(rng, 2 + seed % 4, 2 + ny, 1 + nu, d_scale=0.5, random_margin=True)
+    K = random_stable_ss(rng, 2, nu, ny, d_scale=0.5, random_margin=True)
     got = lft(P, K, upper=False)
     # python-control's own lower LFT (Skogestad's definition, positive feedback)
     assert_same_response(got, P.lft(K, nu=nu, ny=ny))
@@ -101,15 +95,15 @@ def test_upper_and_lower_lft_equal_interconnect_by_signal_names():
     # control.interconnect cannot solve algebraic loops, so here the loop
     # is broken by a strictly proper Delta (and K).
     rng = np.random.default_rng(7)
-    P = named(random_ss(rng, 4, 3, 3), ["w[0]", "w[1]", "e"], ["z[0]", "z[1]", "f"])
-    Delta = named(random_ss(rng, 2, 2, 2, feedthrough=False),
+    P = named(random_stable_ss(rng, 4, 3, 3, d_scale=0.5, random_margin=True), ["w[0]", "w[1]", "e"], ["z[0]", "z[1]", "f"])
+    Delta = named(random_stable_ss(rng, 2, 2, 2, d_scale=0.0, random_margin=True),
                   ["z[0]", "z[1]"], ["w[0]", "w[1]"])
     ref = control.interconnect([P, Delta], inplist=["e"], outlist=["f"])
     got = lft(P, Delta)
     assert_same_response(got, ref)
     assert got.input_labels == ["e"] and got.output_labels == ["f"]
 
-    K = named(random_ss(rng, 2, 1, 1, feedthrough=False), ["f"], ["e"])
+    K = named(random_stable_ss(rng, 2, 1, 1, d_scale=0.0, random_margin=True), ["f"], ["e"])
     ref = control.interconnect([P, K], inplist=["w[0]", "w[1]"],
                                outlist=["z[0]", "z[1]"])
     got = lft(P, K, upper=False)
@@ -129,7 +123,7 @@ def test_lft_of_a_transfer_function_and_a_static_delta():
 
 def test_lft_with_zero_delta_is_the_nominal_plant():
     rng = np.random.default_rng(3)
-    P = random_ss(rng, 4, 3, 3)
+    P = random_stable_ss(rng, 4, 3, 3, d_scale=0.5, random_margin=True)
     P11, P12, P21, P22 = blocks(P, 1, 2)
     assert_same_response(lft(P, np.zeros((2, 1))), P22, rtol=1e-13)
     # lower LFT with K = 0 leaves P11
@@ -139,8 +133,8 @@ def test_lft_with_zero_delta_is_the_nominal_plant():
 
 def test_constant_and_complex_matrix_lft_is_the_system_lft_at_one_frequency():
     rng = np.random.default_rng(11)
-    P = random_ss(rng, 3, 3, 3)
-    Delta = random_ss(rng, 2, 2, 1)            # 2 outputs, 1 input: nu=2, ny=1
+    P = random_stable_ss(rng, 3, 3, 3, d_scale=0.5, random_margin=True)
+    Delta = random_stable_ss(rng, 2, 2, 1, d_scale=0.5, random_margin=True)            # 2 outputs, 1 input: nu=2, ny=1
     w = 1.7
     Pw = np.asarray(P(1j * w))
     Dw = np.asarray(Delta(1j * w)).reshape(2, 1)
@@ -183,7 +177,7 @@ def test_ill_posed_loops_are_reported():
 
 @pytest.fixture
 def P3():
-    return random_ss(np.random.default_rng(5), 2, 3, 3)
+    return random_stable_ss(np.random.default_rng(5), 2, 3, 3, d_scale=0.5, random_margin=True)
 
 
 @pytest.mark.parametrize("kwargs, error, message", [

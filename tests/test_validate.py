@@ -1,5 +1,7 @@
 """Tests of the shared input checks in fourdof_edu._validate."""
 
+import re
+
 import numpy as np
 import control
 import pytest
@@ -94,3 +96,140 @@ def test_complex_static_gain_rejected(bad):
 
 def test_complex_array_with_zero_imaginary_part_is_real():
     assert as_statespace(np.array([[2.0 + 0j]]), "G").D[0, 0] == 2.0
+
+
+# ----------------------------------------------------------------------------
+# the shared building blocks (ARCHITECTURE.md, "One of each building block")
+# ----------------------------------------------------------------------------
+
+from fourdof_edu import _validate as v                       # noqa: E402
+from conftest import random_stable_ss                         # noqa: E402
+
+
+def dense(sys, omega):
+    """Independent reference: one solve per frequency, no balancing."""
+    n = sys.nstates
+    return np.array([sys.C @ np.linalg.solve(1j * w * np.eye(n) - sys.A, sys.B) + sys.D
+                     for w in omega])
+
+
+@pytest.mark.parametrize("N", [3, 400])          # dense path and Schur path
+def test_freqresp_matches_a_direct_solve(N):
+    G = random_stable_ss(7, 6, 2, 3)
+    w = np.logspace(-2, 2, N)
+    H = v.freqresp(G, w)
+    assert H.shape == (N, 2, 3)
+    np.testing.assert_allclose(H, dense(G, w), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("N", [2, 400])
+def test_freqresp_is_inf_exactly_at_an_axis_pole(N):
+    # poles at 0 and +-2j, evaluated exactly there: inf, no warning, no NaN
+    A = np.zeros((3, 3))
+    A[1:, 1:] = [[0.0, 2.0], [-2.0, 0.0]]
+    G = control.ss(A, np.ones((3, 1)), np.ones((1, 3)), 0)
+    w = np.r_[0.0, 2.0, np.linspace(0.1, 1.9, N - 2)]
+    with np.errstate(all="raise"):
+        H = v.freqresp(G, w)
+    assert np.all(np.isinf(H[:2])) and not np.any(np.isnan(H))
+    assert np.all(np.isfinite(H[2:]))
+
+
+def test_freqresp_discrete_and_transfer_function():
+    G = random_stable_ss(3, 3, 1, 1)
+    Gd = control.c2d(G, 0.1)
+    w = np.linspace(0.1, 20, 7)
+    z = np.exp(1j * w * 0.1)
+    ref = np.array([Gd.C @ np.linalg.solve(zk * np.eye(3) - Gd.A, Gd.B) + Gd.D for zk in z])
+    np.testing.assert_allclose(v.freqresp(Gd, w), ref, rtol=1e-10)
+    T = control.tf([1.0, 2.0], [1.0, 0.0, 4.0])          # poles +-2j
+    H = v.freqresp(T, [1.0, 2.0])
+    assert H[0, 0, 0] == pytest.approx((1j + 2) / (3.0)) and np.isinf(H[1, 0, 0])
+
+
+def test_lower_lft_equals_the_pointwise_formula():
+    P = random_stable_ss(11, 5, 4, 5, d_scale=0.3)
+    K = random_stable_ss(12, 3, 2, 2, d_scale=0.3)
+    CL = v.lower_lft(P, K, 2, 2)
+    assert CL.nstates == 8 and (CL.noutputs, CL.ninputs) == (2, 3)
+    w = np.logspace(-1, 1, 5)
+    for Pw, Kw, Fw in zip(dense(P, w), dense(K, w), dense(CL, w)):
+        P11, P12, P21, P22 = Pw[:2, :3], Pw[:2, 3:], Pw[2:, :3], Pw[2:, 3:]
+        ref = P11 + P12 @ Kw @ np.linalg.solve(np.eye(2) - P22 @ Kw, P21)
+        np.testing.assert_allclose(Fw, ref, rtol=1e-9)
+
+
+def test_lower_lft_rejects_mistakes_by_name():
+    P = random_stable_ss(1, 2, 3, 3)
+    K = random_stable_ss(2, 1, 1, 1)
+    with pytest.raises(ValueError, match=r"Parameter nmeas is 4 but should be between 1 and 3"):
+        v.lower_lft(P, K, 4, 1)
+    with pytest.raises(TypeError, match=r"Parameter ncon should be an integer"):
+        v.lower_lft(P, K, 1, 1.0)
+    with pytest.raises(ValueError, match=r"Parameter K has 1 inputs and 1 outputs but should map"):
+        v.lower_lft(P, K, 2, 1)
+    loop = control.ss([], [], [], [[1.0]])          # u = y with y = u: singular
+    Pl = control.ss([], [], [], [[0.0, 1.0], [1.0, 1.0]])
+    with pytest.raises(v.WellPosednessError, match="not well posed"):
+        v.lower_lft(Pl, loop, 1, 1)
+
+
+def test_check_count_words():
+    assert v.check_count(np.int64(3), "n", "things") == 3
+    with pytest.raises(TypeError, match=r"Parameter n should be an integer \(things\), but got bool"):
+        v.check_count(True, "n", "things")
+    with pytest.raises(ValueError, match=r"Parameter n is 0 but should be at least 1 \(things\)\."):
+        v.check_count(0, "n", "things")
+    with pytest.raises(ValueError, match=r"should be exactly 2"):
+        v.check_count(3, "n", "things", low=2, high=2)
+    # an empty range (a plant with one output has no room for z and y)
+    with pytest.raises(ValueError, match=r"no value can work here") as err:
+        v.check_count(1, "nmeas", "the measurements", high=0, hint="P has 1 output.")
+    assert "between 1 and 0" not in str(err.value)
+
+
+def test_labels_and_stability():
+    assert v.indexed_labels("r", 1) == ["r"]
+    assert v.indexed_labels("n", 2) == ["n[0]", "n[1]"]
+    assert v.unique_labels(["x", "y", "x", "x"]) == ["x", "y", "x#2", "x#3"]
+    eps = v.STAB_TOL
+    A = np.diag([-1.0, -0.1 * eps, 0.0])
+    np.testing.assert_array_equal(v.unstable_poles(A), [-0.1 * eps, 0.0])
+    Gd = control.ss(np.diag([0.5, 1.0]), np.ones((2, 1)), np.ones((1, 2)), 0, 0.1)
+    np.testing.assert_array_equal(v.unstable_poles(Gd), [1.0])
+
+
+def test_balance_states_keeps_the_response():
+    G = control.ss([[-1e-3, 1e4], [0.0, -1e3]], [[1e-3], [1e3]], [[1e2, 1e-2]], [[0.0]])
+    A, B, C, D = v.balance_states(G)
+    w = np.logspace(-4, 4, 9)
+    np.testing.assert_allclose(dense(control.ss(A, B, C, D), w), dense(G, w), rtol=1e-12)
+
+
+NOT_A_SYSTEM = "G"
+
+
+def _public_system_functions():
+    """Public functions whose first argument is a system: (call, argument name)."""
+    import fourdof_edu as f
+    return [
+        (lambda x: f.hinfnorm(x), "sys"),
+        (lambda x: f.h2norm(x), "sys"),
+        (lambda x: f.sigma(x, [1.0]), "sys"),
+        (lambda x: f.balred(x, 1), "sys"),
+        (lambda x: f.hankel_singular_values(x), "sys"),
+        (lambda x: f.daug(x), "systems[0]"),
+        (lambda x: f.lft(control.ss(-1, [[1, 1]], [[1], [1]], 0), x), "Delta"),
+        (lambda x: f.input_multiplicative(x, 0.1), "G"),
+        (lambda x: f.hinfsyn(x, 1, 1), "P"),
+        (lambda x: f.h2syn(x, 1, 1), "P"),
+        (lambda x: f.closed_loop_maps(x, FourDOF(np.zeros((2, 2)), 1, 1, 1, 1)), "G"),
+        (lambda x: f.mutools.frsp(x, [1.0]), "sys"),
+    ]
+
+
+@pytest.mark.parametrize("call, name", _public_system_functions())
+def test_public_functions_reject_a_non_system_in_the_same_words(call, name):
+    with pytest.raises(TypeError, match=rf"^Parameter {re.escape(name)}[ ( ].*should be a "
+                                        r"control\.StateSpace or control\.TransferFunction"):
+        call(NOT_A_SYSTEM)
