@@ -120,11 +120,6 @@ class HinfNormInfo:
 # frequency response evaluation (the exact one is _validate.ExactResponse)
 # --------------------------------------------------------------------------
 
-# TRANSITION (remove when plotting.py imports from _validate): the old
-# private names, kept so that `import fourdof_edu` works meanwhile.
-_balanced = balance_states
-_ExactResponse = ExactResponse
-
 class _ModalResponse:
     """Fast ``G(jw) = sum_k c_k b_k^T / (jw - lambda_k) + D``, for searching.
 
