@@ -47,11 +47,20 @@ from __future__ import annotations
 import numbers
 from dataclasses import dataclass
 
-import numpy as np
 import control
+import numpy as np
+import scipy.optimize
 
 from fourdof_edu._validate import (as_positive_float, as_real_vector,
-                                   as_statespace, describe)
+                                   as_statespace, describe, freqresp,
+                                   unstable_poles)
+from fourdof_edu.designs import Design, DesignResult
+from fourdof_edu.diagnosis import alarm_metrics, residual_response
+from fourdof_edu.fourdof import FourDOF, c_from_k, k_from_c
+from fourdof_edu.hinf import AssumptionError, SynthesisError, hinfsyn
+from fourdof_edu.mu import MuResult, mussv
+from fourdof_edu.norms import h2norm, hinfnorm
+from fourdof_edu.simulate import Scenario
 
 __all__ = ["Feedback", "check_alarm_isolation", "check_residual_generator",
            "check_c_parametrisation", "check_hinf_norm",
@@ -62,10 +71,6 @@ __all__ = ["Feedback", "check_alarm_isolation", "check_residual_generator",
            "check_reduced_controller", "check_sampling_period",
            "check_fault_scenario", "check_largest", "check_mu_prediction",
            "check_attempt"]
-
-#: A pole counts as stable when Re(p) < -_STAB_TOL max(1, |p|) (as in
-#: fourdof_edu.fourdof).
-_STAB_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -169,8 +174,8 @@ def _poles(sys):
 
 
 def _unstable(sys):
-    p = _poles(sys)
-    return p[p.real >= -_STAB_TOL * np.maximum(1.0, np.abs(p))]
+    # the package's one stability test (fourdof_edu._validate.unstable_poles)
+    return unstable_poles(sys.A) if sys.nstates else np.zeros(0, complex)
 
 
 def _fmt_s(p):
@@ -189,26 +194,6 @@ def _fmt_c(z):
     """A complex number as magnitude and phase."""
     z = complex(z)
     return f"{abs(z):.3g} at {np.degrees(np.angle(z)):.0f} deg"
-
-
-def _freqresp(sys, omega):
-    """Frequency response ``sys(j omega)`` as an (N, p, m) array (no slycot).
-
-    At a pole the entries are ``inf``.
-    """
-    omega = np.asarray(omega, float)
-    A, B, C, D = sys.A, sys.B, sys.C, sys.D
-    N, n = omega.size, A.shape[0]
-    if n == 0:
-        return np.broadcast_to(D.astype(complex), (N,) + D.shape).copy()
-    out = np.empty((N,) + D.shape, dtype=complex)
-    eye = np.eye(n)
-    for k, w in enumerate(omega):
-        try:
-            out[k] = C @ np.linalg.solve(1j * w * eye - A, B) + D
-        except np.linalg.LinAlgError:
-            out[k] = np.inf
-    return out
 
 
 def _grid(*systems, num=400, extra=()):
@@ -362,7 +347,6 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
     >>> check_residual_generator(4 * R, G, fault=('actuator', 0), dc_gain=[0.25]).passed
     False
     """
-    from fourdof_edu.diagnosis import residual_response
     if R is None:
         return _not_attempted("your residual generator R (a control.StateSpace from "
                               "[u; y] to the alarms)")
@@ -398,7 +382,7 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
     facts = []
     # the residual must not see u: R_u + R_y G = 0 on the imaginary axis
     omega = _grid(R, G)
-    HR, HG = _freqresp(R, omega), _freqresp(G, omega)
+    HR, HG = freqresp(R, omega), freqresp(G, omega)
     ok = np.all(np.isfinite(HR), axis=(1, 2)) & np.all(np.isfinite(HG), axis=(1, 2))
     leak = HR[ok][:, :, :m] + HR[ok][:, :, m:] @ HG[ok]
     scale = max(_sigma_max(HR[ok][:, :, m:] @ HG[ok]).max(),
@@ -439,10 +423,10 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
         if kind == "actuator":
             # with R_u + R_y G = 0 the response R_y G e_i equals -R_u e_i, which
             # is finite at s = 0 even when G has poles there
-            dc = -_freqresp(R, [0.0])[0][:, i].real
+            dc = -freqresp(R, [0.0])[0][:, i].real
         else:
-            dc = _freqresp(R, [0.0])[0][:, m + i].real
-        resp = _sigma_max(_freqresp(T, _grid(T)))
+            dc = freqresp(R, [0.0])[0][:, m + i].real
+        resp = _sigma_max(freqresp(T, _grid(T)))
         resp = resp[np.isfinite(resp)]
         if resp.size == 0 or resp.max() <= 1e-12 * max(scale, 1):
             return Feedback(False, (
@@ -481,7 +465,6 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
 
 def _as_4dof(value, name, sizes=None, G=None):
     """A FourDOF from a FourDOF or an LTI system (sizes from ``sizes`` or ``G``)."""
-    from fourdof_edu.fourdof import FourDOF
     if isinstance(value, FourDOF):
         k = value
     else:
@@ -586,7 +569,6 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
     >>> check_c_parametrisation(K, K, G).passed      # C is not K
     False
     """
-    from fourdof_edu.fourdof import FourDOF, c_from_k, k_from_c
     if C is None:
         return _not_attempted("your C-parameter, [[C11, C12], [C21, C22]]")
     G = as_statespace(G, "G")
@@ -600,8 +582,8 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
     ref = c_from_k(k, G)       # raises for an unstable G, naming the poles
 
     omega = _grid(G, k.K, c.K, ref.K, num=200)
-    Hc, Hr = _freqresp(c.K, omega), _freqresp(ref.K, omega)
-    Hk, Hg = _freqresp(k.K, omega), _freqresp(G, omega)
+    Hc, Hr = freqresp(c.K, omega), freqresp(ref.K, omega)
+    Hk, Hg = freqresp(k.K, omega), freqresp(G, omega)
     ok = np.all(np.isfinite(Hc), axis=(1, 2)) & np.all(np.isfinite(Hr), axis=(1, 2)) \
         & np.all(np.isfinite(Hk), axis=(1, 2)) & np.all(np.isfinite(Hg), axis=(1, 2))
     omega, Hc, Hr, Hk, Hg = omega[ok], Hc[ok], Hr[ok], Hk[ok], Hg[ok]
@@ -656,7 +638,7 @@ def check_c_parametrisation(C, K, G, *, rtol: float = 1e-6) -> Feedback:
         return Feedback(False, "; ".join(problems) + ". Compare with Table 1 in C-form: "
                         "T_ar = C11, T_af_i = C12 G, T_yr = G C21.")
     back = k_from_c(c, G)
-    Hb = _freqresp(back.K, omega)
+    Hb = freqresp(back.K, omega)
     fin = np.all(np.isfinite(Hb), axis=(1, 2))
     trip = np.abs(Hb[fin] - Hk[fin]).max() / max(np.abs(Hk[fin]).max(), 1e-300)
     bad = _unstable(ref.K)
@@ -742,7 +724,6 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
     >>> print(check_hinf_norm(None, g))
     NOT YET: not attempted yet: replace None by your value of the norm (a number) and run the cell again.
     """
-    from fourdof_edu.norms import h2norm, hinfnorm
     if value is None:
         return _not_attempted("your value of the norm (a number)")
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
@@ -792,7 +773,7 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
             "all frequencies; the H-infinity norm is the worst-case gain, the peak "
             "over frequency of the largest singular value."))
     omega = _grid(sys, num=2000, extra=[w0] if np.isfinite(w0) else [])
-    H = _freqresp(sys, omega)
+    H = freqresp(sys, omega)
     fin = np.all(np.isfinite(H), axis=(1, 2))
     if sys.noutputs * sys.ninputs > 1:
         frob = float(np.linalg.norm(H[fin], axis=(1, 2)).max())
@@ -819,7 +800,7 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
     p = _poles(sys)
     for pole in p[(p.imag > 0) & (np.abs(p.real) < 0.5 * np.abs(p))]:
         wn = abs(pole)
-        at_wn = float(_sigma_max(_freqresp(sys, [wn]))[0])
+        at_wn = float(_sigma_max(freqresp(sys, [wn]))[0])
         if _close(value, at_wn, 1e-9):
             return Feedback(False, head + (
                 "it is the gain at the natural frequency |p| of the lightly damped mode, "
@@ -827,7 +808,7 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
                 "below |p|, at w0 sqrt(1 - 2 zeta^2), and is higher by the factor "
                 "1/sqrt(1 - zeta^2): check the maximisation of |g(jw)| (the "
                 "sqrt(1 - zeta^2) must not be dropped)."))
-    dc = float(_sigma_max(_freqresp(sys, [0.0]))[0])
+    dc = float(_sigma_max(freqresp(sys, [0.0]))[0])
     if _close(value, dc, 1e-6):
         return Feedback(False, head + (
             "it is the DC gain sigma_max(G(0)); the peak of the largest singular value "
@@ -892,8 +873,6 @@ def check_destabilising_delta(M, Delta, *, rtol: float = 1e-6) -> Feedback:
     >>> check_destabilising_delta(M, -0.5).passed # right size, wrong sign
     False
     """
-    import scipy.optimize
-    from fourdof_edu.norms import hinfnorm
     if Delta is None:
         return _not_attempted("your perturbation Delta (a matrix or a stable system)")
     M = as_statespace(M, "M")
@@ -938,8 +917,8 @@ def check_destabilising_delta(M, Delta, *, rtol: float = 1e-6) -> Feedback:
         lti = False
 
     def smin(w):
-        Mw = _freqresp(M, [w])[0]
-        Dw = _freqresp(D, [w])[0] if lti else Dc
+        Mw = freqresp(M, [w])[0]
+        Dw = freqresp(D, [w])[0] if lti else Dc
         return float(np.linalg.svd(np.eye(p) - Mw @ Dw, compute_uv=False)[-1])
 
     omega = _grid(M, *( [D] if lti else []), num=300, extra=[w0])
@@ -1002,7 +981,6 @@ _ROLES = ("error", "control", "noise", "uncertainty", "diagnosis", "fault")
 
 def _crossings(W, num=4001):
     """Frequencies where |W(jw)| = 1, refined by bisection in log frequency."""
-    import scipy.optimize
     mags = np.abs(_poles(W))
     mags = mags[mags > 0]
     lo = np.log10(mags.min()) - 6 if mags.size else -6
@@ -1010,9 +988,9 @@ def _crossings(W, num=4001):
     x = np.linspace(lo, hi, num)
 
     def f(xx):
-        return float(np.log(np.abs(_freqresp(W, [10 ** xx])[0][0, 0])))
+        return float(np.log(np.abs(freqresp(W, [10 ** xx])[0][0, 0])))
 
-    vals = np.log(np.abs(_freqresp(W, 10 ** x)[:, 0, 0]))
+    vals = np.log(np.abs(freqresp(W, 10 ** x)[:, 0, 0]))
     out = []
     for k in np.flatnonzero(np.diff(np.sign(vals)) != 0):
         if np.isfinite(vals[k]) and np.isfinite(vals[k + 1]):
@@ -1105,7 +1083,7 @@ def check_weight_design(W, *, dc_gain=None, crossover=None, hf_gain=None,
                     "H-infinity problem has no stabilising solution. A weight must be "
                     "stable (thesis 4.2.2): mirror the pole into the left half plane.")
         return Feedback(False, what)
-    dc = float(np.abs(_freqresp(Wss, [0.0])[0][0, 0]))
+    dc = float(np.abs(freqresp(Wss, [0.0])[0][0, 0]))
     hf = float(abs(Wss.D[0, 0]))
     cross = _crossings(Wss)
     problems, facts = [], [f"|W(0)| = {dc:.3g}", f"|W(j inf)| = {hf:.3g}"]
@@ -1222,8 +1200,6 @@ def check_assumptions_fixed(P, nmeas, ncon) -> Feedback:
     >>> fb.passed, 'A2' in fb.message
     (False, True)
     """
-    from fourdof_edu.hinf import AssumptionError, SynthesisError, hinfsyn
-    from fourdof_edu.norms import hinfnorm
     if P is None:
         return _not_attempted("your repaired generalized plant P")
     P = as_statespace(P, "P")
@@ -1286,7 +1262,6 @@ def check_mu_bounds(M, blk, lower, upper, *, rtol: float = 1e-3) -> Feedback:
     >>> check_mu_bounds(M, [[1, 1], [1, 1]], 2.0, np.linalg.norm(M, 2)).passed
     False
     """
-    from fourdof_edu.mu import mussv
     if lower is None or upper is None:
         return _not_attempted("your two bounds, lower and upper (numbers)")
     try:
@@ -1643,7 +1618,7 @@ def _same_weight(A, B, name):
         if (X.ninputs, X.noutputs) != (Y.ninputs, Y.noutputs):
             return False
         w = _grid(X, Y, num=100)
-        hx, hy = _freqresp(X, w), _freqresp(Y, w)
+        hx, hy = freqresp(X, w), freqresp(Y, w)
         fin = np.isfinite(hx).all(axis=(1, 2)) & np.isfinite(hy).all(axis=(1, 2))
         if np.abs(hx[fin] - hy[fin]).max() > 1e-9 * max(np.abs(hy[fin]).max(), 1e-300):
             return False
@@ -1694,9 +1669,6 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
     >>> fb.passed, 'reference change' in fb.message
     (False, True)
     """
-    from fourdof_edu.designs import Design, DesignResult
-    from fourdof_edu.diagnosis import alarm_metrics
-    from fourdof_edu.hinf import AssumptionError, SynthesisError
     if design is None:
         return _not_attempted("your design, designs.build(name, **weights)")
     if isinstance(design, DesignResult):
@@ -1734,7 +1706,8 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
             return Feedback(False, f"no controller could be verified for these weights: {err}")
     sim = d.simulate(res)
     thr = d.threshold(sim)
-    m = alarm_metrics(sim, thr, alarm_for=d.alarm_for(sim.scenario))
+    m = alarm_metrics(sim, thr, alarm_for=d.alarm_for(sim.scenario),
+                      ideal=d.ideal_alarm)
     problems, facts = [], []
     if d.spec.get("plant", "").startswith("pendulum"):
         up = check_pendulum_upright(sim, bound=bound)
@@ -1750,6 +1723,12 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
                 "or slower, or move W_d to lower frequencies (thesis 6.2.2)")
         if c.fault is None:
             continue
+        if c.judged and c.detected and not c.tracking:
+            # crossing the threshold is not yet diagnosis (issue 13 §2)
+            problems.append(
+                f"alarm {k} crosses its threshold but does not follow its fault: "
+                "its shape or sign differs from the ideal alarm W_d f; the "
+                "diagnosis weight does not dominate the band where the fault acts")
         if c.missed:
             problems.append(
                 f"alarm {k} never detects its fault (peak {c.peak_while_fault:.3g} while "
@@ -1783,7 +1762,6 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
 
 def _mu_peak(value, name, blk, omega):
     """Peak of mu from a number, a MuResult or a closed loop (then also its poles)."""
-    from fourdof_edu.mu import MuResult, mussv
     if isinstance(value, MuResult):
         return float(np.max(value.upper)), None
     if isinstance(value, (control.StateSpace, control.TransferFunction)):
@@ -1844,7 +1822,6 @@ def check_reduced_controller(full, reduced, mu_full, mu_reduced, *,
     >>> check_reduced_controller(K6, K3, 0.83, 0.95).passed      # +14 %
     False
     """
-    from fourdof_edu.fourdof import FourDOF
     if reduced is None or mu_reduced is None:
         return _not_attempted("your reduced controller")
     Kf = as_statespace(full.K if isinstance(full, FourDOF) else full, "full")
@@ -2002,7 +1979,6 @@ def check_fault_scenario(scenario, *, location: str, channel: int, time: float,
     >>> fb.passed, 'ramp' in fb.message
     (False, True)
     """
-    from fourdof_edu.simulate import Scenario
     if location not in ("actuator", "sensor"):
         raise ValueError(f"Parameter location should be 'actuator' or 'sensor', but "
                          f"got {location!r}.")
@@ -2254,7 +2230,6 @@ def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
     >>> check_mu_prediction(0.8, 2.01, Wd, scale=2.5).passed
     False
     """
-    from fourdof_edu.mu import MuResult
     if predicted is None:
         return _not_attempted("your predicted mu peak (a number)")
     x = as_positive_float(predicted, "predicted")
@@ -2266,9 +2241,9 @@ def check_mu_prediction(predicted, mu_peak, Wd, *, scale=None,
         mu = as_positive_float(mu_peak, "mu_peak")
     W = as_statespace(Wd, "Wd")
     w = _grid(W, num=2000)
-    mag = _sigma_max(_freqresp(W, w))
+    mag = _sigma_max(freqresp(W, w))
     if plant is not None:
-        Gs = _freqresp(as_statespace(plant, "plant"), w)
+        Gs = freqresp(as_statespace(plant, "plant"), w)
         smin = np.linalg.svd(Gs, compute_uv=False)[..., -1]
         mag = mag / np.sqrt(1 + smin ** 2)
     peak = float(np.nanmax(mag))
