@@ -66,6 +66,7 @@ import re
 from dataclasses import dataclass, field
 
 import control
+import joblib
 import numpy as np
 
 from fourdof_edu import cache as _cache
@@ -319,6 +320,43 @@ class _Checker:
                       f"{kind} takes {', '.join(need)}, size and initial")
 
 
+def _validate_scenario(c, sc, n):
+    """The ``scenario`` of a design file: times, references, faults, gains."""
+    t_end = c.of(c.get(sc, "t_end", "scenario."), "scenario.t_end",
+                 lambda v: _is_number(v) and v > 0, "a positive time in seconds")
+    c.of(c.get(sc, "dt", "scenario."), "scenario.dt",
+         lambda v: _is_number(v) and 0 < v <= t_end,
+         f"a sample period in seconds, 0 < dt <= t_end = {t_end}")
+    refs = c.of(c.get(sc, "reference", "scenario."), "scenario.reference",
+                lambda v: isinstance(v, list) and len(v) in (0, n["n_r"]),
+                f"a list of n_r = {n['n_r']} entries (or empty: no reference)")
+    for k, entry in enumerate(refs):
+        c.signal(entry, f"scenario.reference[{k}]")
+    faults = c.of(c.get(sc, "faults", "scenario."), "scenario.faults",
+                  lambda v: isinstance(v, list), "a list of faults")
+    width = {"actuator": n["n_u"], "sensor": n["n_y"]}
+    for k, f in enumerate(faults):
+        key = f"scenario.faults[{k}]"
+        loc = c.of(c.get(f, "location", f"{key}."), f"{key}.location",
+                   lambda v: v in width, "'actuator' or 'sensor'")
+        c.of(c.get(f, "channel", f"{key}."), f"{key}.channel",
+             lambda v: _is_int(v, 0) and v < width[loc],
+             f"a 0-based {loc} channel below {width[loc]}")
+        c.of(c.get(f, "kind", f"{key}.", optional=True, default="additive"),
+             f"{key}.kind", lambda v: v in ("additive", "multiplicative"),
+             "'additive' or 'multiplicative'")
+        shapes = [s for s in ("step", "ramp") if s in f]
+        if len(shapes) != 1:
+            c.fail(key, "needs exactly one signal, 'step' or 'ramp'")
+        c.signal({shapes[0]: f[shapes[0]]}, key)
+    for key in ("input_gain", "output_gain"):
+        c.of(c.get(sc, key, "scenario.", optional=True, default=1.0),
+             f"scenario.{key}", _is_number, "a number")
+    c.of(c.get(sc, "method", "scenario.", optional=True, default="auto"),
+         "scenario.method", lambda v: v in _SIM_METHODS,
+         " or ".join(repr(m) for m in _SIM_METHODS) + " (simulate's method)")
+
+
 def _validate_spec(spec, path, name):
     """Every key the library reads, checked once when the file is read."""
     c = _Checker(spec, path)
@@ -405,40 +443,8 @@ def _validate_spec(spec, path, name):
             post_filter(entry, f"alarm_filters[{k}]")
     c.of(c.get(spec, "alarm_gain", optional=True, default=1.0), "alarm_gain",
          _is_number, "a number")
-    sc = c.get(spec, "scenario")
-    t_end = c.of(c.get(sc, "t_end", "scenario."), "scenario.t_end",
-                 lambda v: _is_number(v) and v > 0, "a positive time in seconds")
-    c.of(c.get(sc, "dt", "scenario."), "scenario.dt",
-         lambda v: _is_number(v) and 0 < v <= t_end,
-         f"a sample period in seconds, 0 < dt <= t_end = {t_end}")
-    refs = c.of(c.get(sc, "reference", "scenario."), "scenario.reference",
-                lambda v: isinstance(v, list) and len(v) in (0, n["n_r"]),
-                f"a list of n_r = {n['n_r']} entries (or empty: no reference)")
-    for k, entry in enumerate(refs):
-        c.signal(entry, f"scenario.reference[{k}]")
-    faults = c.of(c.get(sc, "faults", "scenario."), "scenario.faults",
-                  lambda v: isinstance(v, list), "a list of faults")
+    _validate_scenario(c, c.get(spec, "scenario"), n)
     width = {"actuator": n["n_u"], "sensor": n["n_y"]}
-    for k, f in enumerate(faults):
-        key = f"scenario.faults[{k}]"
-        loc = c.of(c.get(f, "location", f"{key}."), f"{key}.location",
-                   lambda v: v in width, "'actuator' or 'sensor'")
-        c.of(c.get(f, "channel", f"{key}."), f"{key}.channel",
-             lambda v: _is_int(v, 0) and v < width[loc],
-             f"a 0-based {loc} channel below {width[loc]}")
-        c.of(c.get(f, "kind", f"{key}.", optional=True, default="additive"),
-             f"{key}.kind", lambda v: v in ("additive", "multiplicative"),
-             "'additive' or 'multiplicative'")
-        shapes = [s for s in ("step", "ramp") if s in f]
-        if len(shapes) != 1:
-            c.fail(key, "needs exactly one signal, 'step' or 'ramp'")
-        c.signal({shapes[0]: f[shapes[0]]}, key)
-    for key in ("input_gain", "output_gain"):
-        c.of(c.get(sc, key, "scenario.", optional=True, default=1.0),
-             f"scenario.{key}", _is_number, "a number")
-    c.of(c.get(sc, "method", "scenario.", optional=True, default="auto"),
-         "scenario.method", lambda v: v in _SIM_METHODS,
-         " or ".join(repr(m) for m in _SIM_METHODS) + " (simulate's method)")
     c.of(c.get(spec, "threshold_fraction"), "threshold_fraction",
          lambda v: _is_number(v) and 0 < v <= 1, "a number in (0, 1]")
     c.of(c.get(spec, "thesis_values"), "thesis_values",
@@ -693,7 +699,8 @@ class Design:
                             CL=CL, gamma=float(gamma), mu=mu,
                             mu_peak=float(peak.upper), dk=dkres, hinf=hres,
                             method=method, mu_peak_frequency=float(peak.frequency),
-                            peak=peak)
+                            peak=peak,
+                            cache_key=_cache.design_key(self, method, settings))
 
     def controller(self, K_raw) -> FourDOF:
         """The delivered 4DOF controller: ``diag(alarm_filter, I) K_raw``.
@@ -800,7 +807,7 @@ class Design:
         peak = float(np.max(np.abs(ideal))) if ideal.size else 1.0
         return self.spec["threshold_fraction"] * peak
 
-    def evaluate(self, result, scenario=None) -> "Evaluation":
+    def evaluate(self, result, scenario=None, *, cache: bool = True) -> "Evaluation":
         """Simulate a designed controller and score its alarms.
 
         Parameters
@@ -810,6 +817,10 @@ class Design:
             (e.g. a reduced one).
         scenario : fourdof_edu.simulate.Scenario, optional
             Default: the thesis scenario, :meth:`scenario`.
+        cache : bool
+            Read the evaluation of a :class:`DesignResult` from the design
+            cache (:mod:`fourdof_edu.cache`) under its result's key and the
+            scenario, or store it there.
 
         Returns
         -------
@@ -827,6 +838,19 @@ class Design:
             raise TypeError(f"Parameter scenario should be a "
                             f"fourdof_edu.simulate.Scenario or None, but got "
                             f"{describe(sc)}.")
+        if not isinstance(cache, bool):
+            raise TypeError(f"Parameter cache should be True or False, but got "
+                            f"{describe(cache)}.")
+        mem = (_cache.memory() if cache and isinstance(result, DesignResult)
+               and result.cache_key else None)
+        if mem is not None:
+            # the run is decided by the result (its key) and the scenario
+            key = "evaluate:" + result.cache_key + ":" + joblib.hash(sc)
+            return mem.cache(_evaluation, ignore=["design", "result", "scenario"])(
+                key, self, result, sc)
+        return self._evaluate(result, sc)
+
+    def _evaluate(self, result, sc) -> "Evaluation":
         sim = self.simulate(result, sc)
         threshold = self.threshold(sim)
         # each alarm is judged by whether it tracks its fault's ideal alarm,
@@ -897,6 +921,8 @@ class Evaluation:
     threshold: float
     metrics: object
     ideal: np.ndarray = field(repr=False)
+    #: The design cache's key of this evaluation ("" if it was not cached).
+    cache_key: str = field(default="", repr=False)
 
     def __getitem__(self, key):
         # code written when evaluate returned a dict (ev["sim"]) keeps working
@@ -954,6 +980,10 @@ class DesignResult:
     method: str
     mu_peak_frequency: float = float("nan")
     peak: object = field(default=None, repr=False)
+    #: The design cache's key of this result (:meth:`Design.cache_key`): what
+    #: analyses of it (:meth:`Design.evaluate`, :func:`fourdof_edu.cache.call`)
+    #: are cached under.
+    cache_key: str = field(default="", repr=False)
 
     @property
     def controller_order(self) -> int:
@@ -990,6 +1020,11 @@ class DesignResult:
                        f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
                        for k, v in self._lines())
         return f"<table><caption>DesignResult</caption>{rows}</table>"
+
+
+def _evaluation(key, design, result, scenario):
+    # what the design cache stores for Design.evaluate (key: result and scenario)
+    return dataclasses.replace(design._evaluate(result, scenario), cache_key=key)
 
 
 def _synthesis(key, design, method, settings):
