@@ -41,7 +41,7 @@ import joblib
 import numpy as np
 import scipy
 
-__all__ = ["location", "clear", "design_key"]
+__all__ = ["location", "clear", "design_key", "call"]
 
 #: Values of FOURDOF_EDU_CACHE that switch the cache off.
 _OFF = ("off", "0", "none", "false", "no")
@@ -172,3 +172,58 @@ def design_key(design, method: str, settings: dict) -> str:
                  settings, _code_fingerprint()):
         _update(h, part)
     return h.hexdigest()
+
+
+def _analysis(key, func, design, result, args, kwargs):
+    # what the cache stores for call(): ``key`` decides the value
+    return func(design, result, *args, **kwargs)
+
+
+def call(func, design, result, *args, **kwargs):
+    """``func(design, result, *args, **kwargs)``, through the design cache.
+
+    For the analyses of a designed controller that take seconds and are
+    decided by the design, its result and the other arguments: the
+    reduction search (:func:`fourdof_edu.implementation.reduce_controller`),
+    real-parameter mu (:func:`fourdof_edu.robustness.real_mu`). The key is
+    the function's name, the result's key
+    (:attr:`fourdof_edu.designs.DesignResult.cache_key`, which holds the
+    library's source) and a hash of the other arguments; with the cache off,
+    or for a result without a key, it is a plain call.
+
+    Parameters
+    ----------
+    func : callable
+        A module-level function of ``(design, result, ...)``.
+    design : fourdof_edu.designs.Design
+    result : fourdof_edu.designs.DesignResult
+    *args, **kwargs
+        Passed on; hashed into the key (numbers, arrays, dataclasses).
+
+    Returns
+    -------
+    Whatever ``func`` returns.
+
+    Examples
+    --------
+    >>> from fourdof_edu.designs import build
+    >>> from fourdof_edu.diagnosis import alarm_metrics
+    >>> d = build('article-incomplete')
+    >>> r = d.synthesize('hinf')
+    >>> def order(design, result):
+    ...     return result.controller_order
+    >>> call(order, d, r) == r.controller_order
+    True
+    """
+    mem = memory()
+    key = getattr(result, "cache_key", "")
+    if mem is None or not key:
+        return func(design, result, *args, **kwargs)
+    # an argument that is itself a cached value (an Evaluation) enters by its
+    # key: a pickle of equal contents can differ in its internal sharing
+    def token(x):
+        return getattr(x, "cache_key", None) or x
+    full = (f"{func.__module__}.{func.__qualname__}:{key}:"
+            f"{joblib.hash(([token(a) for a in args], sorted((k, token(v)) for k, v in kwargs.items())))}")
+    return mem.cache(_analysis, ignore=["func", "design", "result", "args", "kwargs"])(
+        full, func, design, result, args, kwargs)

@@ -91,3 +91,37 @@ def test_a_statespace_survives_pickling_with_its_labels():
         (["u"], ["y"], ["p", "q"], "G")
     w = np.logspace(-1, 1, 5)
     np.testing.assert_allclose(back(1j * w), sys(1j * w), rtol=1e-14)
+
+
+def test_an_evaluation_is_cached_under_its_result_and_scenario(fresh_cache):
+    d = build("article-incomplete")
+    r = d.synthesize("hinf")
+    computed = d.evaluate(r, cache=False)
+    first = d.evaluate(r)
+    again = build("article-incomplete").evaluate(build("article-incomplete").synthesize("hinf"))
+    assert first.cache_key and again.cache_key == first.cache_key
+    for ev in (first, again):
+        np.testing.assert_array_equal(ev.sim.a, computed.sim.a)
+        assert ev.threshold == computed.threshold
+    other = dataclasses.replace(d.scenario(), input_gain=1.05)
+    assert d.evaluate(r, other).cache_key != first.cache_key
+
+
+def test_call_caches_an_analysis_and_keys_its_arguments(fresh_cache):
+    calls = []
+
+    def analysis(design, result, scale, *, shift=0.0):
+        calls.append(scale)
+        return result.gamma * scale + shift
+
+    # joblib stores module-level functions; make this one importable by name
+    import sys
+    module = sys.modules[__name__]
+    module.analysis = analysis
+    analysis.__qualname__ = "analysis"
+    d = build("article-incomplete")
+    r = d.synthesize("hinf")
+    assert cache.call(analysis, d, r, 2.0) == r.gamma * 2.0
+    assert cache.call(analysis, d, r, 2.0) == r.gamma * 2.0      # from the cache
+    assert cache.call(analysis, d, r, 3.0, shift=1.0) == r.gamma * 3.0 + 1.0
+    assert calls == [2.0, 3.0]
