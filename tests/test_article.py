@@ -174,3 +174,20 @@ def test_the_mu_prediction_checker_uses_the_bound_with_the_plant():
     assert not fb.passed and "sigma_min" in fb.message
     fb = check_mu_prediction(b, 2.5 * b, Wd, scale=2.5, plant=d.G)     # the unscaled mu
     assert not fb.passed and "before W_d was scaled" in fb.message
+
+
+def test_the_bound_with_fault_and_noise_weights_holds_for_the_complete_setup():
+    """Chapter 07 uses the bound with W_f and W_n (thesis 5.2):
+    |W_d| / sqrt(|W_f|^-2 + sigma_min(G)^2 / |W_n|^2). It holds for every
+    controller, so any one checks it: here a single H-infinity design of the
+    complete setup, its W_d rows from [f; n] evaluated directly."""
+    d = designs.build("article-complete")
+    res = d.synthesize("hinf")
+    w = np.logspace(-5, 2, 300)
+    mag = lambda k: np.abs(response(d.weights[k], w)[:, 0, 0])
+    bound = mag("Wd") / np.sqrt(mag("Wf") ** -2 + sigma_min(d.G, w) ** 2 / mag("Wn") ** 2)
+    M = response(res.CL, w)
+    wd_rows = np.linalg.svd(M[:, 4:6, 2:6], compute_uv=False)[:, 0]
+    assert np.all(wd_rows >= bound * (1 - 1e-6))
+    # and it is not vacuous: somewhere the controller comes within a factor 3 of it
+    assert np.max(bound / wd_rows) > 1 / 3
