@@ -98,8 +98,8 @@ def test_6_4_overweighted_control_raises_a_false_alarm_at_the_reference(runs):
 
 def test_6_2_2_diagnosis_at_lower_frequencies_detects_later(runs):
     """Figure 30: W_d moved down in frequency: slower, smoother alarm."""
-    fast = runs["pendulum-input"][2]["metrics"].channels[0].detection_delay
-    slow = runs["pendulum-input-low"][2]["metrics"].channels[0]
+    fast = runs["pendulum-input"][2].metrics.channels[0].detection_delay
+    slow = runs["pendulum-input-low"][2].metrics.channels[0]
     assert slow.detection_delay is not None and slow.detection_delay > 2 * fast
     assert not slow.reference_alarms and not slow.false_alarms
 
