@@ -71,6 +71,7 @@ def test_6_2_2_heavier_w_c_raises_no_reference_alarm_with_the_lower_w_d(run):
 
 
 # ------------------------------------------------------------------ 6.2.4
+@pytest.mark.slow
 def test_6_2_4_moving_w_d_lower_does_not_make_our_sensor_alarms_useless(run):
     """Thesis 6.2.4: 'moving W_d to lower frequencies as in 6.2.2 renders the
     alarm signals useless'. Measured: it does not, for our design: with the
@@ -84,6 +85,7 @@ def test_6_2_4_moving_w_d_lower_does_not_make_our_sensor_alarms_useless(run):
         assert l.detection_delay > 2 * b.detection_delay
 
 
+@pytest.mark.slow
 def test_6_2_4_uncertainty_and_faults_both_on_the_output(run):
     """Thesis 6.2.4: with the uncertainty and the faults on the output 'the
     pendulum could be kept upright, but good position control seemed
@@ -175,6 +177,7 @@ def test_6_4_a_constant_w_f_makes_robust_performance_harder(run):
     assert const.metrics.channels[0].relative_error > TRACKING_MAX_RELATIVE_ERROR
 
 
+@pytest.mark.slow
 def test_6_4_sensors_and_actuator_cannot_be_diagnosed_at_the_same_time(run):
     """Thesis 6.4: 'impossible to get a good diagnosis on both sensors and the
     actuator at the same time'. Three alarms on one design: mu far above the
