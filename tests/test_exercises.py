@@ -879,9 +879,8 @@ INLINE = {"00_start_here": "my_answer = None", "01_monitoring_and_diagnosis": "m
           "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None",
           "11_beyond_the_thesis": "my_std = None"}
 # the chapters whose navigation links this work added
-NAV = sorted(set(INLINE) | {"02_four_dof_controller", "06_mu_and_dk_iteration",
-                            "09_numerator_denominator", "A_mutools_in_python",
-                            "B_complete_design"})
+# every chapter, and every part of a chapter split in two or three
+NAV = sorted(p.stem for p in COURSE.glob("*.ipynb"))
 
 
 @pytest.mark.parametrize("name", sorted(INLINE))
@@ -911,5 +910,11 @@ def test_chapter_links_to_its_neighbours_and_its_exercise(name):
             assert f"({order[k - 1]}.ipynb)" in text and "previous" in text
         if k + 1 < len(order):
             assert f"({order[k + 1]}.ipynb)" in text and "next" in text
-        ex = f"exercises/{name}_exercise.ipynb"
-        assert ex in targets or ((COURSE / ex).exists() is False and "exercises/README.md" in targets)
+        # a part of a chapter (08b, 02 ... part2) links to its chapter's exercise
+        own = sorted((COURSE / "exercises").glob(f"{name[:2]}_*_exercise.ipynb")) \
+            if name[:2].isdigit() else []
+        if own:
+            assert any(f"exercises/{e.name}" in targets for e in own), \
+                f"{name}: no link to its exercise {own[0].name}"
+        else:
+            assert "exercises/README.md" in targets, f"{name}: no link to the exercises"
