@@ -12,21 +12,26 @@ that lives here so that the notebooks show calls and their explanation:
   :func:`closed_loop_poles`: small builders;
 * :func:`article_controller`, :func:`without_alarm`,
   :func:`inverse_with_lowpass`, :func:`imc_control_part`: the controllers
-  of chapter 02, sections 1 and 3.
+  of chapter 02, sections 1 and 3;
+* :func:`observer_run`: chapter 01's plant and observer residual
+  simulated together.
 """
 
 from __future__ import annotations
+
+import types
 
 import control
 import numpy as np
 import scipy.signal
 
 from fourdof_edu.fourdof import FourDOF, closed_loop_maps
+from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug
 
 __all__ = ["fresp", "assert_close", "static", "four_dof", "closed_loop_poles",
            "same_poles", "random_stable", "article_controller", "without_alarm",
-           "inverse_with_lowpass", "imc_control_part"]
+           "inverse_with_lowpass", "imc_control_part", "observer_run"]
 
 
 def fresp(sys, s):
@@ -164,3 +169,62 @@ def inverse_with_lowpass(G, lam):
 def imc_control_part(Q):
     """The control part ``[C21 C22] = [Q, -Q]`` of an IMC controller, as one system."""
     return control.ss(Q.A, np.hstack([Q.B, -Q.B]), Q.C, np.hstack([Q.D, -Q.D]))
+
+
+def observer_run(G, R, t, u, *, f=None, theta=None, gain=None, sigma=0.0, seed=0,
+                 alarm=None):
+    """Simulate a plant and an observer residual generator together (chapter 01).
+
+    The plant receives ``(1 + theta) u + f`` (through an optional actuator
+    gain error ``gain``), the residual generator ``R`` receives the
+    commanded ``u`` and the measured ``y + n`` (white noise of standard
+    deviation ``sigma``, seeded), optionally followed by a static alarm
+    matrix ``alarm``. Both are one system (connected with ``sysic``) and are
+    integrated together by ``control.forced_response``.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+        The plant, ``n_u`` inputs.
+    R : control.StateSpace
+        Residual generator with inputs ``[u; y]``.
+    t : array_like
+        Time points in seconds.
+    u : ndarray, shape (len(t), n_u)
+        The commanded input.
+    f, theta : ndarray, shape (len(t), n_u), optional
+        Additive and multiplicative actuator faults (default none).
+    gain : sequence of float, optional
+        Actuator gain error: the plant is ``G diag(gain)``.
+    sigma : float
+        Standard deviation of the measurement noise.
+    seed : int
+        Seed of the noise.
+    alarm : ndarray, optional
+        Static matrix applied to the residual (default the identity).
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``t``, ``r`` (a zero reference column), ``f`` (the injected fault,
+        ``f + theta u``: the additive equivalent of a multiplicative fault),
+        ``a`` (alarms), ``y`` and ``fault_locations``: the fields that
+        :func:`fourdof_edu.diagnosis.alarm_metrics` reads.
+    """
+    t = np.asarray(t, dtype=float)
+    N, n_u = t.size, G.ninputs
+    u = np.asarray(u, dtype=float)
+    f = np.zeros((N, n_u)) if f is None else np.asarray(f, dtype=float)
+    theta = np.zeros((N, n_u)) if theta is None else np.asarray(theta, dtype=float)
+    u_true = (1 + theta) * u + f
+    Gp = G if gain is None else G * np.diag(gain)
+    W = np.eye(R.noutputs) if alarm is None else np.asarray(alarm, dtype=float)
+    n_y = G.noutputs
+    both = sysic({"G": Gp, "R": R, "W": W}, f"[u_true{{{n_u}}}; u{{{n_u}}}; n{{{n_y}}}]",
+                 "[W; G]", {"G": "[u_true]", "R": "[u; G + n]", "W": "[R]"})
+    noise = sigma * np.random.default_rng(seed).standard_normal((N, n_y))
+    out = control.forced_response(both, t, np.hstack([u_true, u, noise]).T).outputs.T
+    n_a = W.shape[0]
+    return types.SimpleNamespace(
+        t=t, r=np.zeros((N, 1)), f=f + theta * u, a=out[:, :n_a], y=out[:, n_a:],
+        fault_locations=tuple(("actuator", k) for k in range(n_u)))

@@ -391,11 +391,12 @@ def _fake_implementation(evaluation):
         threshold=np.atleast_1d(evaluation.threshold) * 1.5)
 
 
+@pytest.mark.slow          # a synthesis, a nonlinear simulation and five figures drawn twice
 @pytest.mark.parametrize("name", [
     # two alarms, two faults, a per-channel Wc, a scaled angle, constants
     "pendulum-sensor-faults",
     # the other plant and its unscaled outputs (about 20 s of drawing)
-    pytest.param("article-incomplete", marks=pytest.mark.slow)])
+    "article-incomplete"])
 def test_cli_figures_keep_text_on_the_canvas(name, tmp_path, saved_figures):
     design, result, evaluation = _cheap(name)
     written = write_figures(design, result, evaluation, tmp_path)
