@@ -431,7 +431,8 @@ def _flatten_scales(M, blocks, scales, rtol=None):
             lo = np.where(good, mid, lo)
             hi = np.where(good, hi, mid)
         logd[i] = start + lo * (goal - start)
-    return np.exp(logd)
+    # scales that did not move are returned as given (not exp(log(d)))
+    return np.where(logd == np.log(scales), scales, np.exp(logd))
 
 
 # Removing uncontrollable and unobservable modes of P before the synthesis:

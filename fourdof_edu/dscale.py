@@ -97,8 +97,15 @@ _FREQ_MARGIN = 1e2
 # (a root 10 % beyond costs as much as 0.87 dB more of largest error).
 _CHEB_PENALTY = 10.0
 # Function evaluations allowed to each starting point before the best one
-# is refined to convergence.
-_START_BUDGET = 60
+# is refined to convergence. The brief refinements only rank the starts
+# (an order-4 fit refines 15 of them: 3 linear starts and 12 in
+# _grow_order), and with 60 evaluations they were the largest share of a
+# DK-iteration's time. On the six D-scale data sets of the first iteration
+# of pendulum-input, pendulum-nd, pendulum-output-uncertainty and
+# article-complete, 15 evaluations picked a start that converged to the
+# same least-squares cost (6 digits) as 60 did; 20 keeps a margin
+# (benchmarks/dk.py --profile measures the time).
+_START_BUDGET = 20
 # A complex number counts as real when |imag| <= _REAL_TOL * |value|.
 _REAL_TOL = 1e-9
 # Largest span of the fitted magnitudes, in decades (max/min <= 1e12): a
@@ -304,19 +311,30 @@ def _section_terms(x, logw, logz):
 
 
 def _model(theta, x, n, jac=False):
-    """log|D(jw)| at x = log(w/w0); with ``jac`` also d/d theta."""
+    """log|D(jw)| at x = log(w/w0); with ``jac`` also d/d theta.
+
+    The second-order sections of each half are evaluated together, one
+    array operation for all of them (this function and its Jacobian are
+    most of the work of every least-squares step); the terms are summed in
+    the order of the sections.
+    """
     q, f, half = _layout(n)
     value = np.full_like(x, theta[0])
     J = np.zeros((x.size, theta.size)) if jac else None
     if jac:
         J[:, 0] = 1.0
     for sign, start in ((1.0, 1), (-1.0, 1 + half)):
-        for i in range(q):
-            k = start + 2 * i
-            v, dw, dz = _section_terms(x, theta[k], theta[k + 1])
-            value += sign * v
+        if q:
+            k = start + 2 * np.arange(q)
+            u2 = np.exp(2.0 * (x[:, None] - theta[k][None, :]))   # (N, q)
+            z2 = np.exp(2.0 * theta[k + 1])[None, :]
+            Q = (1.0 - u2) ** 2 + 4.0 * z2 * u2                     # |section(jw)|^2
+            v = 0.5 * np.log(Q)
+            for i in range(q):
+                value += sign * v[:, i]
             if jac:
-                J[:, k], J[:, k + 1] = sign * dw, sign * dz
+                J[:, k] = sign * ((2.0 * u2 * (1.0 - u2) - 4.0 * z2 * u2) / Q)
+                J[:, k + 1] = sign * (4.0 * z2 * u2 / Q)
         if f:
             k = start + 2 * q
             v, dw, _ = _section_terms(x, theta[k], None)

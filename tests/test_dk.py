@@ -232,6 +232,7 @@ def test_dkiter_error_messages(kwargs, exc, match):
 # ============================================================================
 
 from fourdof_edu import designs
+from fourdof_edu.hinf import hinfsyn
 import fourdof_edu.dk as dkmod
 
 
@@ -291,6 +292,34 @@ def test_flattening_stops_at_the_edge_of_the_allowed_interval():
     assert brute_sigma(M[2], blocks, flat[:, 2]) <= sig.min() * 1.01 * (1 + 1e-9)
 
 
+def test_scales_within_the_band_are_not_moved():
+    # designs whose D-scales already lie within _DK_FLAT_DECADES of their
+    # median get exactly the D-scales they got before the remedy
+    rng = np.random.default_rng(3)
+    blocks = dkmod._dk_blocks([[1, 1], [1, 1], [2, 2]])
+    M = rng.standard_normal((30, 4, 4)) + 1j * rng.standard_normal((30, 4, 4))
+    # spread over less than the band's half-width either side of 1: every
+    # scale is within the band around any median of them
+    room = 0.49 * dkmod._DK_FLAT_DECADES
+    scales = np.vstack([10 ** rng.uniform(-room, room, (2, 30)), np.ones((1, 30))])
+    np.testing.assert_array_equal(dkmod._flatten_scales(M, blocks, scales), scales)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pendulum-input", "article-incomplete"])
+def test_flattening_does_not_worsen_designs_that_worked_before(name, monkeypatch):
+    # the same design with the D-scales as mussv returns them (the remedy
+    # switched off) and as dkiter now fits them: no worse than before
+    d = designs.build(name)
+    args = (d.P, d.nmeas, d.ncon, d.blk, d.omega)
+    kw = dict(iterations=d.spec["dk"]["iterations"], order=d.spec["dk"]["order"])
+    now = dkiter(*args, **kw)
+    monkeypatch.setattr(dkmod, "_flatten_scales", lambda M, blocks, scales: scales)
+    before = dkiter(*args, **kw)
+    assert now.mu_peak <= before.mu_peak * (1 + 1e-3)
+    assert now.history[0].mu_peak == pytest.approx(before.history[0].mu_peak, rel=1e-12)
+
+
 @pytest.fixture(scope="module")
 def nd_run():
     d = designs.build("pendulum-nd")
@@ -322,7 +351,6 @@ def test_pendulum_nd_final_mu_is_the_nominal_performance_limit(nd_run):
     # the best such controller (H-infinity on the plant without the
     # uncertainty channel) reaches gamma_nom: the DK result cannot be below
     # it, and it comes within 1 % of it
-    from fourdof_edu.hinf import hinfsyn
     d, r = nd_run
     P = d.P
     Pn = control.StateSpace(P.A, P.B[:, 1:], P.C[1:], P.D[1:, 1:])

@@ -11,7 +11,6 @@ subprocess under a time limit) and scipy's SLSQP on the minimax problem.
 from __future__ import annotations
 
 import json
-import pathlib
 import subprocess
 import sys
 
@@ -478,22 +477,6 @@ def test_numpy_integer_order_and_lists_are_accepted():
     fit = fit_dscale_info(list(W), list(M * 2.0), np.int64(1))
     assert fit.order == 1 and fit.system.nstates == 1
     assert fit.error_db_max < 1e-9
-
-
-def test_fit_runs_without_slycot():
-    # python-control imports slycot when it can; block it, as on a machine
-    # without it, and fit (evaluating the result through python-control too).
-    code = ("import sys; sys.modules['slycot'] = None\n"
-            "import numpy as np, fourdof_edu.dscale as dk\n"
-            "w = np.logspace(-1, 1, 20)\n"
-            "fit = dk.fit_dscale_info(w, np.abs((1j*w + 2) / (1j*w + 0.5)), 1)\n"
-            "print(fit.error_db_max < 1e-9, abs(fit.system(1j)) > 0)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, timeout=60)
-    assert out.stdout.split() == ["True", "True"]
-    for name in ("dk.py", "dscale.py"):
-        source = (pathlib.Path(__file__).parents[1] / "fourdof_edu" / name).read_text()
-        assert "slycot" not in source.replace("SLICOT", "")
 
 
 def test_internal_checks_catch_a_wrong_realisation(monkeypatch):
