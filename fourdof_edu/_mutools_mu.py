@@ -2,7 +2,7 @@
 
 The three commands of the DK-iteration in thesis Appendix B, with their
 mu-Tools names and argument orders, as thin calls into
-:func:`fourdof_edu.mu.mussv` and :func:`fourdof_edu.dk.fit_dscale_info`::
+:func:`fourdof_edu.mu.mussv` and :func:`fourdof_edu.dscale.fit_dscale_info`::
 
     mu-Tools                                   Python
     -----------------------------------------  ----------------------------------------
@@ -33,7 +33,8 @@ import numpy as np
 import control
 
 from ._validate import as_statespace, describe
-from .dk import _dk_blocks, _check_orders, fit_dscale_info
+from .dk import check_orders, dk_blocks
+from .dscale import fit_dscale_info
 from .lti import daug
 from .mu import mussv
 
@@ -213,7 +214,7 @@ def mu(matin, blk, options=None):
     if options is not None and not isinstance(options, str):
         raise TypeError(f"Parameter options should be a mu-Tools option string "
                         f"or None, but got {describe(options)}.")
-    blocks = _dk_blocks(blk)
+    blocks = dk_blocks(blk)
     stack, omega, varying = _varying(matin, "matin")
     res = mussv(stack, blk)
     upper, lower = np.atleast_1d(res.upper), np.atleast_1d(res.lower)
@@ -254,7 +255,7 @@ def unwrapd(dvec, blk):
     >>> round(float(np.linalg.norm(dl @ M @ np.linalg.inv(dr), 2)), 6)
     1.0
     """
-    blocks = _dk_blocks(blk)
+    blocks = dk_blocks(blk)
     stack, omega, varying = _varying(dvec, "dvec")
     width = _dvec_width(blocks)
     if stack.shape[1:] != (1, width):
@@ -293,7 +294,7 @@ def musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon, order=4, *,
     ``[dsysL, dsysR] = musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon)`` of
     thesis Appendix A. Each block's D-scale magnitude from :func:`mu` (taken
     relative to the last block, the performance block, whose scale is 1) is
-    fitted by :func:`fourdof_edu.dk.fit_dscale_info`, weighted by ``sens``.
+    fitted by :func:`fourdof_edu.dscale.fit_dscale_info`, weighted by ``sens``.
     The results are put together as Appendix B uses them::
 
         muic = mmult(dsysL, System, minv(dsysR))
@@ -319,7 +320,7 @@ def musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon, order=4, *,
         Order (0 to 8) of every D-scale, or one per block but the last.
         mu-Tools asks for it interactively; default 4.
     method : {'log-ls', 'log-chebyshev'}, optional
-        Fit criterion, see :func:`fourdof_edu.dk.fit_dscale_info`.
+        Fit criterion, see :func:`fourdof_edu.dscale.fit_dscale_info`.
 
     Returns
     -------
@@ -336,12 +337,12 @@ def musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon, order=4, *,
     >>> dsysL.noutputs, dsysR.ninputs      # 2 + nmeas and 2 + ncon
     (3, 3)
     """
-    blocks = _dk_blocks(blk)
+    blocks = dk_blocks(blk)
     for name, value in (("nmeas", nmeas), ("ncon", ncon)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
             raise TypeError(f"Parameter {name} should be a nonnegative integer, "
                             f"but got {describe(value)}.")
-    orders = _check_orders(order, len(blocks) - 1)
+    orders = check_orders(order, len(blocks) - 1)
     mags, omega = _block_magnitudes(dvec, blocks)
     wstack, womega, wvarying = _varying(sens, "sens")
     if not wvarying or wstack.shape[0] != omega.size or wstack.shape[1:] != (1, len(blocks)):

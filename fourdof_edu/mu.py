@@ -47,7 +47,8 @@ approximation ``f_mu = mu log sum_i exp(lambda_i / mu)`` (which exceeds
 ``lambda_max`` by at most ``mu log n``) by a trust-region Newton method with
 exact second derivatives, following the minimiser as ``mu`` goes to zero
 with a predictor step (a path-following method). Where the maximum is simple
-(the usual case for up to three full blocks) this is plain Newton's method on
+(common, though not universal: in the distillation column's robust
+performance problem it is double at every frequency) this is Newton's method on
 ``lambda_max`` and converges in a few steps; it stops when the Newton
 decrement is at rounding level, or right after a full Newton step from a
 decrement below 1e-9 (relative) that the quadratic model predicted to 1e-3
@@ -55,10 +56,13 @@ decrement below 1e-9 (relative) that the quadratic model predicted to 1e-3
 frequency starts from the best of the previous frequency's scales (warm
 start), their linear and quadratic extrapolation along the grid, and
 balanced scales (Perron vectors as in Safonov, and Osborne's iteration at
-the first frequency). When every scale is diagonal (full blocks and 1-by-1
-scalars, the structures of SLICOT ab13md) the derivatives are formed from
-a few K-by-K products in the log-scales and G entries of the single indices,
-then mapped to the parameters. The returned bound is recomputed from the
+the first frequency). For purely complex structures with diagonal scales
+the same method first runs on all frequencies at once (a line search in
+place of the trust region), and only the frequencies it does not finish go
+through the frequency-by-frequency loop. When every scale is diagonal
+(full blocks and 1-by-1 scalars, the structures of SLICOT ab13md) the
+derivatives are formed from a few K-by-K products in the log-scales and G
+entries of the single indices, then mapped to the parameters. The returned bound is recomputed from the
 returned scales, so it is a bound whatever the optimiser did. With real
 blocks the infimum is often approached only as a D-scale goes to zero while
 G grows; the iteration then stops when it stalls, or where the matrix of
@@ -71,7 +75,11 @@ The lower bound starts with the power iteration of Packard, Fan and Doyle
 (1988) for complex blocks, with the projected update of Young and Doyle
 (1997) for the real ones, run on all matrices at once from several starts
 (the top eigenvector of (*) mapped back through D, the dominant eigenvector
-of ``M``, and seeded random vectors). A fixed point gives a structured ``Q``
+of ``M``, and seeded random vectors). For complex structures the first start
+comes from the upper bound's optimum: a combination of the top singular
+vectors with equal block norms (closed form for a double singular value
+and two or three full blocks), where the bounds meet; it runs alone first,
+and the other starts only where the bounds stay more than 1e-9 apart. A fixed point gives a structured ``Q``
 of norm 1 with ``M Q a = beta a``. For complex structures the perturbation
 is ``delta = Q e^(-j phi) / rho`` with ``rho e^(j phi)`` the dominant
 eigenvalue of ``M Q``, so that ``M delta`` has the eigenvalue 1 exactly.
@@ -2247,10 +2255,13 @@ def mussv(M, blk, omega=None) -> MuResult:
 
     The peak over frequency between grid points is :func:`mu_peak`'s job.
 
-    Stacks and frequency grids are processed in order, each matrix warm
-    started from the previous one (never at the cost of failing: a matrix
-    whose warm start fails is started again cold, as if it were alone). When the infimum of the upper bound is
-    only approached as a D-scale goes to zero or infinity (e.g. a block
+    For purely complex structures with diagonal scales every matrix of a
+    stack is first minimised at once (the same method, batched); the
+    matrices this leaves unfinished, and all matrices of the other
+    structures, are processed in order, each warm started from the previous
+    one (never at the cost of failing: a matrix whose warm start fails is
+    started again cold, as if it were alone). When the infimum of the upper
+    bound is only approached as a D-scale goes to zero or infinity (e.g. a block
     triangular ``M``), the returned scales are extreme (the bound is still
     valid); clip them before fitting D-scales in a DK-iteration. With real
     blocks mu may be discontinuous in ``M`` and ``lower`` may be 0.

@@ -28,6 +28,8 @@ import pytest
 import scipy.optimize
 import slycot  # noqa: F401  (the reference; run in a subprocess below)
 
+from conftest import random_stable_ss
+
 import fourdof_edu.mu as mu_module
 from fourdof_edu.mu import MuResult, mussv
 
@@ -497,17 +499,9 @@ def test_invariances(blk):
 # LTI input
 # ---------------------------------------------------------------------------
 
-def random_stable_ss(rng, states, outputs, inputs):
-    A = rng.standard_normal((states, states))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(states)
-    return control.ss(A, rng.standard_normal((states, inputs)),
-                      rng.standard_normal((outputs, states)),
-                      0.2 * rng.standard_normal((outputs, inputs)))
-
-
 def test_lti_input_matches_the_stacked_frequency_response():
     rng = np.random.default_rng(12)
-    sys = random_stable_ss(rng, 5, 3, 3)
+    sys = random_stable_ss(rng, 5, 3, 3, d_scale=0.2)
     omega = np.logspace(-1, 1, 9)
     blk = [[1, 1], [2, 2]]
     res = mussv(sys, blk, omega)
@@ -534,7 +528,7 @@ def test_lti_input_matches_the_stacked_frequency_response():
 
 def test_discrete_time_and_order_of_the_grid():
     rng = np.random.default_rng(14)
-    sysd = control.c2d(random_stable_ss(rng, 4, 3, 3), 0.05)
+    sysd = control.c2d(random_stable_ss(rng, 4, 3, 3, d_scale=0.2), 0.05)
     omega = np.logspace(-1, 1.5, 12)
     blk = [[1, 1], [1, 1], [1, 1]]
     res = mussv(sysd, blk, omega)

@@ -23,7 +23,9 @@ import scipy.linalg
 import scipy.optimize
 
 import fourdof_edu.dk as dkmod
-from fourdof_edu.dk import DKIteration, dkiter, fit_dscale, _lower_lft
+import fourdof_edu.dscale as dscalemod
+from fourdof_edu._validate import lower_lft
+from fourdof_edu.dk import DKIteration, dkiter, fit_dscale
 from fourdof_edu.hinf import hinfsyn
 from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug, nd2sys
@@ -105,7 +107,7 @@ def two_block_mu(M, r1):
 def distillation_first_loop():
     """The closed loop of the first (plain H-infinity) DK design."""
     P = distillation_minimal()
-    return _lower_lft(P, hinfsyn(P, 2, 2).K, 2, 2)
+    return lower_lft(P, hinfsyn(P, 2, 2).K, 2, 2)
 
 
 def test_mussv_long_grid_runs_and_agrees_with_single_points(distillation_first_loop):
@@ -338,8 +340,9 @@ def test_dkiter_is_silent_and_imports_no_widgets(capsys):
     dkiter(P, 1, 1, [[1, 1], [1, 1]], np.logspace(-2, 2, 40), iterations=1, order=1)
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err == ""
-    source = inspect.getsource(dkmod)
-    assert "ipywidgets" not in source and "IPython" not in source
+    for module in (dkmod, dscalemod):
+        source = inspect.getsource(module)
+        assert "ipywidgets" not in source and "IPython" not in source
 
 
 def test_dkiter_target_none_goes_on_while_mu_improves():

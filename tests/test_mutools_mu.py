@@ -14,8 +14,11 @@ import numpy as np
 import pytest
 import control
 
+from conftest import random_stable_ss
+
 from fourdof_edu._mutools_mu import mu, unwrapd, musynfit
-from fourdof_edu.dk import fit_dscale_info, _lower_lft
+from fourdof_edu._validate import lower_lft
+from fourdof_edu.dscale import fit_dscale_info
 from fourdof_edu.mu import mussv
 from fourdof_edu.mutools import hinfsyn, frsp, mmult, minv
 from fourdof_edu.lti import nd2sys, zp2sys, daug
@@ -28,13 +31,6 @@ def response(sys, omega):
                      + sys.D for w in omega])
 
 
-def random_stable(rng, n, p, m):
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
-    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-                      rng.standard_normal((p, m)))
-
-
 OMEGA = np.logspace(-2, 2, 25)
 
 
@@ -43,7 +39,7 @@ def test_mu_reproduces_mussv_on_a_varying_matrix(blk):
     rng = np.random.default_rng(11)
     n = sum(c if c else r for r, c in blk)
     m = sum(r for r, c in blk)
-    G = random_stable(rng, 3, n, m)
+    G = random_stable_ss(rng, 3, n, m)
     bnds, dvec, sens, pvec = mu(frsp(G, OMEGA), blk)
     ref = mussv(G, blk, OMEGA)
     assert bnds.frdata.shape == (1, 2, OMEGA.size)
@@ -67,7 +63,7 @@ def test_unwrapd_gives_scales_that_attain_the_upper_bound(blk):
     rng = np.random.default_rng(5)
     n = sum(c if c else r for r, c in blk)
     m = sum(r for r, c in blk)
-    G = random_stable(rng, 2, n, m)
+    G = random_stable_ss(rng, 2, n, m)
     Mf = frsp(G, OMEGA)
     bnds, dvec, sens, pvec = mu(Mf, blk)
     dl, dr = unwrapd(dvec, blk)
@@ -112,7 +108,7 @@ def test_errors_name_the_argument():
 
 def test_musynfit_structure_and_fit():
     rng = np.random.default_rng(3)
-    G = random_stable(rng, 4, 4, 4)
+    G = random_stable_ss(rng, 4, 4, 4)
     blk = [[1, 1], [1, 1], [2, 2]]
     bnds, dvec, sens, pvec = mu(frsp(G, OMEGA), blk)
     nmeas, ncon = 2, 1
@@ -140,7 +136,7 @@ def test_musynfit_structure_and_fit():
 
 def test_musynfit_with_a_previous_fit_multiplies_the_scales():
     rng = np.random.default_rng(8)
-    G = random_stable(rng, 3, 3, 3)
+    G = random_stable_ss(rng, 3, 3, 3)
     blk = [[1, 1], [2, 2]]
     bnds, dvec, sens, pvec = mu(frsp(G, OMEGA), blk)
     prev, _ = musynfit("first", dvec, sens, blk, 1, 1, order=1)
@@ -206,7 +202,7 @@ def test_appendix_b_dk_script_runs_end_to_end():
     # mu is invariant under D-scales that commute with the structure, so the
     # scaled closed loop Gnew2 and the unscaled one F_l(System, Knew2) have
     # the same mu, and it is below gfin2 (D = I on the scaled loop)
-    CL2 = _lower_lft(System, Knew2, Nmeas, Ncon)
+    CL2 = lower_lft(System, Knew2, Nmeas, Ncon)
     assert np.max(np.linalg.eigvals(CL2.A).real) < 0
     b_scaled, *_ = mu(frsp(Gnew2, omega), blk)
     b_plain, *_ = mu(frsp(CL2, omega), blk)
