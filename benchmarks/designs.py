@@ -7,7 +7,8 @@ Run from the repository root:
 Prints, per design, the DK-iteration time (synthesis + mu + fits), the
 simulation time of the thesis scenario, mu, the controller order and the
 simulation method, then the wall time of ``python -m fourdof_edu reproduce
---all`` in a subprocess (figures and files included). Targets (issues 5
+--all`` in a subprocess (figures and files included). The design cache is
+off throughout: these are the computations' times. Targets (issues 5
 and 6): each pendulum DK design under 20 s; the two article designs
 reproduced under a minute; ``reproduce --all`` under 3 minutes.
 """
@@ -28,7 +29,8 @@ def main():
     for name in designs.names():
         d = designs.build(name)
         t0 = time.perf_counter()
-        res = d.synthesize("dk")
+        # the computation itself, not a read of the design cache
+        res = d.synthesize("dk", cache=False)
         t1 = time.perf_counter()
         sim = d.simulate(res)
         t2 = time.perf_counter()
@@ -40,7 +42,8 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "fourdof_edu", "reproduce", *args,
-                            "--out", tmp], check=True, capture_output=True)
+                            "--out", tmp], check=True, capture_output=True,
+                           env=dict(os.environ, FOURDOF_EDU_CACHE="off"))
             print(f"reproduce {' '.join(args)}: {time.perf_counter() - t0:.1f} s "
                   "(a fresh process: imports, designs, figures, files)")
 
