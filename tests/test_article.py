@@ -66,8 +66,8 @@ def test_no_alarm_filter_beats_the_weak_direction_of_the_plant(w):
     rng = np.random.default_rng(13)
     unpack = lambda v: (v[:4] + 1j * v[4:]).reshape(2, 2)
     best = np.inf
-    for _ in range(6):
-        v0 = rng.normal(scale=rng.choice([0.1, 1, 10, 100]), size=8)
+    for scale in (0.1, 1, 10, 100):                # starts of very different sizes
+        v0 = rng.normal(scale=scale, size=8)
         r = minimize(lambda v: cost(unpack(v)), v0, method="Nelder-Mead",
                      options={"maxiter": 4000, "xatol": 1e-10, "fatol": 1e-12})
         best = min(best, r.fun)
