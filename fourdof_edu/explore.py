@@ -54,6 +54,7 @@ from fourdof_edu._validate import as_positive_float, describe
 from fourdof_edu.designs import build, load_spec
 from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.lti import nd2sys, zp2sys
+from fourdof_edu.plotting import plot_explore
 
 __all__ = ["Param", "ExploreResult", "parameters", "weight_values",
            "parameter_values", "explore", "tracking_error", "numbers_table",
@@ -562,67 +563,6 @@ def _numbers(design, result, sim, metrics) -> dict:
     }
 
 
-def _lean(ax):
-    """Plain tick labels and no minor ticks on log axes.
-
-    Drawing the default log-axis labels (mathtext, ``$10^{-3}$``) and the
-    minor ticks took most of the time of a redraw; ``1e-03`` reads as well.
-    """
-    # deferred, as in _draw: only a drawing needs matplotlib
-    from matplotlib.ticker import FuncFormatter, NullLocator
-    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
-        if scale == "log":
-            axis.set_minor_locator(NullLocator())
-            axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}"))
-
-
-def _draw(design, result, sim, threshold, numbers):
-    """One figure: weights and mu on the left, the simulation on the right."""
-    # deferred: a headless explore (tradeoff sweeps, tests, the CLI) never
-    # draws, so this module does not load matplotlib until a figure is asked
-    import matplotlib.pyplot as plt
-    from fourdof_edu import plotting
-    # a pyplot figure, so that a notebook shows it (the widget closes its own
-    # after turning it into an image); fixed margins, because a constrained
-    # layout would double the drawing time
-    fig = plt.figure(figsize=(11.0, 6.4))
-    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25), left=0.07,
-                          right=0.98, bottom=0.08, top=0.9, wspace=0.22,
-                          hspace=0.32)
-    ax_w, ax_mu = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
-    ax_y = fig.add_subplot(gs[0, 1])
-    ax_a = fig.add_subplot(gs[1, 1], sharex=ax_y)
-    dynamic = {k: W for k, W in design.siso_weights().items() if W.nstates}
-    if dynamic:
-        plotting.plot_weights(dynamic, omega=design.omega, ax=ax_w)
-        # four line styles in black (Figure 22); later weights in grey
-        for k, line in enumerate(ax_w.lines):
-            if k >= 4:
-                line.set_color("0.55")
-        ax_w.legend(fontsize=7, ncol=2)
-    ax_w.set_title("weights (Figure 22 style)", fontsize=9)
-    plotting.plot_mu(result.mu, ax=ax_mu)
-    ax_mu.legend(fontsize=7)
-    ax_mu.set_title(f"mu of the closed loop, peak {numbers['mu_peak']:.3g}",
-                    fontsize=9)
-    plotting.plot_simulation(sim, ax=(ax_y, ax_a),
-                             output_scale=design.spec.get("output_scale"),
-                             output_labels=design.spec.get("output_labels"),
-                             threshold=threshold)
-    ax_y.set_title(f"{design.name}: thesis scenario", fontsize=9)
-    for ax in (ax_y, ax_a):
-        ax.legend(fontsize=7, loc="upper left")
-    alarms = (f"{numbers['false_alarms']} false, "
-              f"{numbers['reference_alarms']} on the reference")
-    ax_a.set_title(f"alarm: {alarms}", fontsize=9)
-    for ax in fig.axes:
-        _lean(ax)
-    fig.suptitle(f"{design.name} ({result.method}): gamma {numbers['gamma']:.4g}, "
-                 f"mu {numbers['mu_peak']:.3g}, controller order "
-                 f"{numbers['controller_order']}", fontsize=10)
-    return fig
-
-
 def _simulation(key: str, design, result):
     """The thesis scenario simulated (what the cache stores under ``key``)."""
     return design.simulate(result, design.scenario())
@@ -752,7 +692,7 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     if figure:
         t0 = time.perf_counter()
         stage(3, total, "figure")
-        fig = _draw(design, result, sim, threshold, numbers)
+        fig = plot_explore(design, result, sim, threshold, numbers)
         seconds["figure"] = time.perf_counter() - t0
     stage(total, total, "done")
     return ExploreResult(design=design, result=result, sim=sim,

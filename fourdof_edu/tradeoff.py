@@ -31,6 +31,7 @@ import sys
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from fourdof_edu._validate import as_real_vector, describe
@@ -328,9 +329,11 @@ def thesis_points(name: str, x: str, y: str) -> dict:
     """Where the thesis' designs sit in the ``(x, y)`` plane of a design.
 
     Every design with the same plant and interconnection as ``name`` whose
-    weights can be written in ``name``'s parameters
+    weights can all be written in ``name``'s parameters
     (:func:`fourdof_edu.explore.parameter_values`) gives a point; its note
-    lists the other parameters in which it differs.
+    lists the other parameters in which it differs. A design with a weight
+    of another shape (a constant where ``name`` has a filter) is left out:
+    no parameter values give it.
 
     Parameters
     ----------
@@ -361,16 +364,13 @@ def thesis_points(name: str, x: str, y: str) -> dict:
         if any(spec.get(k) != base.get(k) for k in same):
             continue
         pv = parameter_values(other, name)
-        if pv[x] is None or pv[y] is None:
+        if None in pv.values():
+            # a weight of another shape (a constant W_a, a low-pass W_d):
+            # no parameter values give that design, so it is no point here
             continue
-        # None: that weight has another shape (a constant W_a, a low-pass
-        # W_d), which no value of the parameter gives
-        differs = list(dict.fromkeys(
-            f"{k}={v:.3g}" if v is not None
-            else f"{params[k].weight} of another shape"
-            for k, v in pv.items()
-            if k not in (x, y) and (v is None or not math.isclose(
-                v, params[k].default, rel_tol=1e-9))))
+        differs = [f"{k}={v:.3g}" for k, v in pv.items()
+                   if k not in (x, y) and not math.isclose(
+                       v, params[k].default, rel_tol=1e-9)]
         note = ("also " + ", ".join(differs)) if differs else ""
         # 'pendulum-input (6.2.1, Figure 29)': the section and the figure
         where = ", ".join(part.strip() for part in spec["thesis"].split(",")[:2])
@@ -582,7 +582,6 @@ def plot_tradeoff(tmap: TradeoffMap, metric: str = "all_false_alarms", ax=None,
     cx, cy = tmap.metric(control), tmap.metric(diagnosis)
     alarms = tmap.metric("all_false_alarms")
     if ax is None:
-        import matplotlib.pyplot as plt
         fig, (ax_map, ax_cloud) = plt.subplots(1, 2, figsize=(11.0, 5.2),
                                                layout="constrained")
     else:

@@ -107,6 +107,8 @@ def test_thesis_points_in_the_planes_of_pendulum_input():
     pts = tradeoff.thesis_points(NAME, "Wd_gain", "Wd_shift")
     x, y, note = pts["pendulum-input-low (6.2.2, Figure 30)"]
     assert (x, y) == pytest.approx((0.7, 0.3)) and note == ""
+    # a design with a weight of another shape is no point of the plane
+    assert not any("const" in k for k in pts)
     # other plants or interconnections are not points of this plane
     assert not any(k.startswith(("pendulum-nd", "pendulum-output", "pendulum-sensor",
                                  "article")) for k in pts)

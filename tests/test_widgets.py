@@ -216,8 +216,9 @@ def test_figure_shows_weights_mu_and_the_simulation():
     assert len(fig.axes) == 4
     ax_w, ax_mu, ax_y, ax_a = fig.axes
     assert ax_w.get_xscale() == "log" and ax_w.get_yscale() == "log"
-    # one line per dynamic weight (constants are numbers, not curves)
-    assert len(ax_w.lines) == sum(W.nstates > 0 for W in res.design.siso_weights().values())
+    # the figure is plotting.plot_explore's (tests/test_figures.py checks
+    # its drawing): one line per weight, constants included
+    assert len(ax_w.lines) == len(res.design.siso_weights())
     np.testing.assert_array_equal(ax_mu.lines[0].get_ydata(), res.result.mu.upper)
     np.testing.assert_array_equal(ax_a.lines[0].get_ydata(), res.sim.a[:, 0])
     levels = {round(abs(line.get_ydata()[0]), 12) for line in ax_a.lines[1:]}
@@ -393,9 +394,9 @@ def _imports(module, top_level_only):
 
 def test_explore_is_headless_and_tradeoff_does_not_use_the_widgets():
     """Issue 16: the plain explorer is below the widgets, the tradeoff maps
-    use it, not the UI; matplotlib and ipywidgets wait until asked for."""
+    use it, not the UI; ipywidgets waits until a widget is asked for."""
     top = _imports("fourdof_edu.explore", top_level_only=True)
-    assert not {m for m in top if m.startswith(("matplotlib", "ipywidgets"))}, top
+    assert not {m for m in top if m.startswith("ipywidgets")}, top
     every = _imports("fourdof_edu.explore", top_level_only=False)
     assert not {m for m in every if m.endswith((".widgets", ".tradeoff"))}, every
     assert "fourdof_edu.widgets" not in _imports("fourdof_edu.tradeoff", False)
