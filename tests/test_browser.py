@@ -108,50 +108,48 @@ def _accept_kernel_dialog(page):
 
 def _drive(page, seen, shots, timeout_s):
     """Run all cells, check the widgets, move a slider, watch the figure."""
-    if True:
-        if True:
-            page.wait_for_selector(".jp-Notebook", timeout=120_000)
-            # wait for the kernel, then Run > Run All Cells
-            page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
-                                   timeout=120_000)
-            _accept_kernel_dialog(page)
-            page.click(".lm-MenuBar-itemLabel:text-is('Run')", timeout=30_000)
-            page.click(".lm-Menu-itemLabel:text-is('Run All Cells')", timeout=30_000)
-            _accept_kernel_dialog(page)
-            slider = page.wait_for_selector(".widget-slider .noUi-handle, .widget-slider input[type=range]",
-                                            timeout=timeout_s * 1000)
-            # the explorer draws its figure once when it is built
-            page.wait_for_selector(".widget-output img, .jp-OutputArea-output img",
-                                   timeout=timeout_s * 1000)
-            # wait until every cell has run
-            page.wait_for_function(
-                "() => [...document.querySelectorAll('.jp-InputArea-prompt')]"
-                ".every(p => !p.textContent.includes('*'))",
-                timeout=timeout_s * 1000)
-            page.wait_for_timeout(1000)
-            page.screenshot(path=str(shots / "before.png"), full_page=True)
-            text = page.inner_text(".jp-Notebook")
-            seen["errors"] = [s for s in ("Error displaying widget", "Traceback",
-                                          "Model not found") if s in text]
-            seen["n_sliders"] = page.locator(".widget-slider").count()
-            img = page.locator(".widget-output img").first
-            seen["before"] = img.get_attribute("src")
-            # move the first slider: focus its handle and press the arrow keys
-            slider.scroll_into_view_if_needed()
-            slider.focus()
-            for _ in range(5):
-                page.keyboard.press("ArrowRight")
-            page.keyboard.press("End")
-            deadline = time.time() + timeout_s
-            after = seen["before"]
-            while time.time() < deadline:
-                page.wait_for_timeout(500)
-                after = page.locator(".widget-output img").first.get_attribute("src")
-                if after != seen["before"]:
-                    break
-            seen["after"] = after
-            page.wait_for_timeout(500)
-            page.screenshot(path=str(shots / "after.png"), full_page=True)
+    page.wait_for_selector(".jp-Notebook", timeout=120_000)
+    # wait for the kernel, then Run > Run All Cells
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']",
+                           timeout=120_000)
+    _accept_kernel_dialog(page)
+    page.click(".lm-MenuBar-itemLabel:text-is('Run')", timeout=30_000)
+    page.click(".lm-Menu-itemLabel:text-is('Run All Cells')", timeout=30_000)
+    _accept_kernel_dialog(page)
+    slider = page.wait_for_selector(".widget-slider .noUi-handle, .widget-slider input[type=range]",
+                                    timeout=timeout_s * 1000)
+    # the explorer draws its figure once when it is built
+    page.wait_for_selector(".widget-output img, .jp-OutputArea-output img",
+                           timeout=timeout_s * 1000)
+    # wait until every cell has run
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('.jp-InputArea-prompt')]"
+        ".every(p => !p.textContent.includes('*'))",
+        timeout=timeout_s * 1000)
+    page.wait_for_timeout(1000)
+    page.screenshot(path=str(shots / "before.png"), full_page=True)
+    text = page.inner_text(".jp-Notebook")
+    seen["errors"] = [s for s in ("Error displaying widget", "Traceback",
+                                  "Model not found") if s in text]
+    seen["n_sliders"] = page.locator(".widget-slider").count()
+    img = page.locator(".widget-output img").first
+    seen["before"] = img.get_attribute("src")
+    # move the first slider: focus its handle and press the arrow keys
+    slider.scroll_into_view_if_needed()
+    slider.focus()
+    for _ in range(5):
+        page.keyboard.press("ArrowRight")
+    page.keyboard.press("End")
+    deadline = time.time() + timeout_s
+    after = seen["before"]
+    while time.time() < deadline:
+        page.wait_for_timeout(500)
+        after = page.locator(".widget-output img").first.get_attribute("src")
+        if after != seen["before"]:
+            break
+    seen["after"] = after
+    page.wait_for_timeout(500)
+    page.screenshot(path=str(shots / "after.png"), full_page=True)
 
 
 def test_weight_explorer_renders_and_redraws_in_a_real_browser(tmp_path):
