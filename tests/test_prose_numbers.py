@@ -64,6 +64,7 @@ def _prose(markdown: str) -> str:
     text = re.sub(r"\$\$.*?\$\$", " ", text, flags=re.S)
     text = re.sub(r"\$[^$]*\$", " ", text)
     text = re.sub(r"\]\([^)]*\)", "]", text)
+    text = re.sub(r"\[\d+[a-z]?\s*\u00b7", "[", text)     # a link to "08 · ..."
     text = re.sub(r"<[^>]+>", " ", text)
     text = re.sub(r"^\s*#+\s*\d+(?:\.\d+)*\.?", "#", text, flags=re.M)
     text = re.sub(r"^\s*\d+\.\s", " ", text, flags=re.M)   # list numbers
