@@ -186,6 +186,8 @@ def test_article_incomplete_raises_a_false_alarm_on_alarm_2(article):
     a2 = np.abs(sim.a[fault, 1]).max()
     assert a1 > ev.threshold
     assert a2 > 0.5 * a1                          # a clear false alarm
+    # alarm 1 crosses its threshold but does not track the fault (issue 13 §2)
+    assert m.channels[0].detected and not m.channels[0].tracking
     ch2 = m.channels[1]
     assert ch2.fault is None                      # alarm 2 tracks no fault here
     assert any(100 <= e.start <= 300 for e in ch2.false_alarms)
@@ -210,6 +212,8 @@ def test_article_complete_isolates_the_actuator_1_fault(article):
     ideal = ev.ideal[fault, 0]
     err = np.linalg.norm(sim.a[fault, 0] - ideal) / np.linalg.norm(ideal)
     assert err < 0.3
+    # judged as tracking by alarm_metrics too (sign, correlation, relative error)
+    assert ch1.tracking, ch1.verdict()
 
 
 def test_article_complete_tracks_the_reference(article):
@@ -240,7 +244,6 @@ def test_evaluation_is_a_frozen_dataclass_and_matches_its_parts(article):
     m = alarm_metrics(sim, d.threshold(sim), alarm_for=d.alarm_for(d.scenario()))
     assert ([(c.fault, c.detection_delay, len(c.false_alarms)) for c in ev.metrics.channels]
             == [(c.fault, c.detection_delay, len(c.false_alarms)) for c in m.channels])
-    assert ev["sim"] is ev.sim            # code written for the former dict
     with pytest.raises(TypeError, match="Parameter result should be a DesignResult"):
         d.evaluate(res.K_raw)
 
