@@ -58,6 +58,9 @@ WELL_POSED_TOL = 1e-12
 # G(jw) at N frequencies by batched dense solves while N * n is below this,
 # otherwise through a Schur form of A computed once (crossover measured).
 _DENSE_MAX_WORK = 1500
+# The Schur path is used only while it agrees with direct solves to this
+# relative accuracy at a few probe frequencies (ExactResponse._schur_agrees).
+_SCHUR_RTOL = 1e-8
 
 
 def describe(value) -> str:
@@ -501,23 +504,46 @@ class ExactResponse:
         if self.n == 0:
             return np.broadcast_to(self.D.astype(complex), (N, p, m)).copy()
         s = self._points(omega)
-        if self._schur is None and (N <= 10 or N * self.n <= _DENSE_MAX_WORK):
-            M = s[:, None, None] * self._eye - self.A
-            try:
-                return self.C @ np.linalg.solve(M, self.B) + self.D
-            except np.linalg.LinAlgError:
-                # s hit a pole exactly somewhere: G is infinite there
-                G = np.full((N, p, m), np.inf, dtype=complex)
-                for k in range(N):
-                    try:
-                        G[k] = self.C @ np.linalg.solve(M[k], self.B) + self.D
-                    except np.linalg.LinAlgError:
-                        pass
-                return G
+        if self._schur is False or (self._schur is None and (
+                N <= 10 or N * self.n <= _DENSE_MAX_WORK)):
+            return _dense_response(self.A, self.B, self.C, self.D, s)
         if self._schur is None:
             T, Z = scipy.linalg.schur(self.A, output="real", check_finite=False)
             T, Z = scipy.linalg.rsf2csf(T, Z, check_finite=False)
             self._schur = (T, Z.conj().T @ self.B, self.C @ Z)
+            if not self._schur_agrees():
+                self._schur = False
+                return _dense_response(self.A, self.B, self.C, self.D, s)
+        return self._schur_response(s)
+
+    def _schur_agrees(self):
+        """Does the Schur path agree with direct solves at a few probes?
+
+        The Schur form is backward stable relative to ``||A||``; on a stiff,
+        graded loop (``||A||`` ~ 1e9, a pole at 1e-6) that error, seen
+        through ``(sI - T)^-1`` at low frequency, can be larger than the
+        response itself, while a direct LU solve of ``sI - A`` stays
+        accurate (MU's case: 19 times the response at 1e-3 rad/s). Probed
+        at frequencies from the slowest to the fastest pole (where the
+        failure shows); if any disagrees by more than ``_SCHUR_RTOL`` the
+        object uses direct solves from then on.
+        """
+        mags = np.abs(np.linalg.eigvals(self.A))
+        mags = mags[mags > 0]
+        lo, hi = (mags.min(), mags.max()) if mags.size else (1.0, 1.0)
+        probe = np.logspace(np.log10(lo) - 1, np.log10(hi) + 1, 5)
+        s = self._points(probe)
+        fast, direct = self._schur_response(s), _dense_response(
+            self.A, self.B, self.C, self.D, s)
+        ok = np.isfinite(direct)
+        scale = np.abs(np.where(ok, direct, 0)).max(axis=(1, 2), initial=0.0)
+        err = np.abs(np.where(ok, fast - direct, 0)).max(axis=(1, 2), initial=0.0)
+        return bool(np.all(err <= _SCHUR_RTOL * np.maximum(scale, np.finfo(float).tiny)))
+
+    def _schur_response(self, s):
+        """G at the points ``s`` from the complex Schur form, (N, p, m)."""
+        N = s.size
+        p, m = self.D.shape
         T, Bt, Ct = self._schur
         n = self.n
         pivots = s[:, None] - np.diag(T)[None, :]           # (N, n)
@@ -564,6 +590,38 @@ class ExactResponse:
         return float(s[0])
 
 
+#: Frequencies per batched solve in :func:`_dense_response` (bounds the
+#: memory of the (chunk, n, n) stack).
+_DENSE_CHUNK = 256
+
+
+def _dense_response(A, B, C, D, s) -> np.ndarray:
+    """``C (s_k I - A)^-1 B + D`` by one LU solve per point (batched), (N, p, m).
+
+    Backward stable at each point (partial pivoting on ``s_k I - A``
+    itself). Where ``s_k`` is exactly a pole (the solve is singular) the
+    whole matrix at that point is ``inf``.
+    """
+    N, n = s.size, A.shape[0]
+    p, m = D.shape
+    if n == 0:
+        return np.broadcast_to(D.astype(complex), (N, p, m)).copy()
+    eye = np.eye(n)
+    G = np.empty((N, p, m), dtype=complex)
+    for lo in range(0, N, _DENSE_CHUNK):
+        M = s[lo:lo + _DENSE_CHUNK, None, None] * eye - A
+        try:
+            G[lo:lo + _DENSE_CHUNK] = C @ np.linalg.solve(M, B) + D
+        except np.linalg.LinAlgError:
+            # s hit a pole exactly somewhere: G is infinite there
+            for k in range(M.shape[0]):
+                try:
+                    G[lo + k] = C @ np.linalg.solve(M[k], B) + D
+                except np.linalg.LinAlgError:
+                    G[lo + k] = np.inf
+    return G
+
+
 def _tf_response(sys: control.TransferFunction, s: np.ndarray) -> np.ndarray:
     """A TransferFunction at the points ``s``, from its polynomials (no realisation)."""
     p, m = sys.noutputs, sys.ninputs
@@ -596,7 +654,11 @@ def freqresp(sys, omega, name: str = "sys") -> np.ndarray:
     * Discrete time (``dt > 0``): evaluated at ``exp(j omega dt)``.
     * A TransferFunction is evaluated from its polynomials; anything else
       :func:`as_statespace` accepts (a StateSpace, a constant) from its
-      state-space matrices after :func:`balance_states`.
+      state-space matrices after :func:`balance_states`, by one LU solve of
+      ``(sI - A)`` per frequency (batched). Not through the Schur form of
+      :class:`ExactResponse`: on an ill-conditioned closed loop (28 states,
+      ``||A||`` ~ 1e9, a pole at 1e-6) the triangular solves were off by
+      40 % where every direct solve agreed to 1e-6 (MU's case).
 
     Parameters
     ----------
@@ -615,7 +677,9 @@ def freqresp(sys, omega, name: str = "sys") -> np.ndarray:
         return _tf_response(sys, s)
     ss = as_statespace(sys, name, allow_discrete=True)
     dt = 0 if ss.isctime(strict=False) else ss.dt
-    return ExactResponse(*balance_states(ss), dt=dt)(omega)
+    s = (np.exp(1j * omega * (1.0 if dt is True else float(dt))) if dt
+         else 1j * omega)
+    return _dense_response(*balance_states(ss), s)
 
 
 # ----------------------------------------------------------------------------

@@ -550,31 +550,36 @@ def _format_s(lam, on_axis=False):
     return f"s = {re:.3g} {'+' if lam.imag >= 0 else '-'} {abs(lam.imag):.3g}j"
 
 
-def _uncontrollable_eigenvalues(A, B, scale):
-    """Eigenvalues of the uncontrollable part of (A, B): orthogonal staircase.
+def _staircase(A, B, tol):
+    """Orthogonal controllability staircase of (A, B), as in SLICOT tb01ud.
 
     The states are rotated block by block so that each block is reached from
-    the previous one (controllability staircase, as in SLICOT tb01ud); what
-    remains when no more directions are reached is the uncontrollable part.
+    the previous one; what remains when no more directions are reached (a
+    singular value of the coupling block at most ``tol``) is the
+    uncontrollable part. Returns ``(Q' A Q, Q, done)``: the first ``done``
+    rotated states are the controllable ones.
     """
     n = A.shape[0]
-    A = A.copy()
-    tol = _PBH_TOL * scale
-    done = 0
-    Bk = B
-    while done < n:
-        if Bk.size == 0:
-            break
-        U, s, _ = np.linalg.svd(Bk, full_matrices=True)
-        r = int(np.sum(s > tol))
+    Q = np.eye(n)
+    At, Bk, done = A.copy(), B, 0
+    while done < n and Bk.size:
+        U, sv, _ = np.linalg.svd(Bk, full_matrices=True)
+        r = int(np.sum(sv > tol))
         if r == 0:
             break
-        Q = np.eye(n)
-        Q[done:, done:] = U
-        A = Q.T @ A @ Q
-        Bk = A[done + r:, done:done + r]
+        Qi = np.eye(n)
+        Qi[done:, done:] = U
+        At, Q = Qi.T @ At @ Qi, Q @ Qi
+        Bk = At[done + r:, done:done + r]
         done += r
-    return np.linalg.eigvals(A[done:, done:]) if done < n else np.zeros(0, complex)
+    return At, Q, done
+
+
+def _uncontrollable_eigenvalues(A, B, scale):
+    """Eigenvalues of the uncontrollable part of (A, B) (``_staircase``)."""
+    At, _, done = _staircase(A, B, _PBH_TOL * scale)
+    n = A.shape[0]
+    return np.linalg.eigvals(At[done:, done:]) if done < n else np.zeros(0, complex)
 
 
 def _pbh_defect(A, M, lam, scale, side):
@@ -1376,20 +1381,8 @@ def _reject_complex(P):
 
 def _controllable_part(A, B, C, tol):
     """(A, B, C) restricted to the controllable subspace of (A, B), by the
-    orthogonal staircase of ``_uncontrollable_eigenvalues``."""
-    n = A.shape[0]
-    Q = np.eye(n)
-    At, Bk, done = A.copy(), B, 0
-    while done < n and Bk.size:
-        U, sv, _ = np.linalg.svd(Bk, full_matrices=True)
-        r = int(np.sum(sv > tol))
-        if r == 0:
-            break
-        Qi = np.eye(n)
-        Qi[done:, done:] = U
-        At, Q = Qi.T @ At @ Qi, Q @ Qi
-        Bk = At[done + r:, done:done + r]
-        done += r
+    orthogonal staircase (``_staircase``)."""
+    At, Q, done = _staircase(A, B, tol)
     Bt, Ct = Q.T @ B, C @ Q
     return At[:done, :done], Bt[:done], Ct[:, :done]
 

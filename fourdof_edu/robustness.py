@@ -597,6 +597,29 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     return float(best_t), best_t * best_c
 
 
+def _check_margin_args(M11, blk, omega, check):
+    """real_stability_margin's arguments, checked before any work (as SciPy's
+    ``_are_validate_args``): the system, the block matrix and the grid."""
+    sys = as_statespace(M11, "M11")
+    b = np.asarray(blk, int).reshape(-1, 2)
+    nw = int(sum(abs(r) for r, c in b))
+    nz = int(sum(c if c else abs(r) for r, c in b))
+    if (sys.noutputs, sys.ninputs) != (nz, nw):
+        raise ValueError(f"Parameter M11 has {sys.noutputs} outputs and {sys.ninputs} "
+                         f"inputs but blk describes a ({nz}, {nw}) uncertainty channel; "
+                         "pass the uncertainty channels of the closed loop only.")
+    if check not in ("raise", "flag"):
+        raise ValueError(f"Parameter check should be 'raise' or 'flag', but got {check!r}.")
+    w = np.zeros(0) if omega is None else np.asarray(omega, float).ravel()
+    if np.any(~np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"Parameter omega should hold finite frequencies >= 0, "
+                         f"but got {describe(omega)}.")
+    if unstable_poles(sys.A).size:
+        raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
+                         "only defined around a stable closed loop.")
+    return sys, b, w
+
+
 def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
                           check="raise") -> RealMargin:
     """Real mu of the uncertainty channels, evaluated where it lives, and confirmed by poles.
@@ -686,24 +709,8 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     >>> round(m.mu, 6), m.frequency, round(m.margin, 6), round(m.sweep_margin, 6)
     (0.666667, 0.0, 1.5, 1.5)
     """
-    sys = as_statespace(M11, "M11")
-    b = np.asarray(blk, int).reshape(-1, 2)
-    nw = int(sum(abs(r) for r, c in b))
-    nz = int(sum(c if c else abs(r) for r, c in b))
-    if (sys.noutputs, sys.ninputs) != (nz, nw):
-        raise ValueError(f"Parameter M11 has {sys.noutputs} outputs and {sys.ninputs} "
-                         f"inputs but blk describes a ({nz}, {nw}) uncertainty channel; "
-                         "pass the uncertainty channels of the closed loop only.")
-    if check not in ("raise", "flag"):
-        raise ValueError(f"Parameter check should be 'raise' or 'flag', but got {check!r}.")
-    w = np.zeros(0) if omega is None else np.asarray(omega, float).ravel()
-    if np.any(~np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"Parameter omega should hold finite frequencies >= 0, "
-                         f"but got {describe(omega)}.")
+    sys, b, w = _check_margin_args(M11, blk, omega, check)
     A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
-    if unstable_poles(A).size:
-        raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
-                         "only defined around a stable closed loop.")
     sizes = _real_scalar_sizes(b)
     fr = _response(A, B, C, D)
     if not w.size:

@@ -11,10 +11,17 @@
   on every numerics module.
 
 The markers ``slow`` and ``slycot`` are registered in ``pyproject.toml``.
+A test whose source calls the oracle (``slycot.ab13dd``,
+``method="slycot"``, ``control.linfnorm``, ``control.hinfsyn``, a
+``_slicot...`` helper) gets the ``slycot`` marker
+automatically (:func:`pytest_collection_modifyitems`), so ``-m "not
+slycot"`` runs the suite on a machine without the oracle.
 """
 from __future__ import annotations
 
+import inspect
 import os
+import re
 import subprocess
 import sys
 
@@ -78,3 +85,23 @@ def run_without_slycot(code: str, timeout: float = 300) -> str:
     if out.returncode != 0:
         pytest.fail(f"the code failed without slycot:\n{out.stderr[-3000:]}")
     return out.stdout
+
+
+#: What a test that really calls the oracle contains: a slycot routine, a
+#: python-control method that runs SLICOT, or one of the tests' SLICOT helpers.
+_ORACLE = re.compile(r"slycot\.\w|method=[\"']slycot|linfnorm|control\.hinfsyn|"
+                     r"_slicot|slicot_", re.IGNORECASE)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests that use the SLICOT oracle with ``slycot``."""
+    for item in items:
+        func = getattr(item, "function", None)
+        if func is None or item.get_closest_marker("slycot"):
+            continue
+        try:
+            source = inspect.getsource(func)
+        except (OSError, TypeError):
+            continue
+        if _ORACLE.search(source):
+            item.add_marker(pytest.mark.slycot)

@@ -32,8 +32,6 @@ it is never called.
 
 from __future__ import annotations
 
-import ast
-import pathlib
 import warnings
 
 import numpy as np
@@ -48,7 +46,6 @@ from fourdof_edu.reduce import (ReductionResult, ReductionWarning, balred,
                                 hankel_singular_values, reduction_error,
                                 stable_unstable_split)
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 EPS = np.finfo(float).eps
 
 
@@ -214,19 +211,8 @@ RANDOM_CASES = [dict(seed=100 + k, n=n, p=p, m=m)
 # slycot stays a test dependency
 # ---------------------------------------------------------------------------
 
-def test_library_does_not_use_slycot():
-    tree = ast.parse((ROOT / "fourdof_edu" / "reduce.py").read_text())
-    imported = {alias.name.split(".")[0] for node in ast.walk(tree)
-                if isinstance(node, (ast.Import, ast.ImportFrom))
-                for alias in node.names}
-    imported |= {node.module.split(".")[0] for node in ast.walk(tree)
-                 if isinstance(node, ast.ImportFrom) and node.module}
-    assert "slycot" not in imported
-    called = {node.attr for node in ast.walk(tree)
-              if isinstance(node, ast.Attribute)}
-    assert not called & {"linfnorm", "hinfsyn", "minreal", "balred",
-                         "balanced_reduction", "ab09ad", "ab09md", "tf2ss",
-                         "hsvd", "gram"}
+# slycot-free: tests/test_layers.py (no module imports slycot; balred and
+# hankel_singular_values run with slycot unimportable).
 
 
 # ---------------------------------------------------------------------------
@@ -921,16 +907,118 @@ def test_reduction_result_prints_in_a_few_lines():
     G = random_stable(4, 30, 2, 2)
     res = balred_info(G, 10)
     text = repr(res)
-    assert len(text.splitlines()) <= 5 and len(text) < 600, text
+    assert len(text.splitlines()) <= 6 and len(text) < 700, text
     assert "30 -> 10 states" in text
     # the numbers in it are the result's own
     assert f"{res.error_bound:.4g}" in text
     assert f"{res.discarded[0]:.3g}" in text and f"{res.hsv[0]:.3g}" in text
     html = res._repr_html_()
-    assert html.startswith("<table>") and html.count("<tr>") == 7
+    assert html.startswith("<table>") and html.count("<tr>") == 8
+    assert f"exact to {res.split_error:.3g}" in text
+    assert f"<td>{res.split_error:.3g}</td>" in html
     assert f"<td>{res.error_bound:.4g}</td>" in html
     assert f"<td>{res.discarded[0]:.4g}</td>" in html
     assert f"<td>{res.hsv[9]:.4g}</td>" in html       # the smallest kept
     # with an integrator it says how many states were kept whole
     K = control.tf([1], [1, 0]) + control.tf([1], [1, 3, 2])
     assert "(1 unstable or integrating kept whole, 0 balanced)" in repr(balred_info(K, 1))
+
+
+# ---------------------------------------------------------------------------
+# Hankel singular values over more than 15 decades, checked in mpmath
+# ---------------------------------------------------------------------------
+
+def _mp_response(A, B, C, D, w, mpmath):
+    """``C (jw I - A)^-1 B + D`` in 40-digit arithmetic, as complex doubles."""
+    A, B, C, D = (mpmath.matrix(np.asarray(X, dtype=float).tolist())
+                  for X in (A, B, C, D))
+    M = mpmath.mpc(0, w) * mpmath.eye(A.rows) - A
+    X = mpmath.matrix(A.rows, B.cols)
+    for j in range(B.cols):
+        x = mpmath.lu_solve(M, B[:, j])
+        for i in range(A.rows):
+            X[i, j] = x[i]
+    G = C * X + D
+    return np.array([[complex(G[i, j]) for j in range(G.cols)]
+                     for i in range(G.rows)])
+
+
+def _dk_like(seed, n=14):
+    """A DK-controller-like system: poles 1e-5..1e5, one unstable, mixed.
+
+    A graded upper triangular A (stable poles ``-1e-5 .. -1e5`` and one at
+    ``+0.4``), input and output gains falling from 10 to 1e-4 along the
+    states, then a random orthogonal change of state: the slow mode's DC
+    gain (~1e6) is then sensitive to rounding in any Schur form, as in the
+    DK controller of pendulum-input (thesis 6.2.1).
+    """
+    rng = np.random.default_rng(seed)
+    p = np.concatenate([[0.4], -np.logspace(-5, 5, n - 1)])
+    root = np.sqrt(np.abs(p))
+    A = np.diag(p) + 0.3 * np.triu(rng.standard_normal((n, n)), 1) * np.outer(root, root)
+    g = np.logspace(1, -4, n)
+    B = rng.standard_normal((n, 2)) * g[:, None]
+    C = rng.standard_normal((2, n)) * g[None, :]
+    Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    return control.ss(Q.T @ A @ Q, Q.T @ B, C @ Q, np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bound_and_measurement_agree_with_mpmath_over_many_decades(seed):
+    """The bound, the measured error and the split's floor, against mpmath.
+
+    Before the fix, ``reduction_error(G, result)`` re-split the reduced
+    system in a new Schur form and measured 70 x the bound (seed 0:
+    4.0e-7 against 5.8e-9; mpmath: 5.7e-9), and nothing said that the
+    split ``G = Gs + Gu`` itself was exact only to ~1e-2 (the pendulum-input
+    DK controller: bound 4.8e-7, measured 2.9, split exact to 3e2).
+    """
+    mpmath = pytest.importorskip("mpmath")   # a test dependency (pyproject)
+    G = _dk_like(seed)
+    hsv = hankel_singular_values(G)
+    assert hsv[0] / hsv[-1] > 1e15
+    with warnings.catch_warnings():
+        # the smallest values are below n eps sigma_1: fewer states result
+        warnings.simplefilter("ignore", ReductionWarning)
+        results = [balred_info(G, k) for k in (G.nstates, 9, 7)]
+    a = stable_unstable_split(G)[0]
+    floor = G.nstates * EPS * hsv[0]         # c eps sigma_1 n, with c = 1
+    omega = (0.0, 1e-5, 1e-4, 1e-3, 1e-1, 1.0, 10.0)
+    Gs = {w: _mp_response(a.A, a.B, a.C, a.D, w, mpmath) for w in omega}
+    Gf = {w: _mp_response(G.A, G.B, G.C, G.D, w, mpmath) for w in omega}
+    for res in results:
+        S, nu = res.system, res.n_unstable
+        stable = max(np.linalg.svd(Gs[w] - _mp_response(
+            S.A[nu:, nu:], S.B[nu:], S.C[:, nu:], S.D, w, mpmath),
+            compute_uv=False)[0] for w in omega)
+        # the truncation of the computed stable part: within its bound
+        assert stable <= res.error_bound * (1 + 1e-6) + floor, (res.order, stable)
+        # the measurement resolves it (reads the result's own blocks)
+        measured = reduction_error(G, res)
+        assert abs(measured - stable) <= 1e-3 * stable + floor, (measured, stable)
+        # G - G_r itself: within the bound plus the split's stated floor
+        total = max(np.linalg.svd(Gf[w] - _mp_response(S.A, S.B, S.C, S.D, w, mpmath),
+                                  compute_uv=False)[0] for w in omega)
+        assert total <= res.error_bound + res.split_error, (total, res.split_error)
+    # and the floor is no decoration here: the split's own rounding
+    # dominates the truncation error of the highest order
+    assert results[0].split_error > 100 * results[0].error_bound
+
+
+def test_accurate_products_are_exact_to_a_rounding():
+    """The compensated products behind balred against exact fractions."""
+    from fractions import Fraction
+    rng = np.random.default_rng(7)
+    # entries over 12 decades with cancellation: plain matmul loses digits
+    X = rng.standard_normal((5, 6)) * np.logspace(-6, 6, 6)[None, :]
+    Y = rng.standard_normal((6, 4)) * np.logspace(6, -6, 6)[:, None]
+    Z = rng.standard_normal((4, 3))
+    # the private helper itself (imported here only: the import block at the
+    # top is shared with other edits in flight)
+    from fourdof_edu.reduce import _accurate_product
+    got = _accurate_product(X, Y, Z)
+    exact = [[float(sum(Fraction(X[i, k]) * Fraction(Y[k, l]) * Fraction(Z[l, j])
+                        for k in range(6) for l in range(4)))
+              for j in range(3)] for i in range(5)]
+    scale = np.abs(X) @ np.abs(Y) @ np.abs(Z)
+    assert np.all(np.abs(got - np.array(exact)) <= 4 * EPS * np.abs(np.array(exact)) + 1e3 * EPS ** 2 * scale)

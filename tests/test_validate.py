@@ -233,3 +233,86 @@ def test_public_functions_reject_a_non_system_in_the_same_words(call, name):
     with pytest.raises(TypeError, match=rf"^Parameter {re.escape(name)}[ ( ].*should be a "
                                         r"control\.StateSpace or control\.TransferFunction"):
         call(NOT_A_SYSTEM)
+
+
+def _public_count_functions():
+    """Public functions that take nmeas (a count): the same words for a bool."""
+    import fourdof_edu as f
+    P = control.ss([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]],
+                   [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    return [
+        lambda: f.hinfsyn(P, True, 1),
+        lambda: f.h2syn(P, True, 1),
+        lambda: f.dkiter(P, True, 1, [[1, 2]], [1.0]),
+        lambda: v.lower_lft(P, np.zeros((1, 1)), True, 1),
+        lambda: f.mutools.hinfsyn(P, True, 1, 1, 10),
+    ]
+
+
+@pytest.mark.parametrize("call", _public_count_functions())
+def test_public_functions_reject_a_bool_count_in_the_same_words(call):
+    with pytest.raises(TypeError, match=r"^Parameter nmeas should be an integer \(.*\), "
+                                        r"but got bool True\.$"):
+        call()
+
+
+def stiff_graded(seed, n=28):
+    """A graded, non-normal loop with poles from 1e-6 to 1e9 rad/s and one
+    slow unstable pole (like MU's ill-conditioned DK closed loop)."""
+    rng = np.random.default_rng(seed)
+    speeds = np.logspace(-6, 9, n)
+    A = -np.diag(speeds)
+    for i in range(n):
+        for j in range(max(0, i - 3), i):
+            A[i, j] = 3 * rng.standard_normal() * np.sqrt(speeds[i] * speeds[j])
+    A[0, 0] = 6.5e-3
+    B = rng.standard_normal((n, 4)) * np.sqrt(speeds)[:, None]
+    C = 1e-4 * rng.standard_normal((4, n)) * np.sqrt(speeds)[None, :]
+    return control.ss(A, B, C, np.zeros((4, 4)))
+
+
+def _extended_precision(G, x, digits=40):
+    """G(jx) by an mpmath LU solve with ``digits`` digits: the truth."""
+    mpmath = pytest.importorskip("mpmath")
+    mpmath.mp.dps = digits
+    n, (p, m) = G.nstates, G.D.shape
+    M = mpmath.matrix(n, n)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = (1j * x if i == j else 0) - mpmath.mpf(float(G.A[i, j]))
+    out = np.zeros((p, m), complex)
+    for c in range(m):
+        X = mpmath.lu_solve(M, mpmath.matrix([float(b) for b in G.B[:, c]]))
+        for r in range(p):
+            out[r, c] = complex(mpmath.fsum(mpmath.mpf(float(G.C[r, i])) * X[i]
+                                            for i in range(n)) + float(G.D[r, c]))
+    return out
+
+
+def test_freqresp_on_an_ill_conditioned_loop_is_accurate():
+    # against 40-digit arithmetic: the balanced Schur path was off by 0.5 %
+    # here (19 times the response on MU's DK closed loop), an unbalanced
+    # direct solve by 0.1 % at 1e-3 rad/s; freqresp (balanced, direct) 1e-13
+    G = stiff_graded(2)
+    w = np.array([1e-3, 1e-1, 10.0])
+    H = v.freqresp(G, w)
+    for k, x in enumerate(w):
+        T = _extended_precision(G, x)
+        assert np.abs(H[k] - T).max() <= 1e-10 * np.abs(T).max(), x
+
+
+def test_exact_response_falls_back_to_direct_solves_when_its_schur_path_disagrees():
+    # many frequencies (the Schur path) on MU-like stiff loops: the result
+    # matches freqresp's direct solves to the Schur tolerance
+    for seed in range(5):
+        G = stiff_graded(seed)
+        w = np.logspace(-3, 3, 400)
+        ref = v.freqresp(G, w)
+        fast = v.ExactResponse(*v.balance_states(G))(w)
+        assert np.abs(fast - ref).max() <= 1e-7 * np.abs(ref).max(), seed
+    # and on an ordinary system it keeps the Schur form
+    E = v.ExactResponse(*v.balance_states(random_stable_ss(4, 40, 2, 2)))
+    H = E(np.logspace(-2, 2, 500))
+    assert E._schur is not False
+    np.testing.assert_allclose(H, dense(random_stable_ss(4, 40, 2, 2), np.logspace(-2, 2, 500)),
+                               rtol=1e-8, atol=1e-12)
