@@ -2,7 +2,7 @@
 
 nbval runs the notebooks' code, but not what a student sees: whether the
 widget front end loads, renders the weight explorer's sliders, and redraws
-the figure when a slider moves. This test starts JupyterLab on ``course/``,
+the figure when a slider moves. This test starts JupyterLab on a copy of ``course/``,
 opens ``10_choosing_weights.ipynb`` in Chromium (Debian's ``chromium``
 package, driven by Playwright), runs all cells, checks that the widgets
 rendered without "Error displaying widget", moves the first slider and
@@ -153,7 +153,11 @@ def _drive(page, seen, shots, timeout_s):
 
 
 def test_weight_explorer_renders_and_redraws_in_a_real_browser(tmp_path):
-    seen = run_notebook_in_browser(COURSE, NOTEBOOK, tmp_path)
+    # a copy of the course: JupyterLab autosaves what it runs (outputs,
+    # checkpoints), and the committed notebooks stay without outputs
+    root = tmp_path / "course"
+    shutil.copytree(COURSE, root, ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    seen = run_notebook_in_browser(root, NOTEBOOK, tmp_path)
     print(f"screenshots: {tmp_path / 'before.png'}, {tmp_path / 'after.png'}")
     assert not seen["errors"], seen["errors"]
     assert seen["n_sliders"] >= 2
