@@ -797,8 +797,10 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
 
 
 # Names other modules imported before the split, kept so that those imports
-# work (tests, chapter 11, _mutools_mu); new code uses the names on the
-# right. The lower LFT is the package's one, fourdof_edu._validate.lower_lft.
+# work; new code uses the names on the right. _mutools_mu and the tests have
+# switched; chapter 11 as committed still imports _lower_lft (the package's
+# lower LFT is fourdof_edu._validate.lower_lft). Delete these once no
+# committed file uses them.
 _lower_lft = lower_lft
 _dk_blocks = dk_blocks
 _check_orders = check_orders
