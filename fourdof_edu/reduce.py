@@ -22,6 +22,25 @@ square-root balanced truncation, in four steps:
    realisation of the ``r`` leading states directly from the factors. The H-infinity error of the stable
    part is at most ``2 (sigma_{r+1} + ... + sigma_n)``.
 
+What floating point can guarantee. The bound is about exact arithmetic.
+In double precision three things round, and on a DK controller each of
+them can exceed a small bound (measured on the pendulum-input DK
+controller, 22 states, Hankel singular values 2.6e7 .. 1.9e-10, bound of
+order 20: 4.8e-7, checked in 50-digit mpmath):
+
+* the products ``Tl A Tr``, ``Tl B``, ``C Tr``: done plainly they moved
+  the DC gain (5.2e7, a pole at 3.7e-5 rad/s) by 1.2e-3. They are computed
+  with compensated dot products (Ogita, Rump and Oishi), as if in twice the
+  precision and rounded once: the truncation then meets its bound to
+  ``~n eps sigma_1`` (mpmath: 4.7769e-7 against 4.7761e-7);
+* the split ``G = Gs + Gu`` (a Schur similarity): exact only to
+  ``~eps ||A||`` in ``A``, which moved that DC gain by about 3e2. Nothing
+  in double precision does better for such a realisation; the result
+  states it as ``split_error`` (measured), beside ``error_bound``;
+* a new split of the *reduced* system, when its error is measured:
+  :func:`reduction_error` reads a :class:`ReductionResult`'s blocks
+  instead (a StateSpace split again measured 2.9).
+
 Two precautions make this work on DK controllers. The state scaling is
 balanced first (LAPACK ``dgebal``, a diagonal similarity by powers of 2,
 exact in floating point): rounding errors scale with ``||A||``, and in a DK
@@ -58,8 +77,9 @@ import scipy.linalg
 import scipy.linalg.lapack
 import control
 
-from fourdof_edu._validate import (as_float, as_real_vector, as_statespace,
-                                   balance_states, describe)
+from fourdof_edu._validate import (ExactResponse, as_float, as_real_vector,
+                                   as_statespace, balance_states, describe,
+                                   largest_singular_values)
 from fourdof_edu.norms import hinfnorm, sigma
 
 __all__ = ["hankel_singular_values", "stable_unstable_split", "balred",
@@ -79,6 +99,8 @@ DEFAULT_RTOL = 1e-12
 # into +-delta (delta ~ sqrt(eps) ||A||) gives |X| ~ 1 / (2 sqrt(eps)) ~ 3e7.
 _MAX_SPLIT_COUPLING = 1e6
 _METHODS = ("sqrt",)
+# Dekker's splitting constant 2^27 + 1 (TwoProduct without an FMA)
+_DEKKER = 134217729.0
 # reduction_error: two unstable parts are "the same" when their responses on
 # a circle around all their poles agree to this relative accuracy.
 _SAME_PART_RTOL = 1e-6
@@ -108,10 +130,25 @@ class ReductionResult:
     n_unstable : int
         Number of unstable-or-integrating states, kept whole.
     error_bound : float
-        ``2 * sum(discarded)``: an upper bound on
-        ``||G - G_reduced||_inf`` (the unstable parts cancel).
+        ``2 * sum(discarded)``: in exact arithmetic an upper bound on
+        ``||Gs - Gs_reduced||_inf``, the truncation error of the stable part
+        as split (the unstable parts are identical and cancel). The
+        truncation itself is computed to a few rounding errors of the
+        balanced realisation (compensated products); measure it with
+        ``reduction_error(sys, result)``.
     discarded : ndarray
         The Hankel singular values of the truncated states.
+    split_error : float
+        How far the computed split ``Gs + Gu`` is from ``G`` itself:
+        ``max sigma_max(G - Gs - Gu)`` over a frequency grid spanning the
+        poles (and 0 when ``G`` is finite there), each term evaluated
+        directly. The split is a similarity computed in floating point,
+        exact only to ``~eps ||A||`` in ``A``; a slow pole next to fast ones
+        turns that into an absolute error of the response. So
+        ``||G - G_reduced|| <= error_bound + split_error`` up to the grid,
+        and ``split_error`` is the floor of any reduction of this
+        realisation in double precision (a stable ``G`` is "split" too:
+        its Schur form is such a similarity).
     """
 
     system: control.StateSpace
@@ -120,6 +157,7 @@ class ReductionResult:
     n_unstable: int
     error_bound: float
     discarded: np.ndarray
+    split_error: float = 0.0
 
     @property
     def original_order(self) -> int:
@@ -136,6 +174,8 @@ class ReductionResult:
             f"  error bound ||G - G_r||_inf <= {self.error_bound:.4g} "
             f"(2 x the sum of {self.discarded.size} discarded Hankel "
             "singular values)",
+            f"  split G = Gs + Gu exact to {self.split_error:.3g} (rounding), "
+            "so ||G - G_r||_inf <= bound + that",
         ]
         if self.hsv.size:
             lines.append(f"  Hankel singular values kept {_few(self.hsv[:kept])}, "
@@ -150,6 +190,7 @@ class ReductionResult:
                 ("unstable or integrating, kept whole", self.n_unstable),
                 ("balanced states kept", kept),
                 ("error bound ||G - G_r||_inf", f"{self.error_bound:.4g}"),
+                ("split G = Gs + Gu exact to", f"{self.split_error:.3g}"),
                 ("largest discarded Hankel singular value",
                  f"{self.discarded[0]:.4g}" if self.discarded.size else "-"),
                 ("smallest kept Hankel singular value",
@@ -555,8 +596,10 @@ def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     ReductionResult
         ``system`` (StateSpace, what :func:`balred` returns), ``hsv``,
         ``order``, ``n_unstable``,
-        ``error_bound`` (``2 * sum(discarded)``, which bounds
-        ``||G - G_r||_inf``) and ``discarded``.
+        ``error_bound`` (``2 * sum(discarded)``, which bounds the stable
+        parts' ``||Gs - Gs_r||_inf``), ``discarded`` and ``split_error``
+        (how exact the split ``G = Gs + Gu`` is: the floor of
+        ``||G - G_r||_inf`` in double precision, see the module notes).
 
     Raises
     ------
@@ -577,7 +620,7 @@ def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     ``||Gs - Gs_r||_inf <= 2 (sigma_{r+1} + ... + sigma_n)`` holds. It
     matches the dominant dynamics across frequency, not at DC (use a
     residualisation for that); :func:`reduction_error` measures the actual
-    error.
+    error (pass it this result, not its ``system``: see there).
 
     Examples
     --------
@@ -590,9 +633,10 @@ def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     0.093592
     >>> round(reduction_error(G, res.system), 6)       # dropping one state attains it
     0.093592
-    >>> print(res)
+    >>> print(res)                                     # doctest: +ELLIPSIS
     ReductionResult: 2 -> 1 states (0 unstable or integrating kept whole, 1 balanced)
       error bound ||G - G_r||_inf <= 0.09359 (2 x the sum of 1 discarded Hankel singular values)
+      split G = Gs + Gu exact to ... (rounding), so ||G - G_r||_inf <= bound + that
       Hankel singular values kept [0.297] (1), discarded [0.0468] (1)
       .system: the reduced StateSpace
 
@@ -607,6 +651,56 @@ def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     ValueError: Parameter order is 0 but the controller has 1 unstable or integrating poles that truncation must keep; ask for order >= 1.
     """
     return _balred(sys, order, method, rtol)
+
+
+def _two_sum(a, b):
+    """``s + e == a + b`` exactly, ``s = fl(a + b)`` (Knuth's TwoSum)."""
+    s = a + b
+    z = s - a
+    return s, (a - (s - z)) + (b - z)
+
+
+def _two_product(a, b):
+    """``p + e == a * b`` exactly, ``p = fl(a * b)`` (Dekker's TwoProduct)."""
+    p = a * b
+    ah, bh = a * _DEKKER, b * _DEKKER
+    ah, bh = ah - (ah - a), bh - (bh - b)        # the high 26 bits
+    al, bl = a - ah, b - bh
+    return p, al * bl - (((p - ah * bh) - al * bh) - ah * bl)
+
+
+def _dot2(X, Y):
+    """``X @ Y`` as ``hi + lo``, as accurate as in twice the precision.
+
+    Ogita, Rump and Oishi's Dot2 ("Accurate sum and dot product", SIAM J.
+    Sci. Comput. 26, 2005), one column of ``X`` at a time: every product and
+    every partial sum is split into its rounded value and its exact error,
+    and the errors are summed separately.
+    """
+    hi = np.zeros((X.shape[0], Y.shape[1]))
+    lo = np.zeros_like(hi)
+    for k in range(X.shape[1]):
+        p, e = _two_product(X[:, k, None], Y[None, k, :])
+        hi, q = _two_sum(hi, p)
+        lo += q + e
+    return hi, lo
+
+
+def _accurate_product(X, Y, Z=None):
+    """``X @ Y`` (or ``X @ Y @ Z``) computed by :func:`_dot2`, rounded once.
+
+    Falls back to the plain product when the splitting could overflow
+    (entries above ``1e290``: not a realisation anyone reduces).
+    """
+    mats = [X, Y] if Z is None else [X, Y, Z]
+    if max((np.abs(M).max() if M.size else 0.0) for M in mats) > 1e290:
+        return X @ Y if Z is None else X @ Y @ Z        # pragma: no cover
+    hi, lo = _dot2(X, Y)
+    if Z is None:
+        return hi + lo
+    # (hi + lo) @ Z: the small part needs no compensation
+    hi2, lo2 = _dot2(hi, Z)
+    return hi2 + (lo2 + lo @ Z)
 
 
 def _balred(sys, order, method, rtol):
@@ -643,7 +737,14 @@ def _balred(sys, order, method, rtol):
         root = 1.0 / np.sqrt(hsv[:r])
         Tl = (U[:, :r] * root).T @ Lo.T
         Tr = (Lc @ Vt[:r].T) * root
-        Ar, Br, Cr = Tl @ sp.As @ Tr, Tl @ sp.Bs, sp.Cs @ Tr
+        # Compensated products (twice the working precision, then rounded
+        # once): plain Tl @ As @ Tr makes errors ~eps ||Tl|| ||As|| ||Tr||
+        # in every entry, and the slowest mode of a DK controller cannot
+        # take that (pendulum-input, 21 stable states, order 20: the DC
+        # gain 5.2e7 came out wrong by 1.2e-3, 2500 x the bound 4.8e-7).
+        Ar = _accurate_product(Tl, sp.As, Tr)
+        Br = _accurate_product(Tl, sp.Bs)
+        Cr = _accurate_product(sp.Cs, Tr)
     else:
         Ar, Br, Cr = np.zeros((0, 0)), np.zeros((0, sp.D.shape[1])), np.zeros((sp.D.shape[0], 0))
     A = scipy.linalg.block_diag(sp.Au, Ar)
@@ -653,7 +754,35 @@ def _balred(sys, order, method, rtol):
     return ReductionResult(system=control.StateSpace(A, B, C, sp.D),
                            hsv=hsv, order=nu + r, n_unstable=nu,
                            error_bound=float(2.0 * discarded.sum()),
-                           discarded=discarded)
+                           discarded=discarded,
+                           split_error=_split_defect(ss, sp))
+
+
+def _split_defect(ss, sp, points=200):
+    """``max sigma_max(G - Gs - Gu)`` on a grid: how exact the split is.
+
+    Each term is evaluated directly by dense LU solves (at most ten
+    frequencies at a time: ExactResponse's dense path), checked against
+    mpmath on the pendulum-input DK controller to three digits.
+    """
+    if sp.Au.shape[0] + sp.As.shape[0] == 0:
+        return 0.0
+    parts = [ExactResponse(*balance_states(ss)),
+             ExactResponse(sp.As, sp.Bs, sp.Cs, sp.D),
+             ExactResponse(sp.Au, sp.Bu, sp.Cu, np.zeros_like(sp.D))]
+    mag = np.abs(np.linalg.eigvals(parts[0].A))
+    mag = mag[mag > 0]
+    lo, hi = (mag.min() / 10, mag.max() * 10) if mag.size else (0.1, 10.0)
+    omega = np.concatenate([[0.0], np.geomspace(lo, hi, points)])
+    worst = 0.0
+    for k in range(0, omega.size, 10):
+        G, Gs, Gu = (f(omega[k:k + 10]) for f in parts)
+        with np.errstate(invalid="ignore"):    # inf - inf at a pole on the axis
+            E = G - Gs - Gu
+        ok = np.all(np.isfinite(E), axis=(1, 2))   # skip poles on the axis
+        if np.any(ok):
+            worst = max(worst, float(largest_singular_values(E[ok]).max()))
+    return worst
 
 
 # --------------------------------------------------------------------------
@@ -696,6 +825,24 @@ def _same_unstable_part(a, b):
     return np.abs(Ga - Gb).max() <= _SAME_PART_RTOL * size
 
 
+def _result_split(result):
+    """The split of a :class:`ReductionResult`'s system, read off its blocks.
+
+    Its first ``n_unstable`` states are ``Gu`` and the others the balanced
+    ``Gs_r``, with exactly zero coupling. Splitting it again would apply a
+    new Schur form in floating point, whose rounding (``~eps ||A||``) moves
+    the DC gain of a slow mode by far more than a small bound: on the
+    pendulum-input DK controller, 2.9 against a bound of ``4.8e-7``.
+    ``None`` when the blocks are coupled (the system was edited).
+    """
+    S, nu = result.system, result.n_unstable
+    A, B, C = (np.asarray(X, dtype=float) for X in (S.A, S.B, S.C))
+    if np.any(A[:nu, nu:]) or np.any(A[nu:, :nu]):
+        return None
+    return _Split(A[nu:, nu:], B[nu:], C[:, nu:], A[:nu, :nu], B[:nu],
+                  C[:, :nu], np.asarray(S.D, dtype=float))
+
+
 def reduction_error(full, reduced, omega=None, *, rtol=DEFAULT_RTOL):
     """H-infinity norm of ``full - reduced``, computed on the stable parts.
 
@@ -710,8 +857,13 @@ def reduction_error(full, reduced, omega=None, *, rtol=DEFAULT_RTOL):
     full : StateSpace, TransferFunction or array_like
         The original system.
     reduced : StateSpace, TransferFunction, array_like or ReductionResult
-        The reduced system (a :class:`ReductionResult` stands for its
-        ``system``).
+        The reduced system. Pass the :class:`ReductionResult` itself when
+        you have it: its stable part is then read off its block-diagonal
+        realisation, exactly. A StateSpace is split again, and that new
+        Schur form rounds: when the poles span many decades the measurement
+        then cannot resolve errors below about ``eps ||A|| / |slowest pole|``
+        times the DC gain (2.9 on a DK controller whose bound is
+        ``4.8e-7``; compare ``result.split_error``).
     omega : array_like, optional
         Frequencies (rad/s). If given, the peak of the largest singular
         value of the difference over this grid is returned instead of the
@@ -738,7 +890,9 @@ def reduction_error(full, reduced, omega=None, *, rtol=DEFAULT_RTOL):
     inf
     """
     ss = as_statespace(full, "full")
+    known = None
     if isinstance(reduced, ReductionResult):
+        known = _result_split(reduced)
         reduced = reduced.system
     ssr = as_statespace(reduced, "reduced")
     if (ssr.noutputs, ssr.ninputs) != (ss.noutputs, ss.ninputs):
@@ -749,7 +903,8 @@ def reduction_error(full, reduced, omega=None, *, rtol=DEFAULT_RTOL):
     if omega is not None:
         omega = as_real_vector(omega, "omega", allow_empty=False)
     rtol = _check_rtol(rtol)
-    a, b = _split(ss, rtol), _split(ssr, rtol)
+    a = _split(ss, rtol)
+    b = known if known is not None else _split(ssr, rtol)
     if _same_unstable_part(a, b):
         diff = _difference(a.As, a.Bs, a.Cs, a.D, b.As, b.Bs, b.Cs, b.D)
         if omega is None:

@@ -509,9 +509,11 @@ def test_reduction_error_matches_slicot_ab13dd(case):
         # value sigma_max reaches on a dense grid), so ask it for more
         err = float(control.linfnorm(G - res.system, tol=1e-13)[0])
         ours = reduction_error(G, res)
-        if ours > err * (1 + 1e-8) + 10 * n * EPS * res.hsv[0]:
+        if ours > err * (1 + 1e-8):
             # ab13dd below ours: seen with numpy 2.0.0, scipy 1.13.0 and
-            # slycot 0.7.1 (n30, r = 22: 0.3886343 against 0.3887362). Ours
+            # slycot 0.7.1 (n30, r = 22: 0.3886343 against 0.3887362; n40,
+            # r = 34 after the compensated products: 6.691266788e-4 against
+            # 6.691266942e-4, which sigma_max attains at our peak). Ours
             # is then right only if it is attained: sigma_max of the
             # difference, evaluated directly at our peak frequency, reaches
             # it (a lower bound on the norm that ab13dd's value is below)
@@ -968,8 +970,8 @@ def test_bound_and_measurement_agree_with_mpmath_over_many_decades(seed):
     """The bound, the measured error and the split's floor, against mpmath.
 
     Before the fix, ``reduction_error(G, result)`` re-split the reduced
-    system in a new Schur form and measured 70 x the bound (seed 0:
-    4.0e-7 against 5.8e-9; mpmath: 5.7e-9), and nothing said that the
+    system in a new Schur form and measured 370 x the bound (seed 0:
+    2.1e-6 against 5.8e-9; mpmath: 5.7e-9), and nothing said that the
     split ``G = Gs + Gu`` itself was exact only to ~1e-2 (the pendulum-input
     DK controller: bound 4.8e-7, measured 2.9, split exact to 3e2).
     """
