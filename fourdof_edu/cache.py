@@ -41,7 +41,7 @@ import joblib
 import numpy as np
 import scipy
 
-__all__ = ["location", "clear", "design_key", "call"]
+__all__ = ["location", "clear", "design_key", "call", "code_fingerprint"]
 
 #: Values of FOURDOF_EDU_CACHE that switch the cache off.
 _OFF = ("off", "0", "none", "false", "no")
@@ -125,6 +125,14 @@ def _code_fingerprint() -> str:
     for module in (np, scipy, control):
         h.update(f"{module.__name__}={module.__version__}".encode())
     return h.hexdigest()
+
+
+def code_fingerprint() -> str:
+    """A digest of the library's source code and of numpy, scipy and control's versions.
+
+    Part of every key: results computed by other code are never returned.
+    """
+    return _code_fingerprint()
 
 
 def _update(h, value) -> None:

@@ -22,6 +22,7 @@ may round the last bit differently in another process). A sweep is silent unless
 """
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing
 import os
@@ -34,6 +35,7 @@ from dataclasses import dataclass, field
 import matplotlib.pyplot as plt
 import numpy as np
 
+from fourdof_edu import cache as _cache
 from fourdof_edu._validate import as_real_vector, describe
 from fourdof_edu.designs import load_spec, names
 # (the package's name fourdof_edu.explore is the function; the module's
@@ -172,6 +174,34 @@ def _sweep_point(task):
     return {k: numbers[k] for k in METRICS}, text
 
 
+def _point_entry(task, fingerprint, spec):
+    # what the design cache stores for one grid point: the task, the
+    # library's code (fingerprint) and the design file (spec) decide it
+    return _sweep_point(task)
+
+
+def _spec_text(name) -> str:
+    return json.dumps(load_spec(name), sort_keys=True)
+
+
+def _cached_point(task):
+    """:func:`_sweep_point` through the design cache (where it is on)."""
+    mem = _cache.memory()
+    if mem is None:
+        return _sweep_point(task)
+    return mem.cache(_point_entry)(task, _cache.code_fingerprint(), _spec_text(task[0]))
+
+
+def _all_cached(tasks) -> bool:
+    """Whether every point of a sweep is in the design cache already."""
+    mem = _cache.memory()
+    if mem is None:
+        return False
+    entry, fp = mem.cache(_point_entry), _cache.code_fingerprint()
+    specs = {name: _spec_text(name) for name in {t[0] for t in tasks}}
+    return all(entry.check_call_in_cache(t, fp, specs[t[0]]) for t in tasks)
+
+
 class _TextProgress:
     """A line per finished design on a stream (stderr by default)."""
 
@@ -273,7 +303,7 @@ def _context():
 
 def _on_executor(pool, tasks, report):
     """Every task on ``pool``, the results in the order of the tasks."""
-    futures = {pool.submit(_sweep_point, t): n for n, t in enumerate(tasks)}
+    futures = {pool.submit(_cached_point, t): n for n, t in enumerate(tasks)}
     results = [None] * len(tasks)
     # as_completed reports each point when it finishes; the results are
     # placed by their index, so the map is the serial one
@@ -288,10 +318,12 @@ def _on_executor(pool, tasks, report):
 def _run(tasks, processes, executor=None, report=None):
     if executor is not None:
         return _on_executor(executor, tasks, report)
-    if processes == 1:
+    if processes == 1 or _all_cached(tasks):
+        # a sweep read back from the cache takes less time than starting
+        # the worker processes would
         results = []
         for n, t in enumerate(tasks, start=1):
-            results.append(_sweep_point(t))
+            results.append(_cached_point(t))
             if report is not None:
                 report(n, len(tasks), t[2], *results[-1])
         return results

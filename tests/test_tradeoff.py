@@ -269,3 +269,21 @@ def test_in_a_notebook_progress_is_a_bar(monkeypatch):
 
 def test_outside_a_notebook_no_course_package_is_asked_for():
     assert tradeoff._in_kernel() is False
+
+
+def test_a_sweep_read_back_from_the_cache_starts_no_workers(tmp_path, monkeypatch):
+    import fourdof_edu.tradeoff as tradeoff_module
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", str(tmp_path / "cache"))
+    args = ("pendulum-input", "Wc1_gain", "Wd_shift", [1.0, 3.0], [1.0])
+    first = tradeoff_module.tradeoff_map(*args, processes=1)
+
+    def no_pool(*a, **k):
+        raise AssertionError("a cached sweep started worker processes")
+    monkeypatch.setattr(tradeoff_module, "ProcessPoolExecutor", no_pool)
+    again = tradeoff_module.tradeoff_map(*args, processes=2)
+    for k in first.values:
+        np.testing.assert_array_equal(again.values[k], first.values[k])
+    # a point not yet computed needs the workers again
+    with pytest.raises(AssertionError, match="started worker processes"):
+        tradeoff_module.tradeoff_map("pendulum-input", "Wc1_gain", "Wd_shift",
+                                     [1.0, 2.0], [1.0], processes=2)
