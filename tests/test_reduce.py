@@ -975,7 +975,7 @@ def test_bound_and_measurement_agree_with_mpmath_over_many_decades(seed):
     split ``G = Gs + Gu`` itself was exact only to ~1e-2 (the pendulum-input
     DK controller: bound 4.8e-7, measured 2.9, split exact to 3e2).
     """
-    mpmath = pytest.importorskip("mpmath")   # a test dependency (pyproject)
+    import mpmath                            # a test dependency (pyproject)
     G = _dk_like(seed)
     hsv = hankel_singular_values(G)
     assert hsv[0] / hsv[-1] > 1e15
