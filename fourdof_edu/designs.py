@@ -924,12 +924,6 @@ class Evaluation:
     #: The design cache's key of this evaluation ("" if it was not cached).
     cache_key: str = field(default="", repr=False)
 
-    def __getitem__(self, key):
-        # code written when evaluate returned a dict (ev["sim"]) keeps working
-        if key not in ("sim", "threshold", "metrics", "ideal"):
-            raise KeyError(key)
-        return getattr(self, key)
-
     def __repr__(self):
         m = self.metrics
         head = (f"Evaluation: {self.sim.t.size} samples to t = {self.sim.t[-1]:g} s, "
