@@ -330,15 +330,16 @@ def table(rows, repeats):
             low = " and ".join(n for n, ok in (("dkpy", stable_d), ("ours", stable_o))
                                if not ok) + " unstable"
         lines.append(
-            f"| {r['number']} {r['title']} ({r['problem']}) | {run_as} | "
+            f"| {r['number']} {r['title']}, {r['problem']} | {run_as} | "
             f"{r['t_dkpy']:.1f} | {r['t_ours']:.2f} | {r['t_dkpy'] / r['t_ours']:.0f}x | "
             f"{d['syntheses']} / {o['syntheses']} | {d['order']} / {o['order']} | "
             f"{d['mu']:.4f} | {cd[0]:.4f} / {co[0]:.4f} | {cd[1]:.4f} / {co[1]:.4f} | "
             f"{cd[3]:.4f} / {co[3]:.4f} | {cd[2]:.2g} / {co[2]:.2g} | **{low}** |")
     lines.append("")
+    sizes = ", ".join(f"{r['nfine']} for example {r['number']}" for r in rows)
     lines.append(f"Times: median of {repeats} interleaved runs in one process. "
-                 f"Fine grid: {FINE}x the design grid's points over its range "
-                 f"({rows[0]['nfine']} points for the distillation column).")
+                 f"Fine grid: {FINE}x the design grid's intervals over its range "
+                 f"({sizes} points).")
     return "\n".join(lines)
 
 
