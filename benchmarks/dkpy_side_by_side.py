@@ -266,6 +266,14 @@ def check_mu(N, blk, omega, fine):
     return grid, float(np.max(res.upper)), pole, float(ab)
 
 
+def _reraise_interrupts(exc):
+    """Clarabel's Rust panics reach Python as pyo3's PanicException, a
+    BaseException: dkpy's runs catch BaseException so that one crash does
+    not end the run, but let an interrupt through."""
+    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+        raise exc
+
+
 def _first_line(exc):
     text = f"{type(exc).__name__}: {exc}".strip().splitlines()[0]
     return text[:110]
@@ -279,31 +287,40 @@ def side_by_side(dkpy, number, title, pname, builder, lmi, repeats, clarabel):
         try:                                  # as written: MOSEK
             run_dkpy(dkpy, builder, "as written", problem, number == 4)
             row["as_written"] = "ran"
-        except Exception as exc:               # noqa: BLE001 (reported)
+        except BaseException as exc:           # noqa: BLE001 (reported)
+            _reraise_interrupts(exc)
             row["as_written"] = _first_line(exc)
         if clarabel is None or number in clarabel:
             t0 = time.perf_counter()
             try:
                 out = run_dkpy(dkpy, builder, "clarabel", problem, number == 4)
                 row["clarabel"] = f"ran: mu {out['mu']:.4f}"
-            except Exception as exc:           # noqa: BLE001 (reported)
+            except BaseException as exc:       # noqa: BLE001 (reported)
+                _reraise_interrupts(exc)
                 row["clarabel"] = (f"{_first_line(exc)} after "
                                    f"{time.perf_counter() - t0:.0f} s")
         variant = "slicot"
     else:
         variant = "as written"
     t_dkpy, t_ours = [], []
+    d = None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        d = run_dkpy(dkpy, builder, variant, problem, number == 4)
-        t_dkpy.append(time.perf_counter() - t0)
+        if "dkpy_error" not in row:
+            try:
+                d = run_dkpy(dkpy, builder, variant, problem, number == 4)
+                t_dkpy.append(time.perf_counter() - t0)
+            except BaseException as exc:   # noqa: BLE001 (reported)
+                _reraise_interrupts(exc)
+                row["dkpy_error"] = (f"{_first_line(exc)} after "
+                                     f"{time.perf_counter() - t0:.0f} s")
         t0 = time.perf_counter()
         o = run_ours(problem)
         t_ours.append(time.perf_counter() - t0)
     fine = fine_grid(omega)
-    row.update(variant=variant, t_dkpy=float(np.median(t_dkpy)),
+    row.update(variant=variant, t_dkpy=float(np.median(t_dkpy)) if t_dkpy else np.nan,
                t_ours=float(np.median(t_ours)), dkpy=d, ours=o,
-               check_dkpy=check_mu(d["N"], blk, omega, fine),
+               check_dkpy=check_mu(d["N"], blk, omega, fine) if d else None,
                check_ours=check_mu(o["N"], blk, omega, fine),
                nfine=fine.size)
     return row
@@ -318,6 +335,14 @@ def table(rows, repeats):
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         d, o, cd, co = r["dkpy"], r["ours"], r["check_dkpy"], r["check_ours"]
+        if d is None:
+            lines.append(
+                f"| {r['number']} {r['title']}, {r['problem']} | "
+                f"MOSEK: {r.get('as_written', '')}; timed variant crashed: "
+                f"{r['dkpy_error']} | - | {r['t_ours']:.2f} | - | - / {o['syntheses']} | "
+                f"- / {o['order']} | - | - / {co[0]:.4f} | - / {co[1]:.4f} | "
+                f"- / {co[3]:.4f} | - / {co[2]:.2g} | **ours** (dkpy crashed) |")
+            continue
         run_as = "as written"
         if r["lmi"]:
             run_as = (f"MOSEK: {r['as_written']}; Clarabel: "
@@ -381,6 +406,11 @@ def main(argv):
             continue
         rows.append(row)
         d, o = row["dkpy"], row["ours"]
+        if d is None:
+            print(f"example {number} ({title}): dkpy crashed: {row['dkpy_error']} | ours "
+                  f"{row['t_ours']:.2f} s mu {o['mu']:.4f}, fine grid mussv "
+                  f"{row['check_ours'][1]:.4f}, ab13md {row['check_ours'][3]:.4f}", flush=True)
+            continue
         print(f"example {number} ({title}): dkpy {row['t_dkpy']:.1f} s mu {d['mu']:.4f} | "
               f"ours {row['t_ours']:.2f} s mu {o['mu']:.4f} | fine grid mussv dkpy "
               f"{row['check_dkpy'][1]:.4f} ours {row['check_ours'][1]:.4f}, ab13md "
