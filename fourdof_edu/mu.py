@@ -2743,11 +2743,17 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
     # sample every bracket first; then refine, most promising first, those
     # whose samples come within _REFINE_FRACTION of the best value so far
     sampled = []
+    brackets = []
     for a, b in _peak_brackets(sys, up, w, best_u):
         if a <= 0:
             a = b * 1e-6 if a == 0 and b > 0 else a  # log axis: start above 0
-        if not 0 < a < b:
-            continue
+        if 0 < a < b:
+            brackets.append((a, b))
+    # the first samples of every bracket at once (mussv's batched path)
+    upper_at.prefill(np.concatenate(
+        [np.linspace(np.log(a), np.log(b), _PEAK_SAMPLES) for a, b in brackets]
+        or [np.zeros(0)]))
+    for a, b in brackets:
         top, x_best, xa, xb = _sample_bracket(upper_at, a, b, lo_w, hi_w)
         sampled.append((top, xa, xb))
         if top > best_u:
@@ -2824,6 +2830,23 @@ class _UpperAt:
         self.sc = _scales_for(st)
         self.cache = {}
         self.warm = []                           # the last point's scales
+
+    def prefill(self, xs):
+        """Evaluate many points at once (the grid path of
+        :func:`_upper_bounds`: batched for complex diagonal structures,
+        warm started along ``xs`` otherwise) and cache them."""
+        xs = np.unique(np.asarray(xs, dtype=float))
+        xs = xs[[x not in self.cache for x in xs]] if xs.size else xs
+        if xs.size == 0:
+            return
+        stack = self.response(np.exp(xs))
+        finite = np.all(np.isfinite(stack), axis=(1, 2))
+        for x in xs[~finite]:
+            self.cache[x] = np.inf               # a pole on the axis
+        if np.any(finite):
+            values = _upper_bounds(stack[finite], self.st).upper
+            for x, v in zip(xs[finite], values):
+                self.cache[x] = float(v)
 
     def __call__(self, x):                       # x = log(omega)
         if x in self.cache:
