@@ -878,7 +878,7 @@ def plot_gamma_iteration(result, gamma_ref, ref_label, ax=None):
 # ----------------------------------------------------------------------------
 
 def plot_design_run(design, evaluation, title=None, *, ideal=True,
-                    measured=None, output_scale=None, ax=None):
+                    measured=None, output_scale=None, legend_loc="best", ax=None):
     """A design's simulation as in Figures 29 to 35, with its ideal alarm.
 
     Parameters
@@ -897,7 +897,12 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
         ``1`` for the arm under a sensor fault or a sensor gain error.
     output_scale : sequence of float, optional
         Default: the design file's ``output_scale``.
+    legend_loc : str
+        Where the alarm panel's legend goes (a matplotlib ``loc``), e.g.
+        ``"lower right"`` to keep it off an alarm that rises early.
     ax : pair of matplotlib Axes, optional
+        (top, bottom): outputs and alarms are drawn into these two axes,
+        e.g. one column of a 2 x 2 grid.
 
     Returns
     -------
@@ -908,7 +913,11 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
     labels = design.spec.get("output_labels")
     fig = plot_simulation(sim, ax=ax, output_scale=scale, output_labels=labels,
                           threshold=evaluation.threshold)
-    top, bottom = fig.axes[0], fig.axes[1]
+    # the axes given (e.g. one column of a grid), not the figure's first two
+    top, bottom = (fig.axes[0], fig.axes[1]) if ax is None else _two_axes(ax)[1]
+    if str(design.spec.get("plant", "")).startswith("pendulum"):
+        # both pendulum outputs (angle, arm position) are angles
+        top.set_ylabel("outputs (rad)")
     if measured is not None:
         for j, k in enumerate(np.atleast_1d(measured)):
             k = int(k)
@@ -919,13 +928,15 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
         top.legend(loc="best", fontsize=8)
     if ideal:
         target = np.atleast_2d(np.asarray(evaluation.ideal, float).T).T
+        # a colour AND a line style per fault, so that no two ideal alarms
+        # look alike in the legend (dotted grey, dash-dot blue, dotted orange...)
+        styles = [("0.45", ":"), ("C0", "-."), ("C1", (0, (1, 1))), ("C2", (0, (5, 1, 1, 1, 1, 1)))]
         for j in range(target.shape[1]):
-            # a colour per fault, so that two ideal alarms stay apart in the legend
-            bottom.plot(sim.t, target[:, j], color="0.5" if j == 0 else f"C{3 + j}",
-                        ls=":", lw=1,
+            color, ls = styles[j % len(styles)]
+            bottom.plot(sim.t, target[:, j], color=color, ls=ls, lw=1.6,
                         label=("ideal alarm" if target.shape[1] == 1
                                else f"ideal alarm, fault {j + 1}"))
-        bottom.legend(loc="best", fontsize=8)
+        bottom.legend(loc=legend_loc, fontsize=8)
     if title:
         top.set_title(title, fontsize=9)
     return fig

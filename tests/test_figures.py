@@ -414,3 +414,33 @@ def test_cli_figures_keep_text_on_the_canvas(name, tmp_path, saved_figures):
         assert label in weights, (label, weights)
     # implementation.png: an axes per output and per alarm, nothing hidden
     assert saved_figures["implementation.png"][3] == design.n_y + design.n_a
+
+
+def test_design_run_draws_into_the_axes_given():
+    # a 2 x 2 grid, one run per column (chapter 08's Figure 35 comparison):
+    # each column's alarm panel must hold its own ideal alarms and each
+    # column's top panel its own title; the figure's first two axes are the
+    # two TOP panels, so drawing there would put both runs' alarms top right
+    design, result, evaluation = _cheap("pendulum-sensor-faults")
+    n_faults = np.atleast_2d(np.asarray(evaluation.ideal, float).T).T.shape[1]
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6))
+    try:
+        for c, title in enumerate(("left run", "right run")):
+            out = plotting.plot_design_run(design, evaluation, title=title,
+                                           ax=(axs[0, c], axs[1, c]))
+            assert out is fig
+        for c, title in enumerate(("left run", "right run")):
+            assert axs[0, c].get_title() == title
+            ideal = [ln for ln in axs[1, c].get_lines()
+                     if str(ln.get_label()).startswith("ideal alarm")]
+            assert len(ideal) == n_faults, (c, [ln.get_label() for ln in axs[1, c].get_lines()])
+            assert not any(str(ln.get_label()).startswith("ideal alarm")
+                           for ln in axs[0, c].get_lines())
+            assert axs[0, c].get_ylabel() == "outputs (rad)"
+        # ideal alarms of different faults differ in colour or line style
+        styles = {(to_rgba(ln.get_color()), str(ln.get_linestyle()))
+                  for ln in axs[1, 0].get_lines()
+                  if str(ln.get_label()).startswith("ideal alarm")}
+        assert len(styles) == n_faults
+    finally:
+        plt.close(fig)
