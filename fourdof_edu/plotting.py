@@ -898,8 +898,9 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
     output_scale : sequence of float, optional
         Default: the design file's ``output_scale``.
     legend_loc : str
-        Where the alarm panel's legend goes (a matplotlib ``loc``), e.g.
-        ``"lower right"`` to keep it off an alarm that rises early.
+        Where the alarm panel's legend goes: a matplotlib ``loc`` such as
+        ``"lower right"``, or ``"outside"`` (right of the axes, covering no
+        curve).
     ax : pair of matplotlib Axes, optional
         (top, bottom): outputs and alarms are drawn into these two axes,
         e.g. one column of a 2 x 2 grid.
@@ -936,7 +937,10 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
             bottom.plot(sim.t, target[:, j], color=color, ls=ls, lw=1.6,
                         label=("ideal alarm" if target.shape[1] == 1
                                else f"ideal alarm, fault {j + 1}"))
-        bottom.legend(loc=legend_loc, fontsize=8)
+        if legend_loc == "outside":
+            bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1), fontsize=8)
+        else:
+            bottom.legend(loc=legend_loc, fontsize=8)
     if title:
         top.set_title(title, fontsize=9)
     return fig
@@ -1036,7 +1040,7 @@ def design_row(design, result, evaluation) -> dict:
                         else "-" for c in m.channels)
     return {"design": design.name, "thesis": spec["thesis"].split(",")[0],
             "uncertainty": _uncertainty_of(spec), "simulated": pert,
-            "faults": _faults_of(spec), "mu peak": f"{result.mu_peak:.3g}",
+            "faults": _faults_of(spec), "mu peak": f"{result.mu_peak:.3f}",
             "order": str(result.controller_order), "delay (s)": delays,
             "tracks": tracks,
             "false alarms": str(sum(len(c.false_alarms) for c in m.channels)),

@@ -14,6 +14,7 @@ only key the reader has.
 from __future__ import annotations
 
 import functools
+import re
 import types
 
 import matplotlib
@@ -444,3 +445,20 @@ def test_design_run_draws_into_the_axes_given():
         assert len(styles) == n_faults
     finally:
         plt.close(fig)
+
+
+def test_design_run_legend_outside_and_table_mu_with_one_format():
+    design, result, evaluation = _cheap("pendulum-sensor-faults")
+    fig = plotting.plot_design_run(design, evaluation, legend_loc="outside")
+    try:
+        fig.canvas.draw()
+        bottom = fig.axes[1]
+        legend = bottom.get_legend()
+        renderer = fig.canvas.get_renderer()
+        # right of the alarm axes: it covers no curve
+        assert legend.get_window_extent(renderer).x0 >= bottom.get_window_extent(renderer).x1
+    finally:
+        plt.close(fig)
+    # mu with three decimals whatever its value (no "1.3" next to "0.827")
+    row = plotting.design_row(design, result, evaluation)
+    assert re.fullmatch(r"\d+\.\d{3}", row["mu peak"]), row["mu peak"]
