@@ -929,9 +929,9 @@ def plot_design_run(design, evaluation, title=None, *, ideal=True,
         top.legend(loc="best", fontsize=8)
     if ideal:
         target = np.atleast_2d(np.asarray(evaluation.ideal, float).T).T
-        # a colour AND a line style per fault, so that no two ideal alarms
-        # look alike in the legend (dotted grey, dash-dot blue, dotted orange...)
-        styles = [("0.45", ":"), ("C0", "-."), ("C1", (0, (1, 1))), ("C2", (0, (5, 1, 1, 1, 1, 1)))]
+        # a colour AND a line style per fault, so that no two ideal alarms look
+        # alike in the legend; green and purple, since alarms 3 and 4 are C0, C1
+        styles = [("0.45", ":"), ("C2", "-."), ("C4", (0, (1, 1))), ("C5", (0, (5, 1, 1, 1, 1, 1)))]
         for j in range(target.shape[1]):
             color, ls = styles[j % len(styles)]
             bottom.plot(sim.t, target[:, j], color=color, ls=ls, lw=1.6,
