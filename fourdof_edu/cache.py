@@ -21,19 +21,37 @@ different key, so a stale result cannot be returned.
 
 Where the cache lives
 ---------------------
-``FOURDOF_EDU_CACHE`` names the folder; unset, it is
+``FOURDOF_EDU_CACHE`` names the folder; unset or empty, it is
 ``$XDG_CACHE_HOME/fourdof_edu`` (``~/.cache/fourdof_edu``). ``off`` (or
-``0`` or ``none``) switches the cache off. CI points it at a fresh, empty
+``0`` or ``none``) switches the cache off. The results go into a subfolder
+``results`` of it, one file per key. CI points it at a fresh, empty
 folder, so every design of the test run is computed at least once there.
 :func:`clear` empties it.
+
+What is not cached, and so always computed: a value that cannot be
+pickled; an analysis by a function defined in a notebook or as a lambda
+(:func:`call`: its code may change under the same name); a scenario with
+such a function in it. The library's code enters the key as it was when
+the package was imported: after editing the library, restart the kernel.
+
+Why not :class:`joblib.Memory` itself: it keys on a function's arguments
+and code, while our key is explicit (it must hold the design's content,
+not the identity of the objects passed); and on a corrupt entry it would
+call the function again with whatever arguments it was given. The store
+below uses joblib's persistence (:func:`joblib.dump`, :func:`joblib.load`:
+numpy arrays written efficiently) under our key, written atomically, so
+two processes filling the same cache cannot leave a half-written file.
 """
 from __future__ import annotations
 
 import copyreg
-import functools
 import hashlib
 import json
 import os
+import pickle
+import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import control
@@ -41,7 +59,8 @@ import joblib
 import numpy as np
 import scipy
 
-__all__ = ["location", "clear", "design_key", "call", "code_fingerprint"]
+__all__ = ["location", "clear", "design_key", "call", "code_fingerprint",
+           "cached", "contains"]
 
 #: Values of FOURDOF_EDU_CACHE that switch the cache off.
 _OFF = ("off", "0", "none", "false", "no")
@@ -58,9 +77,9 @@ def location() -> Path | None:
     True
     >>> del os.environ["FOURDOF_EDU_CACHE"]
     """
-    env = os.environ.get("FOURDOF_EDU_CACHE")
-    if env is not None:
-        if env.strip().lower() in _OFF:
+    env = os.environ.get("FOURDOF_EDU_CACHE", "").strip()
+    if env:
+        if env.lower() in _OFF:
             return None
         return Path(env).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
@@ -76,47 +95,103 @@ def _reduce_statespace(sys):
     # python-control 0.10 keeps two lambdas on every StateSpace (its
     # nonlinear-system update and output functions), so a result holding a
     # StateSpace cannot be pickled. A StateSpace is its matrices, time base
-    # and labels; rebuild it from them.
+    # and labels; rebuild it from them. A generic name ('sys[45]') is not
+    # kept: the new process numbers its own systems.
+    name = None if re.fullmatch(r"sys\[\d+\]", sys.name or "") else sys.name
     return _statespace, (sys.A, sys.B, sys.C, sys.D, sys.dt,
                          list(sys.input_labels), list(sys.output_labels),
-                         list(sys.state_labels), sys.name)
+                         list(sys.state_labels), name)
 
 
 # registered for this exact class only (copyreg dispatches on the type)
 copyreg.pickle(control.StateSpace, _reduce_statespace)
 
 
-@functools.lru_cache(maxsize=None)
-def _memory(folder: str):
-    return joblib.Memory(folder, verbose=0)
-
-
-def memory():
-    """The :class:`joblib.Memory` of :func:`location`, or None when off."""
-    folder = location()
-    if folder is None:
+def _folder() -> Path | None:
+    """The results folder, created and checked writable; None when off."""
+    base = location()
+    if base is None:
         return None
+    folder = base / "results"
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            pass
     except OSError as e:
         raise OSError(
-            f"The design cache folder {str(folder)!r} cannot be created ({e}). "
+            f"The design cache folder {str(folder)!r} cannot be written ({e}). "
             f"Set FOURDOF_EDU_CACHE to a writable folder, or to 'off' to "
             f"compute every design afresh.") from e
-    return _memory(str(folder))
+    return folder
+
+
+def _path(folder: Path, key: str) -> Path:
+    digest = hashlib.sha256(key.encode()).hexdigest()
+    return folder / digest[:2] / f"{digest}.joblib"
+
+
+def contains(key: str) -> bool:
+    """Whether a value is stored under ``key`` (False when the cache is off)."""
+    folder = _folder()
+    return folder is not None and _path(folder, key).exists()
+
+
+def cached(key: str, compute):
+    """The value stored under ``key``, or ``compute()`` stored there.
+
+    Parameters
+    ----------
+    key : str
+        Must hold everything that decides the value (see
+        :func:`design_key`).
+    compute : callable
+        Called without arguments when the key is not stored (or its file
+        cannot be read back); its value is stored if it can be pickled.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> os.environ["FOURDOF_EDU_CACHE"] = tempfile.mkdtemp()
+    >>> cached("example", lambda: 41 + 1), cached("example", lambda: 0)
+    (42, 42)
+    >>> del os.environ["FOURDOF_EDU_CACHE"]
+    """
+    folder = _folder()
+    if folder is None:
+        return compute()
+    path = _path(folder, key)
+    if path.exists():
+        try:
+            stored_key, value = joblib.load(path)
+            if stored_key == key:
+                return value
+        except Exception:      # a truncated or foreign file: compute again
+            pass
+    value = compute()
+    try:
+        pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:          # not picklable (a closure, a widget): not stored
+        return value
+    path.parent.mkdir(exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            joblib.dump((key, value), f)
+        os.replace(tmp, path)      # atomic: a reader sees the old file or the new
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return value
 
 
 def clear() -> None:
-    """Remove every cached design result."""
-    mem = memory()
-    if mem is not None:
-        mem.clear(warn=False)
+    """Remove every cached result."""
+    base = location()
+    if base is not None and (base / "results").exists():
+        shutil.rmtree(base / "results")
 
 
-@functools.lru_cache(maxsize=None)
-def _code_fingerprint() -> str:
-    # every module of the package, read once per process: a changed line of
-    # any algorithm changes every key
+def _fingerprint_now() -> str:
     h = hashlib.sha256()
     package = Path(__file__).resolve().parent
     for path in sorted(package.glob("*.py")):
@@ -127,10 +202,21 @@ def _code_fingerprint() -> str:
     return h.hexdigest()
 
 
+# taken when the package is imported (fourdof_edu/__init__ imports every
+# module, this one among them): the code that runs is the code of the key,
+# even if the files change on disk later (a git pull, a colleague's edit)
+_FINGERPRINT = _fingerprint_now()
+
+
+def _code_fingerprint() -> str:
+    return _FINGERPRINT
+
+
 def code_fingerprint() -> str:
     """A digest of the library's source code and of numpy, scipy and control's versions.
 
-    Part of every key: results computed by other code are never returned.
+    Taken when the package was imported. Part of every key: results
+    computed by other code are never returned.
     """
     return _code_fingerprint()
 
@@ -148,6 +234,16 @@ def _update(h, value) -> None:
         h.update(M.tobytes())
     else:
         h.update(json.dumps(value, sort_keys=True, default=repr).encode())
+
+
+def design_fingerprint(design) -> str:
+    """A digest of everything a design decides: plant, weights, filters, file."""
+    h = hashlib.sha256()
+    for part in (design.P, design.alarm_filter, design.alarm_target, design.blk,
+                 design.omega, [design.nmeas, design.ncon], design.spec,
+                 _code_fingerprint()):
+        _update(h, part)
+    return h.hexdigest()
 
 
 def design_key(design, method: str, settings: dict) -> str:
@@ -175,34 +271,103 @@ def design_key(design, method: str, settings: dict) -> str:
     False
     """
     h = hashlib.sha256()
-    for part in (design.P, design.alarm_filter, design.blk, design.omega,
-                 [design.nmeas, design.ncon], design.spec, method,
-                 settings, _code_fingerprint()):
+    for part in (design_fingerprint(design), method,
+                 {k: int(v) for k, v in settings.items()}):
         _update(h, part)
     return h.hexdigest()
 
 
-def _analysis(key, func, design, result, args, kwargs):
-    # what the cache stores for call(): ``key`` decides the value
-    return func(design, result, *args, **kwargs)
+def result_token(result) -> str:
+    """A digest of a designed controller's content (not of its cache key).
+
+    A result changed with :func:`dataclasses.replace` (another ``K``) is
+    another token.
+    """
+    h = hashlib.sha256()
+    for part in (result.K_raw, result.K.K, result.method):
+        _update(h, part)
+    return h.hexdigest()
+
+
+def _library_function(func) -> bool:
+    return (getattr(func, "__module__", "") or "").startswith("fourdof_edu") \
+        and "<" not in getattr(func, "__qualname__", "<")
+
+
+def _function_token(func) -> str | None:
+    """What identifies ``func`` in a key, or None if it cannot be trusted.
+
+    A library function is its name (the code fingerprint holds its code).
+    A module-level function of another module is its name and its compiled
+    code. A lambda, a nested function or one defined in a notebook
+    (``__main__``) may change under the same name: not cached.
+    """
+    qualname = getattr(func, "__qualname__", "")
+    module = getattr(func, "__module__", "") or ""
+    if _library_function(func):
+        return f"{module}.{qualname}"
+    code = getattr(func, "__code__", None)
+    if code is None or "<" in qualname or module == "__main__":
+        return None
+    return f"{module}.{qualname}:" + hashlib.sha256(
+        code.co_code + repr(code.co_consts).encode()).hexdigest()
+
+
+def _trusted(value) -> bool:
+    """Whether ``value`` holds no function that could change under its name."""
+    seen = set()
+
+    def walk(v, depth=0):
+        if depth > 6 or id(v) in seen:
+            return True
+        seen.add(id(v))
+        if callable(v) and not isinstance(v, type) and hasattr(v, "__code__"):
+            return _library_function(v)
+        if isinstance(v, (list, tuple, set, frozenset)):
+            return all(walk(x, depth + 1) for x in v)
+        if isinstance(v, dict):
+            return all(walk(x, depth + 1) for x in v.values())
+        fields = getattr(v, "__dataclass_fields__", None)
+        if fields:
+            return all(walk(getattr(v, f, None), depth + 1) for f in fields)
+        return True
+    return walk(value)
+
+
+def argument_token(value) -> str | None:
+    """A digest of an argument's content, or None if it cannot be keyed.
+
+    Uses :func:`joblib.hash` (content, not identity); an argument holding a
+    lambda or a notebook function is not keyed (see :func:`_function_token`).
+    """
+    if not _trusted(value):
+        return None
+    token = getattr(value, "cache_key", None)
+    if isinstance(token, str) and token:
+        return token
+    try:
+        return joblib.hash(value)
+    except Exception:           # not picklable: cannot be keyed
+        return None
 
 
 def call(func, design, result, *args, **kwargs):
     """``func(design, result, *args, **kwargs)``, through the design cache.
 
     For the analyses of a designed controller that take seconds and are
-    decided by the design, its result and the other arguments: the
+    decided by the design, the controller and the other arguments: the
     reduction search (:func:`fourdof_edu.implementation.reduce_controller`),
     real-parameter mu (:func:`fourdof_edu.robustness.real_mu`). The key is
-    the function's name, the result's key
-    (:attr:`fourdof_edu.designs.DesignResult.cache_key`, which holds the
-    library's source) and a hash of the other arguments; with the cache off,
-    or for a result without a key, it is a plain call.
+    the function, the design's content (:func:`design_fingerprint`), the
+    controller's content (:func:`result_token`) and the other arguments'
+    content. A function defined in a notebook or as a lambda, or an
+    argument that holds one, is always computed (its code may change under
+    the same name).
 
     Parameters
     ----------
     func : callable
-        A module-level function of ``(design, result, ...)``.
+        A function of ``(design, result, ...)``.
     design : fourdof_edu.designs.Design
     result : fourdof_edu.designs.DesignResult
     *args, **kwargs
@@ -215,23 +380,19 @@ def call(func, design, result, *args, **kwargs):
     Examples
     --------
     >>> from fourdof_edu.designs import build
-    >>> from fourdof_edu.diagnosis import alarm_metrics
-    >>> d = build('article-incomplete')
+    >>> from fourdof_edu.robustness import real_mu
+    >>> d = build('pendulum-overweighted')
     >>> r = d.synthesize('hinf')
-    >>> def order(design, result):
-    ...     return result.controller_order
-    >>> call(order, d, r) == r.controller_order
+    >>> call(real_mu, d, r).peak_real <= call(real_mu, d, r).peak_complex
     True
     """
-    mem = memory()
-    key = getattr(result, "cache_key", "")
-    if mem is None or not key:
+    def compute():
         return func(design, result, *args, **kwargs)
-    # an argument that is itself a cached value (an Evaluation) enters by its
-    # key: a pickle of equal contents can differ in its internal sharing
-    def token(x):
-        return getattr(x, "cache_key", None) or x
-    full = (f"{func.__module__}.{func.__qualname__}:{key}:"
-            f"{joblib.hash(([token(a) for a in args], sorted((k, token(v)) for k, v in kwargs.items())))}")
-    return mem.cache(_analysis, ignore=["func", "design", "result", "args", "kwargs"])(
-        full, func, design, result, args, kwargs)
+    parts = ([_function_token(func)] + [argument_token(a) for a in args]
+             + [f"{k}={argument_token(v)}" if argument_token(v) is not None else None
+                for k, v in sorted(kwargs.items())])
+    if location() is None or any(p is None for p in parts) \
+            or not hasattr(result, "K_raw"):
+        return compute()
+    key = ":".join(["call", *parts, design_fingerprint(design), result_token(result)])
+    return cached(key, compute)

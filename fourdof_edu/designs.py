@@ -66,11 +66,10 @@ import re
 from dataclasses import dataclass, field
 
 import control
-import joblib
 import numpy as np
 
 from fourdof_edu import cache as _cache
-from fourdof_edu._validate import as_statespace, describe
+from fourdof_edu._validate import as_statespace, check_count, describe
 from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.dk import dkiter
 from fourdof_edu.fourdof import FourDOF
@@ -626,20 +625,29 @@ class Design:
         if not isinstance(cache, bool):
             raise TypeError(f"Parameter cache should be True or False, but got "
                             f"{describe(cache)}.")
-        settings = {}
-        if method == "dk":
-            dk = self.spec["dk"]
-            settings = {"iterations": dk["iterations"] if iterations is None else iterations,
-                        "order": dk["order"] if order is None else order}
+        settings = self._settings(method, iterations, order)
         # a callback watches the iterations happen, so it gets a computation;
         # otherwise the result is looked up by everything that decides it
-        mem = _cache.memory() if cache and callback is None else None
-        if mem is None:
+        if not cache or callback is not None or _cache.location() is None:
             return self._synthesize(method, settings, progress, callback)
-        key = _cache.design_key(self, method, settings)
-        result = mem.cache(_synthesis, ignore=["design"])(key, self, method, settings)
+        result = _cache.cached("synthesize:" + _cache.design_key(self, method, settings),
+                               lambda: self._synthesize(method, settings))
         # the cached result was built from an equal design; hand back this one
         return dataclasses.replace(result, design=self)
+
+    def _settings(self, method, iterations, order) -> dict:
+        """The DK settings as used (checked: they enter the cache key)."""
+        if method != "dk":
+            if iterations is not None or order is not None:
+                raise ValueError(
+                    f"Parameters iterations and order set the DK-iteration, but "
+                    f"method is {method!r}: leave them out, or use method='dk'.")
+            return {}
+        dk = self.spec["dk"]
+        return {"iterations": dk["iterations"] if iterations is None else
+                check_count(iterations, "iterations", "DK iterations", low=1),
+                "order": dk["order"] if order is None else
+                check_count(order, "order", "the D-scale fits' order", low=0)}
 
     def cache_key(self, method: str = "dk", *, iterations=None, order=None) -> str:
         """The key under which :meth:`synthesize` caches this design's result.
@@ -653,12 +661,7 @@ class Design:
         >>> build('pendulum-input').cache_key('hinf') == build('pendulum-input', Wn=0.002).cache_key('hinf')
         False
         """
-        settings = {}
-        if method == "dk":
-            dk = self.spec["dk"]
-            settings = {"iterations": dk["iterations"] if iterations is None else iterations,
-                        "order": dk["order"] if order is None else order}
-        return _cache.design_key(self, method, settings)
+        return _cache.design_key(self, method, self._settings(method, iterations, order))
 
     def _synthesize(self, method, settings, progress=False, callback=None):
         if method == "dk":
@@ -841,14 +844,18 @@ class Design:
         if not isinstance(cache, bool):
             raise TypeError(f"Parameter cache should be True or False, but got "
                             f"{describe(cache)}.")
-        mem = (_cache.memory() if cache and isinstance(result, DesignResult)
-               and result.cache_key else None)
-        if mem is not None:
-            # the run is decided by the result (its key) and the scenario
-            key = "evaluate:" + result.cache_key + ":" + joblib.hash(sc)
-            return mem.cache(_evaluation, ignore=["design", "result", "scenario"])(
-                key, self, result, sc)
-        return self._evaluate(result, sc)
+        scenario_token = _cache.argument_token(sc) if cache else None
+        if (scenario_token is None or not isinstance(result, DesignResult)
+                or _cache.location() is None):
+            # a scenario with a notebook function in it, a bare controller,
+            # or the cache off: computed
+            return self._evaluate(result, sc)
+        # the run is decided by this design (threshold, alarm targets, plant),
+        # the controller's content and the scenario
+        key = ":".join(["evaluate", _cache.design_fingerprint(self),
+                        _cache.result_token(result), scenario_token])
+        return _cache.cached(key, lambda: dataclasses.replace(
+            self._evaluate(result, sc), cache_key=key))
 
     def _evaluate(self, result, sc) -> "Evaluation":
         sim = self.simulate(result, sc)
@@ -1014,17 +1021,6 @@ class DesignResult:
                        f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
                        for k, v in self._lines())
         return f"<table><caption>DesignResult</caption>{rows}</table>"
-
-
-def _evaluation(key, design, result, scenario):
-    # what the design cache stores for Design.evaluate (key: result and scenario)
-    return dataclasses.replace(design._evaluate(result, scenario), cache_key=key)
-
-
-def _synthesis(key, design, method, settings):
-    # what the design cache stores: ``key`` (from fourdof_edu.cache) decides
-    # the result, so joblib hashes it and ignores the design object
-    return design._synthesize(method, settings)
 
 
 def _linear_plant(name: str, options: dict) -> control.StateSpace:

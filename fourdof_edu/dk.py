@@ -794,13 +794,3 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
     peak, it_best, K, CL, mres, pk = best
     return DKResult(K=K, CL=CL, mu=mres, history=tuple(history),
                     best_iteration=it_best, stop_reason=reason, peak=pk)
-
-
-# Names other modules imported before the split, kept so that those imports
-# work; new code uses the names on the right. _mutools_mu and the tests have
-# switched; chapter 11 as committed still imports _lower_lft (the package's
-# lower LFT is fourdof_edu._validate.lower_lft). Delete these once no
-# committed file uses them.
-_lower_lft = lower_lft
-_dk_blocks = dk_blocks
-_check_orders = check_orders

@@ -577,11 +577,11 @@ def _simulate(design, result, method: str, cache: bool):
     chapter, or a tradeoff map run again, loads it instead of integrating
     the nonlinear pendulum again.
     """
-    mem = _cache.memory() if cache else None
-    if mem is None:
+    if not cache or _cache.location() is None:
         return _simulation("", design, result)
-    key = "explore-simulation:" + design.cache_key(method)
-    return mem.cache(_simulation, ignore=["design", "result"])(key, design, result)
+    key = ":".join(["explore-simulation", _cache.design_fingerprint(design),
+                    _cache.result_token(result)])
+    return _cache.cached(key, lambda: _simulation(key, design, result))
 
 
 def explore(name: str, *, method: str = "hinf", progress=False,

@@ -241,7 +241,10 @@ class RealMargin:
         scalars) or ``'mussv'`` (any other structure: mussv's upper bound at
         the frequencies above).
     certified : bool
-        True if the pole sweep confirmed ``mu`` within the tolerance.
+        True if the pole sweep confirmed ``mu`` within the tolerance. False
+        with the ``'mussv'`` method when the bound lies above the sweep by
+        more than the tolerance: the true margin is then between
+        ``margin`` (safe) and ``sweep_margin``.
     """
 
     mu: float
@@ -620,6 +623,20 @@ def _check_margin_args(M11, blk, omega, check):
     return sys, b, w
 
 
+def _pole_on_axis(A, B1, C1, D11, delta, sizes, freq, rtol=1e-6) -> bool:
+    """Whether the real parameters ``delta`` put a pole of the loop at ``j freq``."""
+    if not np.isfinite(freq) or delta is None or np.size(delta) != len(sizes):
+        return False
+    full = np.repeat(np.asarray(delta, float), sizes)
+    Dl = np.diag(full)
+    L = np.eye(full.size) - D11 @ Dl
+    if abs(np.linalg.det(L)) < 1e-12:
+        return False
+    Acl = A + B1 @ Dl @ np.linalg.solve(L, C1)
+    lam = np.linalg.eigvals(Acl)
+    return bool(np.min(np.abs(lam - 1j * freq)) <= rtol * max(1.0, freq))
+
+
 def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
                           check="raise") -> RealMargin:
     """Real mu of the uncertainty channels, evaluated where it lives, and confirmed by poles.
@@ -667,8 +684,12 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     rtol : float, optional
         Largest relative disagreement between the two margins.
     check : {'raise', 'flag'}
-        On disagreement raise :class:`RealMarginMismatch` (default) or
-        return with ``certified=False`` and a warning.
+        On a contradiction (the sweep destabilises the loop inside the
+        margin, or the exact methods and the sweep disagree) raise
+        :class:`RealMarginMismatch` (default) or return with
+        ``certified=False`` and a warning. mussv's bound above the sweep is
+        not a contradiction: ``certified`` is False and the two margins
+        bracket the true one.
 
     Returns
     -------
@@ -788,7 +809,21 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
                 mu_val, freq, margin = ux, wx, 1 / ux
                 extra.append(wx)
         certified = abs(mu_sweep - mu_val) <= rtol * max(mu_val, mu_sweep)
-        if not certified:
+        # mussv's value is an upper bound and the sweep's a lower one (a
+        # parameter it found destabilises): a bound above the sweep is
+        # conservatism, the true margin lies between the two, and the margin
+        # returned (1/mu) is the safe end. Only a sweep above the bound, or
+        # any disagreement of the exact methods, is a contradiction.
+        bracketed = method == "mussv" and mu_sweep <= mu_val * (1 + rtol)
+        if not certified and method != "mussv" and mu_val > mu_sweep:
+            # the sweep found its crossing later than the exact method: it
+            # counts a pole as unstable only beyond the eigenvalue rounding
+            # slack, which is large for a loop of large gains (||A_cl| of
+            # 1e10 for an H-infinity controller). Confirm the exact method's
+            # parameters directly: closed around the loop, they must put a
+            # pole on the axis at the frequency found.
+            certified = _pole_on_axis(A, B, C, D, dvec, sizes, freq)
+        if not certified and not bracketed:
             msg = (f"Real robust-stability margins disagree: real mu {mu_val:.6g} at "
                    f"{freq:.6g} rad/s (margin {margin:.6g}) but the closed-loop poles "
                    f"reach the imaginary axis at a box scale of {sweep_margin:.6g} "

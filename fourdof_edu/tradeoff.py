@@ -174,10 +174,13 @@ def _sweep_point(task):
     return {k: numbers[k] for k in METRICS}, text
 
 
-def _point_entry(task, fingerprint, spec):
-    # what the design cache stores for one grid point: the task, the
-    # library's code (fingerprint) and the design file (spec) decide it
-    return _sweep_point(task)
+def _point_key(task) -> str:
+    # one grid point is decided by the task, the design file and the
+    # library's code
+    name, method, point = task
+    return ":".join(["tradeoff-point", name, method,
+                     json.dumps(sorted(point.items())), _spec_text(name),
+                     _cache.code_fingerprint()])
 
 
 def _spec_text(name) -> str:
@@ -186,20 +189,15 @@ def _spec_text(name) -> str:
 
 def _cached_point(task):
     """:func:`_sweep_point` through the design cache (where it is on)."""
-    mem = _cache.memory()
-    if mem is None:
+    if _cache.location() is None:
         return _sweep_point(task)
-    return mem.cache(_point_entry)(task, _cache.code_fingerprint(), _spec_text(task[0]))
+    return _cache.cached(_point_key(task), lambda: _sweep_point(task))
 
 
 def _all_cached(tasks) -> bool:
     """Whether every point of a sweep is in the design cache already."""
-    mem = _cache.memory()
-    if mem is None:
-        return False
-    entry, fp = mem.cache(_point_entry), _cache.code_fingerprint()
-    specs = {name: _spec_text(name) for name in {t[0] for t in tasks}}
-    return all(entry.check_call_in_cache(t, fp, specs[t[0]]) for t in tasks)
+    return _cache.location() is not None and all(
+        _cache.contains(_point_key(t)) for t in tasks)
 
 
 class _TextProgress:

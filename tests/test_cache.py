@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fourdof_edu import cache
-from fourdof_edu.designs import _synthesis, build
+from fourdof_edu.designs import build
 
 
 @pytest.fixture
@@ -51,11 +51,7 @@ def test_a_cached_result_is_the_computed_one(fresh_cache):
     d = build("pendulum-input")
     computed = d.synthesize("hinf", cache=False)
     first = d.synthesize("hinf")
-    assert fresh_cache.exists()
-    mem = cache.memory()
-    key = d.cache_key("hinf")
-    assert mem.cache(_synthesis, ignore=["design"]).check_call_in_cache(
-        key, d, "hinf", {})
+    assert cache.contains("synthesize:" + d.cache_key("hinf"))
     again = build("pendulum-input").synthesize("hinf")     # read back from disk
     for result in (first, again):
         assert result.gamma == computed.gamma
@@ -66,9 +62,26 @@ def test_a_cached_result_is_the_computed_one(fresh_cache):
     assert again.design is not first.design        # this call's design object
 
 
+def test_a_corrupt_entry_is_computed_again(fresh_cache):
+    d = build("article-incomplete")
+    first = d.synthesize("hinf")
+    path = next((fresh_cache / "results").rglob("*.joblib"))
+    path.write_bytes(path.read_bytes()[:100])      # a truncated file
+    assert d.synthesize("hinf").gamma == first.gamma
+
+
+def test_dk_settings_are_checked_before_they_enter_the_key():
+    d = build("pendulum-input")
+    assert d.cache_key("dk", iterations=np.int64(2)) == d.cache_key("dk", iterations=2)
+    with pytest.raises(TypeError, match="iterations"):
+        d.cache_key("dk", iterations=2.5)
+    with pytest.raises(ValueError, match="method is 'hinf'"):
+        d.synthesize("hinf", iterations=3)
+
+
 def test_off_means_no_folder_and_a_computation(tmp_path, monkeypatch):
     monkeypatch.setenv("FOURDOF_EDU_CACHE", "off")
-    assert cache.location() is None and cache.memory() is None
+    assert cache.location() is None and not cache.contains("anything")
     r = build("article-incomplete").synthesize("hinf")
     assert np.isfinite(r.gamma)
 
@@ -79,6 +92,12 @@ def test_an_unwritable_folder_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("FOURDOF_EDU_CACHE", str(blocker / "cache"))
     with pytest.raises(OSError, match="FOURDOF_EDU_CACHE"):
         build("article-incomplete").synthesize("hinf")
+
+
+def test_an_empty_variable_is_the_default_folder(monkeypatch):
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", "/nonexistent-xdg")
+    assert str(cache.location()) == "/nonexistent-xdg/fourdof_edu"
 
 
 def test_a_statespace_survives_pickling_with_its_labels():
@@ -93,7 +112,7 @@ def test_a_statespace_survives_pickling_with_its_labels():
     np.testing.assert_allclose(back(1j * w), sys(1j * w), rtol=1e-14)
 
 
-def test_an_evaluation_is_cached_under_its_result_and_scenario(fresh_cache):
+def test_an_evaluation_is_cached_under_its_design_result_and_scenario(fresh_cache):
     d = build("article-incomplete")
     r = d.synthesize("hinf")
     computed = d.evaluate(r, cache=False)
@@ -107,21 +126,46 @@ def test_an_evaluation_is_cached_under_its_result_and_scenario(fresh_cache):
     assert d.evaluate(r, other).cache_key != first.cache_key
 
 
+def test_another_design_evaluating_the_same_result_is_not_served_its_evaluation(fresh_cache):
+    # found by a reviewer: two designs that share a scenario but not a threshold
+    d, low = build("pendulum-sensor-faults"), build("pendulum-sensor-faults-low")
+    r = d.synthesize("hinf")
+    d.evaluate(r)
+    assert low.evaluate(r).threshold == low.evaluate(r, cache=False).threshold
+
+
+def test_a_changed_controller_is_not_served_the_old_evaluation(fresh_cache):
+    d = build("pendulum-input")
+    r = d.synthesize("hinf")
+    d.evaluate(r)
+    scaled = dataclasses.replace(r, K=d.controller(3 * r.K_raw), K_raw=3 * r.K_raw)
+    assert np.array_equal(d.evaluate(scaled).sim.a, d.evaluate(scaled, cache=False).sim.a)
+
+
+def analysis(design, result, scale, *, shift=0.0):
+    """A module-level analysis for the test below (joblib-free: any function)."""
+    CALLS.append(scale)
+    return result.gamma * scale + shift
+
+
+CALLS = []
+
+
 def test_call_caches_an_analysis_and_keys_its_arguments(fresh_cache):
-    calls = []
-
-    def analysis(design, result, scale, *, shift=0.0):
-        calls.append(scale)
-        return result.gamma * scale + shift
-
-    # joblib stores module-level functions; make this one importable by name
-    import sys
-    module = sys.modules[__name__]
-    module.analysis = analysis
-    analysis.__qualname__ = "analysis"
+    CALLS.clear()
     d = build("article-incomplete")
     r = d.synthesize("hinf")
     assert cache.call(analysis, d, r, 2.0) == r.gamma * 2.0
     assert cache.call(analysis, d, r, 2.0) == r.gamma * 2.0      # from the cache
     assert cache.call(analysis, d, r, 3.0, shift=1.0) == r.gamma * 3.0 + 1.0
-    assert calls == [2.0, 3.0]
+    assert CALLS == [2.0, 3.0]
+
+
+def test_a_lambda_or_a_scenario_holding_one_is_computed(fresh_cache):
+    d = build("article-incomplete")
+    r = d.synthesize("hinf")
+    assert cache.call(lambda dd, rr: rr.gamma, d, r) == r.gamma
+    assert cache.call(lambda dd, rr: -rr.gamma, d, r) == -r.gamma   # not the first one's
+    sc = dataclasses.replace(d.scenario(), reference=(lambda t: 0.0, lambda t: 0.0))
+    ev = d.evaluate(r, sc)                  # no PicklingError, and not stored
+    assert ev.cache_key == ""

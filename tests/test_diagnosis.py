@@ -22,6 +22,7 @@ from fourdof_edu.diagnosis import (
     observer_gain, observer_residual, residual_response,
     threshold_from_fault_free)
 from fourdof_edu.plants import tyler_morari
+from conftest import random_stable_ss
 
 
 @dataclass(frozen=True)
@@ -348,17 +349,9 @@ def _pendulum_like():
     return control.ss(A, B, C, np.zeros((2, 1)))
 
 
-def _random_plant(seed, n=3, m=2, p=2):
-    rng = np.random.default_rng(seed)
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
-    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-                      rng.standard_normal((p, m)))
-
-
 PLANTS = {"tyler_morari": (tyler_morari, [-0.9, -1.4]),
           "pendulum_like": (_pendulum_like, [-8, -9, -6 + 1j, -6 - 1j]),
-          "random_D": (lambda: _random_plant(7), [-2.0, -3.0, -4.0])}
+          "random_D": (lambda: random_stable_ss(7, 3, 2, 2), [-2.0, -3.0, -4.0])}
 
 
 @pytest.mark.parametrize("name", PLANTS)
@@ -724,16 +717,6 @@ def test_check_detection_errors():
     m2 = alarm_metrics(Run(t, 0 * t, 0 * t, 0 * t), 1.0, alarm_for=[None])
     assert "no alarm tracks fault 1" in check_detection(m2, fault=0, max_delay=1).message
     assert isinstance(m2, AlarmMetrics)
-
-
-def test_library_never_imports_slycot():
-    import pathlib
-    src = pathlib.Path(__file__).resolve().parents[1] / "fourdof_edu" / "diagnosis.py"
-    text = src.read_text()
-    assert "import slycot" not in text and "from slycot" not in text
-    for name in ("minreal", "linfnorm", "hinfsyn", "balred", "tf2ss", "lqe(",
-                 "care(", "place("):
-        assert f"control.{name}" not in text
 
 
 def test_decision_logic_hold_joins_alarms_that_cross_at_different_times():

@@ -123,7 +123,7 @@ WRONG = {
         # too many states removed (the loop stays stable, mu rises too much), and a
         # sampling period twice the rule's limit (the sampled pendulum is lost)
         {"reduced": _swap("11_beyond_the_thesis_exercise", "reduced",
-                          "balanced_truncation(K_full, 14)", "balanced_truncation(K_full, 8)"),
+                          "balanced_truncation(K_full, 15)", "balanced_truncation(K_full, 8)"),
          "Ts": "answer_Ts = 0.4 / wc"},
         {"reduction", "sampling", "sampled_run"}, "too large"),
 }

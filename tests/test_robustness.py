@@ -86,6 +86,15 @@ def test_real_mu_is_checked_by_a_search_over_the_parameter_box(name):
     k = len(r.worst)
     beta = direct_search_mu(M, r.blk_real, points=201 if k == 1 else 61)
     assert r.real.lower[i] * (1 - 2e-3) <= beta <= r.real.upper[i] * (1 + 1e-6)
+    if np.max(np.abs(r.worst)) == 0:
+        # the performance block alone sets mu there (pendulum-nd's sensor
+        # variants, mu near the bound of any controller): the lower bound's
+        # perturbation leaves the parameters at 0, and the performance
+        # channel's own gain must reach the bound
+        blk = np.asarray(r.blk_real).reshape(-1, 2)
+        nu = int(sum(abs(b[0]) for b in blk[:-1]))
+        assert np.linalg.norm(M[nu:, nu:], 2) >= r.real.lower[i] * (1 - 1e-3)
+        return
     # the lower bound's real parameters are a worst case at that frequency
     assert np.max(np.abs(r.worst)) == pytest.approx(1.0)
     wc = worst_case_parameters(r.real, r.blk_real)

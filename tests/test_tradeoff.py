@@ -81,6 +81,9 @@ def test_serial_and_parallel_sweeps_are_identical(serial):
 
 
 def test_a_failed_point_is_recorded_and_the_sweep_goes_on(monkeypatch):
+    # the failure is planted in this process's code, which the design
+    # cache's key cannot see: computed, not read back
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", "off")
     def sometimes(name, **kw):
         if kw.get(Y) == 3.0:
             raise SynthesisError("gamma iteration did not converge")
