@@ -135,10 +135,11 @@ def test_another_design_evaluating_the_same_result_is_not_served_its_evaluation(
 
 
 def test_a_changed_controller_is_not_served_the_old_evaluation(fresh_cache):
-    d = build("pendulum-input")
+    # the article's linear plant: a changed controller simulates in a moment
+    d = build("article-incomplete")
     r = d.synthesize("hinf")
     d.evaluate(r)
-    scaled = dataclasses.replace(r, K=d.controller(3 * r.K_raw), K_raw=3 * r.K_raw)
+    scaled = dataclasses.replace(r, K=d.controller(0.9 * r.K_raw), K_raw=0.9 * r.K_raw)
     assert np.array_equal(d.evaluate(scaled).sim.a, d.evaluate(scaled, cache=False).sim.a)
 
 
