@@ -229,7 +229,7 @@ def test_figure_shows_weights_mu_and_the_simulation():
 def test_a_cached_simulation_equals_a_computed_one(tmp_path, monkeypatch):
     monkeypatch.setenv("FOURDOF_EDU_CACHE", str(tmp_path))
     first = explore(NAME, figure=False, Wc1_gain=3.0)      # computed, stored
-    assert any(tmp_path.rglob("*.pkl"))
+    assert any(tmp_path.rglob("*.joblib"))          # the design cache wrote its entries
     again = explore(NAME, figure=False, Wc1_gain=3.0)      # loaded
     fresh = explore(NAME, figure=False, Wc1_gain=3.0, cache=False)
     np.testing.assert_array_equal(again.sim.a, first.sim.a)
