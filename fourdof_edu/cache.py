@@ -388,9 +388,9 @@ def call(func, design, result, *args, **kwargs):
     """
     def compute():
         return func(design, result, *args, **kwargs)
+    named = {k: argument_token(v) for k, v in sorted(kwargs.items())}
     parts = ([_function_token(func)] + [argument_token(a) for a in args]
-             + [f"{k}={argument_token(v)}" if argument_token(v) is not None else None
-                for k, v in sorted(kwargs.items())])
+             + [None if t is None else f"{k}={t}" for k, t in named.items()])
     if location() is None or any(p is None for p in parts) \
             or not hasattr(result, "K_raw"):
         return compute()
