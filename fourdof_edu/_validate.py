@@ -14,7 +14,14 @@ every layer above needs, so that each exists exactly once:
   frequency-response evaluator, ``(N, p, m)`` arrays, ``inf`` at a pole;
 * :func:`lower_lft` and :func:`check_well_posed` -- the one lower LFT
   (python-control's ``StateSpace.lft`` after our well-posedness test);
-* :func:`check_count` -- the one check of a number of signals;
+* :func:`check_count` -- the one check of a count (signals, an order, a
+  number of iterations);
+* :func:`check_partition` -- the one check of ``nmeas``/``ncon`` against a
+  generalized plant;
+* :func:`check_frequencies` -- the one check of a frequency grid;
+* :func:`as_float` -- the one conversion of a real number (``bool`` refused);
+* :func:`check_blk` (and :class:`Block`) -- the one parser of a mu-Tools
+  block structure;
 * :func:`indexed_labels` and :func:`unique_labels` -- the one label helper;
 * :func:`as_matrix` -- the one check of a constant matrix;
 * :func:`balance_states` -- the diagonal state scaling done before any
@@ -40,7 +47,8 @@ __all__ = ["as_statespace", "as_real_vector", "as_float", "as_positive_float",
            "describe", "check_count", "indexed_labels", "unique_labels",
            "STAB_TOL", "unstable_poles", "freqresp", "ExactResponse",
            "largest_singular_values", "balance_states", "lower_lft",
-           "check_well_posed", "WellPosednessError", "WELL_POSED_TOL"]
+           "check_well_posed", "WellPosednessError", "WELL_POSED_TOL",
+           "check_partition", "check_frequencies", "check_blk", "Block"]
 
 #: A pole ``p`` of a continuous-time system is stable when
 #: ``Re(p) < -STAB_TOL * max(1, |p|)``, of a discrete-time one when
@@ -253,7 +261,16 @@ def as_real_vector(values, name: str, *, allow_empty: bool = True,
 
 
 def as_float(value, name: str) -> float:
-    """Return ``value`` as a float (NaN and inf pass: the caller checks the range)."""
+    """Return ``value`` as a float (NaN and inf pass: the caller checks the range).
+
+    ``bool`` is refused (``True`` is not a tolerance or a gain, and
+    ``float(True)`` would silently be 1.0), and so is a string
+    (``float("1e-3")`` would parse it).
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise TypeError(
+            f"Parameter {name} should be a real number, but got "
+            f"{describe(value)}.")
     try:
         return float(value)
     except (TypeError, ValueError):
@@ -355,8 +372,12 @@ def check_count(value, name: str, what: str, *, low: int = 1, high=None,
         except TypeError:
             n = None
     if n is None:
+        use = ""
+        if (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                and np.isfinite(value) and float(value).is_integer()):
+            use = f"; use {name}={int(value)}"
         raise TypeError(f"Parameter {name} should be an integer ({what}), but "
-                        f"got {describe(value)}.")
+                        f"got {describe(value)}{use}.")
     extra = f" {hint}" if hint else ""
     if high is not None and high < low:
         raise ValueError(
@@ -372,6 +393,146 @@ def check_count(value, name: str, what: str, *, low: int = 1, high=None,
         raise ValueError(f"Parameter {name} is {n} but should be {bound} "
                          f"({what}).{extra}")
     return int(n)
+
+
+def check_partition(P, nmeas, ncon, *, names=("nmeas", "ncon"),
+                    pname: str = "P") -> tuple[int, int]:
+    """Return ``(nmeas, ncon)`` checked against the generalized plant ``P``.
+
+    The one check of how a generalized plant is split: the measurements
+    ``y`` are the last ``nmeas`` outputs and the controls ``u`` the last
+    ``ncon`` inputs (mu-Tools' order), and at least one output ``z`` and
+    one input ``w`` must remain, so ``0 < nmeas < P.noutputs`` and
+    ``0 < ncon < P.ninputs``. Both are checked by :func:`check_count`
+    (``bool`` and ``1.0`` are refused), so every function that takes a
+    plant and its partition rejects the same mistake in the same words.
+
+    Parameters
+    ----------
+    P : StateSpace, TransferFunction or array_like
+        The plant (anything with ``noutputs``/``ninputs``, or a matrix whose
+        shape is outputs x inputs).
+    nmeas, ncon : int
+        The numbers of measurements and controls.
+    names : pair of str, optional
+        The caller's names of the two counts.
+    pname : str, optional
+        The caller's name of the plant.
+
+    Raises
+    ------
+    TypeError
+        If a count is not an integer.
+    ValueError
+        If a count is out of range; the message gives the plant's outputs
+        and inputs and what to do.
+    """
+    if hasattr(P, "noutputs"):
+        p, m = P.noutputs, P.ninputs
+    else:
+        p, m = np.shape(np.atleast_2d(P))[:2]
+    shape = f"{pname} has {p} outputs and {m} inputs"
+    y, u = names
+    nmeas = check_count(
+        nmeas, y, f"the measurements y, the last {y} outputs of {pname}",
+        high=p - 1,
+        hint=f"{shape}, and at least one output z must remain: correct {y}, "
+        f"or order the outputs of {pname} as [z; y] (mu-Tools puts the "
+        "measurements last).")
+    ncon = check_count(
+        ncon, u, f"the controls u, the last {u} inputs of {pname}",
+        high=m - 1,
+        hint=f"{shape}, and at least one input w must remain: correct {u}, "
+        f"or order the inputs of {pname} as [w; u] (mu-Tools puts the "
+        "controls last).")
+    return nmeas, ncon
+
+
+def _of(bad: int, total: int) -> str:
+    """'1 of its 5 entries is' / '2 of its 5 entries are' (for a message)."""
+    return f"{bad} of its {total} {'entry' if total == 1 else 'entries'} " + (
+        "is" if bad == 1 else "are")
+
+
+def check_frequencies(omega, name: str = "omega", *, allow_zero: bool = True,
+                      increasing: bool = False) -> np.ndarray:
+    """Return a frequency grid (rad/s) as a 1-D float array, or raise.
+
+    The one check of a frequency argument: a nonempty 1-D sequence of
+    finite, real, nonnegative numbers (positive when ``allow_zero`` is
+    false, e.g. for a fit on a logarithmic axis), strictly increasing when
+    ``increasing`` is true. Messages print plain numbers (``-1.0``, never
+    ``np.float64(-1.0)``) and name the first offending entry.
+
+    Parameters
+    ----------
+    omega : array_like of float
+        The frequencies.
+    name : str, optional
+        The caller's name of the argument.
+    allow_zero : bool, optional
+        Whether 0 rad/s is allowed (default True).
+    increasing : bool, optional
+        Whether the grid must be strictly increasing (default False: any
+        order, repeats allowed).
+
+    Raises
+    ------
+    TypeError
+        If ``omega`` is not a sequence of real numbers.
+    ValueError
+        If it is empty, not 1-D, not finite, negative (or zero), or not
+        increasing when that is asked for.
+    """
+    if isinstance(omega, (bool, np.bool_, str, bytes)) or np.iscomplexobj(omega):
+        raise TypeError(
+            f"Parameter {name} should be a sequence of real frequencies "
+            f"(rad/s), but got {describe(omega)}.")
+    try:
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"Parameter {name} should be a sequence of real frequencies "
+            f"(rad/s), but got {describe(omega)}.") from None
+    if w.ndim != 1:
+        raise ValueError(
+            f"Parameter {name} has shape {w.shape} but should be a 1-D "
+            "sequence of frequencies (rad/s), e.g. np.logspace(-2, 2, 61).")
+    if w.size == 0:
+        raise ValueError(
+            f"Parameter {name} is empty but needs at least one frequency "
+            "(rad/s), e.g. np.logspace(-2, 2, 61).")
+    bad = np.flatnonzero(~np.isfinite(w))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"Parameter {name} should hold finite frequencies (rad/s), but "
+            f"{name}[{k}] = {float(w[k])!r} ({_of(bad.size, w.size)} NaN or "
+            "infinite): drop them, or use e.g. np.logspace(-2, 2, 61).")
+    bad = np.flatnonzero(w < 0)
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"Parameter {name} should hold frequencies >= 0 (rad/s; the "
+            f"response is evaluated at s = j*{name}), but {name}[{k}] = "
+            f"{float(w[k])!r} ({_of(bad.size, w.size)} negative): drop them, "
+            "or use e.g. np.logspace(-2, 2, 61).")
+    bad = np.flatnonzero(w == 0)
+    if bad.size and not allow_zero:
+        k = int(bad[0])
+        raise ValueError(
+            f"Parameter {name} should hold frequencies > 0 here (rad/s; a "
+            f"logarithmic frequency axis has no 0), but {name}[{k}] = 0.0: "
+            "drop it, or use e.g. np.logspace(-2, 2, 61).")
+    bad = np.flatnonzero(np.diff(w) <= 0)
+    if bad.size and increasing:
+        k = int(bad[0])
+        raise ValueError(
+            f"Parameter {name} should be strictly increasing, but "
+            f"{name}[{k + 1}] = {float(w[k + 1])!r} <= {name}[{k}] = "
+            f"{float(w[k])!r}: sort it (np.sort) and drop repeated "
+            "frequencies.")
+    return w
 
 
 def indexed_labels(base: str, width: int) -> list[str]:
@@ -730,8 +891,9 @@ def lower_lft(P, K, nmeas: int, ncon: int, *, name: str = "P",
     K : StateSpace, TransferFunction or matrix
         The controller, ``ncon`` outputs and ``nmeas`` inputs.
     nmeas, ncon : int
-        Numbers of measurements and controls (at least 1, at most the
-        outputs and inputs of ``P``).
+        Numbers of measurements and controls (checked by
+        :func:`check_partition`: at least 1, and at least one output and one
+        input of ``P`` stay open).
     name, kname : str, optional
         The caller's names of ``P`` and ``K`` for the messages.
     where : str, optional
@@ -747,11 +909,7 @@ def lower_lft(P, K, nmeas: int, ncon: int, *, name: str = "P",
     """
     P = as_statespace(P, name, allow_discrete=True)
     K = as_statespace(K, kname, allow_discrete=True)
-    nmeas = check_count(nmeas, "nmeas", f"the measurements, the last outputs of {name}",
-                        high=P.noutputs,
-                        hint=f"{name} has {P.noutputs} outputs.")
-    ncon = check_count(ncon, "ncon", f"the controls, the last inputs of {name}",
-                       high=P.ninputs, hint=f"{name} has {P.ninputs} inputs.")
+    nmeas, ncon = check_partition(P, nmeas, ncon, pname=name)
     if (K.ninputs, K.noutputs) != (nmeas, ncon):
         raise ValueError(
             f"Parameter {kname} has {K.ninputs} inputs and {K.noutputs} outputs "

@@ -162,7 +162,7 @@ def test_lower_lft_equals_the_pointwise_formula():
 def test_lower_lft_rejects_mistakes_by_name():
     P = random_stable_ss(1, 2, 3, 3)
     K = random_stable_ss(2, 1, 1, 1)
-    with pytest.raises(ValueError, match=r"Parameter nmeas is 4 but should be between 1 and 3"):
+    with pytest.raises(ValueError, match=r"Parameter nmeas is 4 but should be between 1 and 2 \(the measurements y"):
         v.lower_lft(P, K, 4, 1)
     with pytest.raises(TypeError, match=r"Parameter ncon should be an integer"):
         v.lower_lft(P, K, 1, 1.0)
