@@ -4,6 +4,14 @@
   stable state-space system of the test suite. Import the function
   (``from conftest import random_stable_ss``) where a module-level helper
   needs it, or take the fixture in a test.
+* :func:`random_generalized_plant` (fixture ``random_generalized``): THE
+  seeded random generalized plant for ``hinfsyn``/``dkiter`` tests
+  (z, y from w, u with D12 and D21 drawn so A1 to A4 hold generically).
+* fixture ``slycot``: the SLICOT oracle module, imported lazily with
+  :func:`pytest.importorskip`. A test module never imports slycot at top
+  level: it takes this fixture (or passes it on to its helpers), so that
+  ``pytest -m "not slycot"`` collects and runs the suite on a machine
+  without slycot (``tests/test_layers.py`` checks that collection).
 * :func:`run_without_slycot`: runs Python code in a subprocess in which
   ``import slycot`` fails (``sys.modules['slycot'] = None``, as on a machine
   without it), and returns its standard output. slycot is a test oracle
@@ -11,7 +19,8 @@
   on every numerics module.
 
 The markers ``slow`` and ``slycot`` are registered in ``pyproject.toml``.
-A test whose source calls the oracle (``slycot.ab13dd``,
+A test that takes the ``slycot`` fixture (directly or through another
+fixture), or whose source calls the oracle (``slycot.ab13dd``,
 ``method="slycot"``, ``control.linfnorm``, ``control.hinfsyn``, a
 ``_slicot...`` helper) gets the ``slycot`` marker
 automatically (:func:`pytest_collection_modifyitems`), so ``-m "not
@@ -73,6 +82,85 @@ def random_stable():
     return random_stable_ss
 
 
+def random_generalized_plant(rng, n, m1, m2, p1, p2, *, rightmost=(-1.0, 1.0),
+                             a_shift=None, d12_offset=0.0, d21_offset=0.0,
+                             d11_scale=0.0, d22_scale=0.0) -> control.StateSpace:
+    """A seeded random generalized plant ``[z; y] = P [w; u]`` for synthesis tests.
+
+    D12 (z from u) and D21 (y from w) are drawn full (generically full rank,
+    so the assumptions A1 to A4 of hinfsyn hold generically); D11 and D22
+    are zero unless a scale is given.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator or int
+        The generator (or a seed for one). The draws are, in this order:
+        ``A`` (n x n); (if ``a_shift`` is None and ``rightmost`` is a pair)
+        one uniform number, the rightmost pole's real part; ``B``
+        (n x (m1+m2)); ``C`` ((p1+p2) x n); D12 (p1 x m2); D21 (p2 x m1);
+        then D11 (p1 x m1) only if ``d11_scale`` and D22 (p2 x m2) only if
+        ``d22_scale`` is nonzero.
+    n : int
+        States.
+    m1, m2 : int
+        Disturbance inputs w and control inputs u (``ncon = m2``).
+    p1, p2 : int
+        Performance outputs z and measurements y (``nmeas = p2``).
+    rightmost : float or (float, float), optional
+        Real part of A's rightmost eigenvalue, or the interval it is drawn
+        from uniformly (default (-1, 1): mildly unstable or stable). A is
+        shifted by a multiple of the identity to put it there.
+    a_shift : float, optional
+        Instead of ``rightmost``: ``A = randn(n, n) / sqrt(n) - a_shift I``
+        (eigenvalues roughly in a unit disc around ``-a_shift``).
+    d12_offset, d21_offset : float, optional
+        Added times ``eye`` to D12 and D21 (keeps them away from rank loss).
+    d11_scale, d22_scale : float, optional
+        Scale of a random D11 and D22 (default 0: zero, and not drawn).
+
+    Returns
+    -------
+    control.StateSpace
+        ``n`` states, ``m1 + m2`` inputs, ``p1 + p2`` outputs.
+    """
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(rng)
+    A = rng.standard_normal((n, n))
+    if a_shift is not None:
+        A = A / np.sqrt(n) - a_shift * np.eye(n)
+    else:
+        top = rng.uniform(*rightmost) if np.ndim(rightmost) else rightmost
+        A -= (np.max(np.linalg.eigvals(A).real) - top) * np.eye(n)
+    B = rng.standard_normal((n, m1 + m2))
+    C = rng.standard_normal((p1 + p2, n))
+    D = np.zeros((p1 + p2, m1 + m2))
+    D[:p1, m1:] = rng.standard_normal((p1, m2)) + d12_offset * np.eye(p1, m2)
+    D[p1:, :m1] = rng.standard_normal((p2, m1)) + d21_offset * np.eye(p2, m1)
+    if d11_scale:
+        D[:p1, :m1] = d11_scale * rng.standard_normal((p1, m1))
+    if d22_scale:
+        D[p1:, m1:] = d22_scale * rng.standard_normal((p2, m2))
+    return control.ss(A, B, C, D)
+
+
+@pytest.fixture
+def random_generalized():
+    """The factory :func:`random_generalized_plant`."""
+    return random_generalized_plant
+
+
+@pytest.fixture(scope="session")
+def slycot():
+    """The slycot module (the SLICOT oracle); the test is skipped without it.
+
+    Imported here, lazily, so that no test module imports slycot at top
+    level: ``pytest -m "not slycot"`` then collects every module on a
+    machine without slycot. A test that takes this fixture is marked
+    ``slycot`` automatically.
+    """
+    return pytest.importorskip("slycot")
+
+
 def run_without_slycot(code: str, timeout: float = 300) -> str:
     """Run ``code`` in a fresh interpreter where ``import slycot`` fails.
 
@@ -98,6 +186,9 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         func = getattr(item, "function", None)
         if func is None or item.get_closest_marker("slycot"):
+            continue
+        if "slycot" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slycot)
             continue
         try:
             source = inspect.getsource(func)
