@@ -41,9 +41,17 @@ call the function again with whatever arguments it was given. The store
 below uses joblib's persistence (:func:`joblib.dump`, :func:`joblib.load`:
 numpy arrays written efficiently) under our key, written atomically, so
 two processes filling the same cache cannot leave a half-written file.
+
+Two processes that need the same key at the same time (the test command's
+workers, a tradeoff map's) compute it once: the first takes a lock on the
+key (an advisory ``flock`` on ``<entry>.lock``; POSIX only, elsewhere each
+computes), the second waits for it and reads the stored value. A lock is
+released when its process ends, however it ends; a wait longer than
+:data:`LOCK_WAIT` seconds gives up and computes.
 """
 from __future__ import annotations
 
+import contextlib
 import copyreg
 import hashlib
 import json
@@ -52,7 +60,13 @@ import pickle
 import re
 import shutil
 import tempfile
+import time
 from pathlib import Path
+
+try:                    # POSIX: a lock per key, so parallel workers compute once
+    import fcntl
+except ImportError:     # Windows: no lock; two processes may compute the same key
+    fcntl = None
 
 import control
 import joblib
@@ -64,6 +78,12 @@ __all__ = ["location", "clear", "design_key", "call", "code_fingerprint",
 
 #: Values of FOURDOF_EDU_CACHE that switch the cache off.
 _OFF = ("off", "0", "none", "false", "no")
+#: Seconds a process waits for another one computing the same key before it
+#: computes the value itself (longer than the slowest design, a few minutes;
+#: a bound, so a stuck or cyclic wait cannot hang a run).
+LOCK_WAIT = 900.0
+#: Seconds between two attempts to take a busy lock.
+_LOCK_POLL = 0.05
 
 
 def location() -> Path | None:
@@ -136,6 +156,46 @@ def contains(key: str) -> bool:
     return folder is not None and _path(folder, key).exists()
 
 
+def _load(path: Path, key: str):
+    """``(True, value)`` stored under ``key`` at ``path``, else ``(False, None)``."""
+    if path.exists():
+        try:
+            stored_key, value = joblib.load(path)
+            if stored_key == key:
+                return True, value
+        except Exception:      # a truncated or foreign file: compute again
+            pass
+    return False, None
+
+
+@contextlib.contextmanager
+def _key_lock(path: Path):
+    """Hold ``path``'s lock file while a value is computed, if locks exist."""
+    if fcntl is None:
+        yield
+        return
+    lock = path.with_name(path.name + ".lock")
+    with open(lock, "a") as f:
+        deadline = time.monotonic() + LOCK_WAIT
+        while True:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    f = None    # give up waiting: compute without the lock
+                    break
+                time.sleep(_LOCK_POLL)
+            except OSError:     # a file system without flock (some NFS)
+                f = None
+                break
+        try:
+            yield
+        finally:
+            if f is not None:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def cached(key: str, compute):
     """The value stored under ``key``, or ``compute()`` stored there.
 
@@ -160,19 +220,25 @@ def cached(key: str, compute):
     if folder is None:
         return compute()
     path = _path(folder, key)
-    if path.exists():
-        try:
-            stored_key, value = joblib.load(path)
-            if stored_key == key:
-                return value
-        except Exception:      # a truncated or foreign file: compute again
-            pass
-    value = compute()
+    found, value = _load(path, key)
+    if found:
+        return value
+    path.parent.mkdir(exist_ok=True)
+    with _key_lock(path):
+        found, value = _load(path, key)    # another process may have stored it
+        if found:
+            return value
+        value = compute()
+        _store(path, key, value)
+    return value
+
+
+def _store(path: Path, key: str, value) -> None:
+    """Write ``(key, value)`` to ``path`` atomically, if it can be pickled."""
     try:
         pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception:          # not picklable (a closure, a widget): not stored
-        return value
-    path.parent.mkdir(exist_ok=True)
+        return
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -181,7 +247,6 @@ def cached(key: str, compute):
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    return value
 
 
 def clear() -> None:

@@ -170,3 +170,66 @@ def test_a_lambda_or_a_scenario_holding_one_is_computed(fresh_cache):
     sc = dataclasses.replace(d.scenario(), reference=(lambda t: 0.0, lambda t: 0.0))
     ev = d.evaluate(r, sc)                  # no PicklingError, and not stored
     assert ev.cache_key == ""
+
+
+
+def _compute_logged(folder, log, go, out):
+    """A worker of the test below: wait for the start signal, then ask."""
+    import os
+    import time
+    os.environ["FOURDOF_EDU_CACHE"] = folder
+    go.wait()
+
+    def compute():
+        with open(log, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        time.sleep(1.0)        # long enough for the other worker to ask meanwhile
+        return 42
+    with open(out, "a") as f:
+        f.write(f"{cache.cached('shared key', compute)}\n")
+
+
+def _two_workers_ask(tmp_path):
+    import multiprocessing
+    ctx = multiprocessing.get_context("fork")      # the test module is imported
+    log, out = tmp_path / "computed.log", tmp_path / "values.log"
+    go = ctx.Event()
+    workers = [ctx.Process(target=_compute_logged,
+                           args=(str(tmp_path / "cache"), str(log), go, str(out)))
+               for _ in range(2)]
+    for w in workers:
+        w.start()
+    go.set()
+    for w in workers:
+        w.join(timeout=120)
+    return out.read_text().split(), log.read_text().split()
+
+
+posix_only = pytest.mark.skipif(cache.fcntl is None, reason="key locks need POSIX flock")
+
+
+@posix_only
+def test_two_processes_asking_for_one_key_compute_it_once(tmp_path):
+    values, computations = _two_workers_ask(tmp_path)
+    assert values == ["42", "42"]
+    assert len(computations) == 1                  # one computation, one reader
+
+
+@posix_only
+def test_without_the_lock_both_processes_compute(tmp_path, monkeypatch):
+    """The check above can fail: with no lock, both workers compute."""
+    monkeypatch.setattr(cache, "fcntl", None)      # inherited by the forked workers
+    values, computations = _two_workers_ask(tmp_path)
+    assert values == ["42", "42"] and len(computations) == 2
+
+
+@posix_only
+def test_a_lock_held_past_the_waiting_limit_still_gives_the_value(fresh_cache, monkeypatch):
+    """A lock another holder keeps past LOCK_WAIT: compute rather than hang."""
+    monkeypatch.setattr(cache, "LOCK_WAIT", 0.2)
+    path = cache._path(cache._folder(), "busy key")
+    path.parent.mkdir(exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a") as held:
+        cache.fcntl.flock(held, cache.fcntl.LOCK_EX)   # another open file: another holder
+        assert cache.cached("busy key", lambda: 7) == 7
+    assert cache.cached("busy key", lambda: 0) == 7    # and it was stored
