@@ -1,0 +1,112 @@
+"""Time the README test command, as CI runs it: a fresh design cache each run.
+
+Run from the repository root (nothing else running, for a fair figure):
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/suite.py [--runs 3]
+
+Each run executes the command that ``.ci/run`` reads from README.md (the line
+after ``<!-- test-command -->``), unchanged, with ``FOURDOF_EDU_CACHE`` set to
+a new empty folder, and a JUnit report added so the time of every file is
+known. It prints, in Markdown for benchmarks/RESULTS.md:
+
+* the wall time of each run, their median, and the tests passed/failed;
+* the slowest files of the last run (sum of their tests' times);
+
+and writes ``tests/durations.json`` (file -> seconds, from the last run),
+which ``conftest.py`` reads to hand the longest files out first.
+
+Issue 17's budget: the command within 5 minutes on this 2-core machine.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_command() -> str:
+    """The README's test command, found as .ci/run finds it."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    k = lines.index("<!-- test-command -->") + 1
+    while lines[k].startswith("```"):
+        k += 1
+    return lines[k]
+
+
+def pytest_part(cmd: str) -> str:
+    """The pytest invocation of the command (the venv install is done once)."""
+    return cmd[cmd.index(".venv/bin/python -m pytest"):]
+
+
+def file_of(case: ET.Element) -> str:
+    """The file a JUnit test case belongs to, as a path from the root."""
+    name = case.get("classname", "")
+    if ".ipynb" in name:                      # nbval: course.11_x.ipynb
+        stem = name[:name.index(".ipynb")]
+        parts = stem.split(".")
+        return "/".join(parts[:-1] + [parts[-1] + ".ipynb"]) if len(parts) > 1 else stem
+    parts = name.split(".")
+    # tests.test_x[.Class] or fourdof_edu.module (a doctest)
+    for k in range(len(parts), 0, -1):
+        cand = ROOT.joinpath(*parts[:k]).with_suffix(".py")
+        if cand.exists():
+            return str(cand.relative_to(ROOT))
+    return name
+
+
+def durations(junit: Path) -> dict[str, float]:
+    per = collections.Counter()
+    for case in ET.parse(junit).getroot().iter("testcase"):
+        per[file_of(case)] += float(case.get("time", 0.0))
+    return dict(per)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args(argv)
+    cmd = pytest_part(test_command())
+    walls, results, last = [], [], {}
+    for run in range(args.runs):
+        with tempfile.TemporaryDirectory(prefix="fourdof-suite-") as tmp:
+            junit = Path(tmp) / "junit.xml"
+            env = dict(os.environ, FOURDOF_EDU_CACHE=str(Path(tmp) / "cache"))
+            t0 = time.perf_counter()
+            res = subprocess.run(f"{cmd} -q --junitxml={junit}", shell=True, cwd=ROOT,
+                                 env=env, capture_output=True, text=True)
+            walls.append(time.perf_counter() - t0)
+            tail = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr[-300:]
+            results.append(re.sub(r"=+", "", tail).strip())
+            last = durations(junit)
+            print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]}", file=sys.stderr)
+    load = os.getloadavg()
+    print(f"`{cmd}` ({args.runs} runs, fresh design cache each; load average after: "
+          f"{load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f})\n")
+    print("| run | wall (s) | result |\n|---|---:|---|")
+    for k, (w, r) in enumerate(zip(walls, results), 1):
+        print(f"| {k} | {w:.1f} | {r} |")
+    print(f"| **median** | **{statistics.median(walls):.1f}** | |\n")
+    total = sum(last.values())
+    print(f"Slowest files of the last run (sum of their tests' times; all files: "
+          f"{total:.0f} s on {os.cpu_count()} cores):\n")
+    print("| file | s |\n|---|---:|")
+    for name, t in sorted(last.items(), key=lambda kv: -kv[1])[:15]:
+        print(f"| `{name}` | {t:.1f} |")
+    (ROOT / "tests" / "durations.json").write_text(
+        json.dumps({k: round(v, 2) for k, v in sorted(last.items())}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
