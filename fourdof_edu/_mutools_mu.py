@@ -27,13 +27,11 @@ a repeated real scalar (see :func:`fourdof_edu.mu.mussv`).
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 import control
 
-from ._validate import as_statespace, describe
-from .dk import check_orders, dk_blocks
+from ._validate import as_statespace, check_blk, check_count, describe, freqresp
+from .dk import check_orders
 from .dscale import fit_dscale_info
 from .lti import daug
 from .mu import mussv
@@ -214,7 +212,7 @@ def mu(matin, blk, options=None):
     if options is not None and not isinstance(options, str):
         raise TypeError(f"Parameter options should be a mu-Tools option string "
                         f"or None, but got {describe(options)}.")
-    blocks = dk_blocks(blk)
+    blocks = check_blk(blk)
     stack, omega, varying = _varying(matin, "matin")
     res = mussv(stack, blk)
     upper, lower = np.atleast_1d(res.upper), np.atleast_1d(res.lower)
@@ -255,7 +253,7 @@ def unwrapd(dvec, blk):
     >>> round(float(np.linalg.norm(dl @ M @ np.linalg.inv(dr), 2)), 6)
     1.0
     """
-    blocks = dk_blocks(blk)
+    blocks = check_blk(blk)
     stack, omega, varying = _varying(dvec, "dvec")
     width = _dvec_width(blocks)
     if stack.shape[1:] != (1, width):
@@ -337,11 +335,12 @@ def musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon, order=4, *,
     >>> dsysL.noutputs, dsysR.ninputs      # 2 + nmeas and 2 + ncon
     (3, 3)
     """
-    blocks = dk_blocks(blk)
-    for name, value in (("nmeas", nmeas), ("ncon", ncon)):
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-            raise TypeError(f"Parameter {name} should be a nonnegative integer, "
-                            f"but got {describe(value)}.")
+    blocks = check_blk(blk)
+    # mu-Tools allows an interconnection without measurements or controls
+    nmeas = check_count(nmeas, "nmeas", "the measurements, the last outputs of "
+                        "the interconnection", low=0)
+    ncon = check_count(ncon, "ncon", "the controls, the last inputs of the "
+                       "interconnection", low=0)
     orders = check_orders(order, len(blocks) - 1)
     mags, omega = _block_magnitudes(dvec, blocks)
     wstack, womega, wvarying = _varying(sens, "sens")
@@ -366,8 +365,7 @@ def musynfit(pre_dsysL, dvec, sens, blk, nmeas, ncon, order=4, *,
         row = 0
         for i, b in enumerate(blocks[:-1]):
             # the previous scale of block i, on its first diagonal entry
-            sub = prev[row, row]
-            resp = np.array([complex(sub(1j * w)) for w in omega])
+            resp = freqresp(prev[row, row], omega, "pre_dsysL")[:, 0, 0]
             mags[i] = mags[i] * np.abs(resp)
             row += b.c
     left, right = [], []

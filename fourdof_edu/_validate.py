@@ -919,3 +919,146 @@ def lower_lft(P, K, nmeas: int, ncon: int, *, name: str = "P",
     check_well_posed(P.D[P.noutputs - nmeas:, P.ninputs - ncon:], K.D,
                      where or f"lower_lft({name}, {kname})")
     return P.lft(K, ncon, nmeas)
+
+
+# ----------------------------------------------------------------------------
+# the block structure of mu (appended by NUM2: the one parser of ``blk``)
+# ----------------------------------------------------------------------------
+
+class Block:
+    """One row of a mu-Tools block structure ``blk``, as :func:`check_blk` reads it.
+
+    Attributes
+    ----------
+    kind : str
+        ``'full'`` (full complex ``r``-by-``c`` block), ``'complex'``
+        (complex scalar repeated ``r`` times) or ``'real'`` (real scalar
+        repeated ``r`` times).
+    r, c : int
+        Rows and columns of ``Delta_i``: it meets ``r`` columns and ``c``
+        rows of ``M`` (``r == c`` for a repeated scalar).
+    start : int
+        Offset of the block in the square coordinates where every block is
+        padded to ``size = max(r, c)`` (mussv's algorithms work there).
+    size : int
+        ``max(r, c)``.
+    """
+
+    __slots__ = ("kind", "r", "c", "start", "size")
+
+    def __init__(self, kind: str, r: int, c: int, start: int = 0):
+        self.kind, self.r, self.c = kind, int(r), int(c)
+        self.start, self.size = int(start), max(int(r), int(c))
+
+    def __repr__(self):
+        return f"Block({self.kind!r}, r={self.r}, c={self.c}, start={self.start})"
+
+    def __eq__(self, other):
+        return (isinstance(other, Block) and (self.kind, self.r, self.c, self.start)
+                == (other.kind, other.r, other.c, other.start))
+
+    def __hash__(self):
+        return hash((self.kind, self.r, self.c, self.start))
+
+    def text(self) -> str:
+        """The row as the user wrote it, with its meaning."""
+        if self.kind == "full":
+            return f"[{self.r}, {self.c}] (full {self.r}-by-{self.c})"
+        sign = "-" if self.kind == "real" else ""
+        return f"[{sign}{self.r}, 0] (repeated {self.kind} scalar)"
+
+
+def check_blk(blk, shape=None, *, what: str = "Parameter M") -> list:
+    """Check a mu-Tools block structure and return its rows as :class:`Block`.
+
+    The one parser of ``blk`` in the package (mussv, mu_peak, dkiter,
+    scaled_plant and the mu-Tools layer all call it), so that a wrong
+    ``blk`` is rejected in the same words everywhere.
+
+    Parameters
+    ----------
+    blk : array_like of int, shape (nblocks, 2)
+        One row ``[r, c]`` per block: ``r, c >= 1`` a full complex
+        ``r``-by-``c`` block, ``[k, 0]`` a complex scalar repeated ``k``
+        times, ``[-k, 0]`` a real scalar repeated ``k`` times. A single row
+        may be given as ``[r, c]``.
+    shape : tuple of int, optional
+        ``(rows, columns)`` of the matrix the structure must fit (``M`` is
+        ``sum(c)``-by-``sum(r)``: for a block ``[r, c]``, ``Delta_i`` is
+        ``r``-by-``c``); checked when given.
+    what : str, optional
+        How the message names that matrix (default ``"Parameter M"``).
+
+    Returns
+    -------
+    list of Block
+
+    Raises
+    ------
+    TypeError
+        If ``blk`` does not hold numbers.
+    ValueError
+        If it has the wrong shape, non-integer entries, a row that is no
+        block, or does not fit ``shape``.
+    """
+    hint = ("one row [r, c] per block, e.g. blk=[[1, 1], [2, 2]] for a 1-by-1 "
+            "and a 2-by-2 full complex block")
+    arr = None
+    if not isinstance(blk, (str, bytes)) and blk is not None:
+        try:
+            arr = np.asarray(blk)
+        except (TypeError, ValueError):      # ragged lists and the like
+            arr = None
+    if arr is None or arr.dtype.kind not in "biufc":
+        raise TypeError(
+            "Parameter blk should be an integer array with two columns "
+            f"(mu-Tools block structure: {hint}), but got {describe(blk)}.")
+    if arr.ndim == 1 and arr.shape == (2,):
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise ValueError(
+            f"Parameter blk has shape {arr.shape} but should be (nblocks, 2): "
+            f"{hint}.")
+    if arr.dtype.kind == "c" or not np.all(np.isfinite(arr)):
+        raise ValueError(
+            f"Parameter blk must hold finite real integers, but got {arr.tolist()}.")
+    if not np.all(arr == np.round(arr)):
+        bad = [list(row) for row in arr.tolist() if any(v != round(v) for v in row)]
+        raise ValueError(
+            f"Parameter blk must hold integers, but rows {bad} do not; a block "
+            "size counts rows and columns.")
+    blocks, start = [], 0
+    for i, (r, c) in enumerate(arr.astype(int).tolist()):
+        if c == 0 and r > 0:
+            b = Block("complex", r, r, start)
+        elif c == 0 and r < 0:
+            b = Block("real", -r, -r, start)
+        elif r > 0 and c > 0:
+            b = Block("full", r, c, start)
+        else:
+            raise ValueError(
+                f"Row {i} of parameter blk is [{r}, {c}], which is not a block: "
+                "use [r, c] with r, c >= 1 (full complex r-by-c block), [k, 0] "
+                "(complex scalar repeated k times) or [-k, 0] (real scalar "
+                "repeated k times).")
+        blocks.append(b)
+        start += b.size
+    if shape is not None:
+        n, m = (int(k) for k in shape)
+        nrows, ncols = sum(b.c for b in blocks), sum(b.r for b in blocks)
+        if (n, m) != (nrows, ncols):
+            parts = []
+            if n != nrows:
+                parts.append(f"{n} rows but blk needs {nrows} (the sum of the "
+                             "column sizes c of the blocks)")
+            if m != ncols:
+                parts.append(f"{m} columns but blk needs {ncols} (the sum of "
+                             "the row sizes r of the blocks)")
+            raise ValueError(
+                f"{what} is {n}-by-{m}: it has " + " and ".join(parts)
+                + f". blk = {arr.tolist()} describes "
+                + ", ".join(b.text() for b in blocks)
+                + f"; Delta is {ncols}-by-{nrows} and the matrix must be "
+                f"{nrows}-by-{ncols} (mu-Tools convention: for a block "
+                "[r, c], Delta_i is r-by-c).")
+    return blocks

@@ -28,9 +28,8 @@ in :func:`dkiter` labels each call with its step):
    (:func:`fourdof_edu.dscale.fit_dscale_info`, mu-Tools ``musynfit``);
 4. :func:`scaled_plant`: ``diag(D_L, I) P diag(D_R^-1, I)``.
 
-The D-scale fit itself lives in :mod:`fourdof_edu.dscale`; its public names
-(:func:`fit_dscale`, :func:`fit_dscale_info`, :class:`DScaleFitResult`) are
-importable from here too.
+The D-scale fit itself lives in :mod:`fourdof_edu.dscale` (import
+:func:`~fourdof_edu.dscale.fit_dscale` and its kin from there).
 
 Conventions (mu-Tools', as in hinfsyn): ``P`` has inputs ``[w; u]`` and
 outputs ``[z; y]``, the measurements y the last ``nmeas`` outputs and the
@@ -52,16 +51,14 @@ from dataclasses import dataclass
 import numpy as np
 import control
 
-from ._validate import (as_real_vector, as_statespace, check_count, describe,
-                        freqresp, lower_lft, unstable_poles)
-from .dscale import (DScaleFitResult, MAX_ORDER, METHODS, check_frequencies,
-                     check_order, fit_dscale, fit_dscale_info)
+from ._validate import (as_real_vector, as_statespace, check_blk, check_count,
+                        describe, freqresp, lower_lft, unstable_poles)
+from .dscale import check_frequencies, check_order, fit_dscale_info
 from .hinf import hinfsyn
 from .lti import daug
 from .mu import mussv, mu_peak
 
-__all__ = ["DScaleFitResult", "fit_dscale", "fit_dscale_info",
-           "DKIteration", "DKResult", "dkiter", "scaled_plant"]
+__all__ = ["DKIteration", "DKResult", "dkiter", "scaled_plant"]
 
 #: Relative decrease of the mu peak below which the iteration stops.
 DK_RTOL = 1e-3
@@ -206,47 +203,6 @@ class DKResult:
                 f"<tbody>{body}</tbody></table>")
 
 
-@dataclass(frozen=True)
-class _DKBlock:
-    kind: str     # 'full', 'complex' or 'real'
-    r: int        # inputs w the block meets (columns of M)
-    c: int        # outputs z the block meets (rows of M)
-
-
-def dk_blocks(blk) -> list:
-    """The rows of ``blk`` as _DKBlock, with mu-Tools' meaning."""
-    hint = ("Use the mu-Tools form: one row [r, c] per block, e.g. "
-            "blk=[[1, 1], [4, 4]] for a 1x1 uncertainty block and a 4x4 "
-            "performance block.")
-    try:
-        arr = np.asarray(blk, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"Parameter blk should be an integer array of shape "
-                        f"(nblocks, 2), but got {describe(blk)}. {hint}") from None
-    if arr.ndim == 1 and arr.size == 2:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
-        raise ValueError(f"Parameter blk has shape {arr.shape} but should have "
-                         f"shape (nblocks, 2). {hint}")
-    if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-        raise ValueError(f"Parameter blk should contain integers, but got "
-                         f"{arr.tolist()}. {hint}")
-    blocks = []
-    for i, (r, c) in enumerate(arr.astype(int)):
-        if r >= 1 and c >= 1:
-            blocks.append(_DKBlock("full", int(r), int(c)))
-        elif c == 0 and r >= 1:
-            blocks.append(_DKBlock("complex", int(r), int(r)))
-        elif c == 0 and r <= -1:
-            blocks.append(_DKBlock("real", int(-r), int(-r)))
-        else:
-            raise ValueError(
-                f"Parameter blk row {i} is [{r}, {c}], which is not a block: "
-                "use [r, c] with r, c >= 1 (full complex), [k, 0] (repeated "
-                "complex scalar) or [-k, 0] (repeated real scalar).")
-    return blocks
-
-
 def check_orders(order, nscaled):
     """One fit order per scaled block (all blocks but the last)."""
     if np.ndim(order) == 0:
@@ -304,7 +260,7 @@ def scaled_plant(P, nmeas, ncon, blk, dscales) -> control.StateSpace:
     >>> bool(np.allclose(Ps.D, P.D))
     True
     """
-    blocks = dk_blocks(blk)
+    blocks = check_blk(blk)
     if len(dscales) != len(blocks) - 1:
         raise ValueError(
             f"Parameter dscales has {len(dscales)} entries but should have "
@@ -482,14 +438,16 @@ def _minimal_plant(P, omega):
         return P
     Am, Bm, Cm = Q2.T @ A1 @ Q2, Q2.T @ B1, C1 @ Q2
     w = np.concatenate([omega[::max(1, omega.size // 40)], omega[-1:]])
-    try:
-        full = np.array([C @ np.linalg.solve(1j * x * np.eye(n) - A, B) for x in w])
-        red = np.array([Cm @ np.linalg.solve(1j * x * np.eye(Am.shape[0]) - Am, Bm)
-                        for x in w]) if Am.size else np.zeros_like(full)
-    except np.linalg.LinAlgError:
-        return P
-    if not np.max(np.abs(full - red)) <= _MINREAL_CHECK * max(np.max(np.abs(full)), _TINY_NORM):
-        return P
+    # the strictly proper parts (D is shared); a pole on the axis gives inf,
+    # and the comparison below fails on the NaN: P is kept
+    zero = np.zeros_like(D)
+    full = freqresp(control.StateSpace(A, B, C, zero), w, "P")
+    red = (freqresp(control.StateSpace(Am, Bm, Cm, zero), w, "P") if Am.size
+           else np.zeros_like(full))
+    with np.errstate(invalid="ignore"):
+        if not np.max(np.abs(full - red)) <= _MINREAL_CHECK * max(np.max(np.abs(full)),
+                                                                  _TINY_NORM):
+            return P
     return control.StateSpace(Am, Bm, Cm, D)
 
 
@@ -594,17 +552,12 @@ def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
             f"Parameters nmeas = {nmeas} and ncon = {ncon} leave no "
             f"performance channels: P has {P.noutputs} outputs and "
             f"{P.ninputs} inputs, and w, z must not be empty.")
-    blocks = dk_blocks(blk)
-    nz, nw = P.noutputs - nmeas, P.ninputs - ncon
-    sc, sr = sum(b.c for b in blocks), sum(b.r for b in blocks)
-    if (sc, sr) != (nz, nw):
-        raise ValueError(
-            f"Parameter blk describes a closed loop with {sc} outputs z and "
-            f"{sr} inputs w (sum of c and of r over its rows), but the closed "
-            f"loop of P has {nz} outputs z (P.noutputs - nmeas = "
-            f"{P.noutputs} - {nmeas}) and {nw} inputs w (P.ninputs - ncon = "
-            f"{P.ninputs} - {ncon}). blk must cover ALL of w -> z: the "
-            "uncertainty blocks and, last, the performance block.")
+    # blk covers ALL of w -> z: the uncertainty blocks and, last, the
+    # performance block
+    blocks = check_blk(
+        blk, (P.noutputs - nmeas, P.ninputs - ncon),
+        what=f"The closed loop w -> z of P (P without its nmeas = {nmeas} "
+             f"measurements and ncon = {ncon} controls)")
     if np.iscomplexobj(np.asarray(omega)):
         raise TypeError("Parameter omega should contain real frequencies "
                         f"(rad/s), but got {describe(np.asarray(omega))}.")

@@ -120,7 +120,7 @@ import scipy.optimize
 import control
 
 from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
-                                   balance_states, describe, freqresp)
+                                   balance_states, check_blk, describe, freqresp)
 
 __all__ = ["mussv", "MuResult", "mu_peak", "MuPeak"]
 
@@ -331,21 +331,6 @@ class MuResult:
 # Block structure
 
 
-@dataclass(frozen=True)
-class _Block:
-    kind: str        # 'full', 'complex' (repeated complex scalar) or 'real'
-    r: int           # rows of Delta_i (columns of M it meets)
-    c: int           # columns of Delta_i (rows of M it meets)
-    start: int       # offset in the padded square coordinates
-    size: int        # max(r, c): the block is padded to be square
-
-    def text(self):
-        if self.kind == "full":
-            return f"[{self.r}, {self.c}] (full {self.r}-by-{self.c})"
-        sign = "-" if self.kind == "real" else ""
-        return f"[{sign}{self.r}, 0] (repeated {self.kind} scalar)"
-
-
 class _Structure:
     """The block structure and the coordinates the algorithms work in.
 
@@ -355,7 +340,7 @@ class _Structure:
     """
 
     def __init__(self, blk):
-        self.blocks = _parse_blk(blk)
+        self.blocks = check_blk(blk)
         self.nrows = sum(b.c for b in self.blocks)     # rows of M
         self.ncols = sum(b.r for b in self.blocks)     # columns of M
         self.K = sum(b.size for b in self.blocks)
@@ -525,57 +510,6 @@ def _hermitian_basis(r):
     return out
 
 
-def _parse_blk(blk):
-    """Check ``blk`` and return the list of blocks."""
-    if isinstance(blk, (str, bytes)) or blk is None:
-        raise TypeError(
-            f"Parameter blk should be an integer array with two columns "
-            f"(mu-Tools block structure), but got {describe(blk)}.")
-    try:
-        arr = np.asarray(blk)
-    except Exception:               # ragged lists and the like
-        arr = None
-    if arr is None or arr.dtype == object or not (
-            np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-        raise TypeError(
-            f"Parameter blk should be an integer array with two columns "
-            f"(mu-Tools block structure), but got {describe(blk)}.")
-    if arr.ndim == 1 and arr.shape == (2,):
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
-        raise ValueError(
-            f"Parameter blk has shape {arr.shape} but should be (nblocks, 2): "
-            "one row [r, c] per block, e.g. blk=[[1, 1], [2, 2]] for a 1-by-1 "
-            "and a 2-by-2 full complex block.")
-    if np.iscomplexobj(arr) or not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"Parameter blk must hold finite real integers, but got {arr.tolist()}.")
-    if not np.all(arr == np.round(arr)):
-        bad = [list(row) for row in arr.tolist() if any(v != round(v) for v in row)]
-        raise ValueError(
-            f"Parameter blk must hold integers, but rows {bad} do not; a block "
-            "size counts rows and columns.")
-    arr = arr.astype(int)
-    blocks, start = [], 0
-    for i, (r, c) in enumerate(arr.tolist()):
-        if c == 0 and r > 0:
-            kind, rr, cc = "complex", r, r
-        elif c == 0 and r < 0:
-            kind, rr, cc = "real", -r, -r
-        elif r > 0 and c > 0:
-            kind, rr, cc = "full", r, c
-        else:
-            raise ValueError(
-                f"Row {i} of parameter blk is [{r}, {c}], which is not a block: "
-                "use [r, c] with r, c >= 1 (full complex r-by-c block), [k, 0] "
-                "(complex scalar repeated k times) or [-k, 0] (real scalar "
-                "repeated k times).")
-        size = max(rr, cc)
-        blocks.append(_Block(kind, rr, cc, start, size))
-        start += size
-    return blocks
-
-
 # --------------------------------------------------------------------------
 # Input
 
@@ -669,24 +603,6 @@ def _check_finite(stack, name, omega):
             f"Parameter {name} has NaN or infinite entries {where}; a pole on "
             "the imaginary axis gives an infinite frequency response: move "
             "the frequency or the pole.")
-
-
-def _check_shape(stack, st, blk):
-    n, m = stack.shape[1:]
-    if (n, m) != (st.nrows, st.ncols):
-        parts = []
-        if n != st.nrows:
-            parts.append(f"{n} rows but blk needs {st.nrows} (the sum of the "
-                         "column sizes c of the blocks)")
-        if m != st.ncols:
-            parts.append(f"{m} columns but blk needs {st.ncols} (the sum of "
-                         "the row sizes r of the blocks)")
-        raise ValueError(
-            f"Parameter M is {n}-by-{m}: it has " + " and ".join(parts)
-            + f". blk = {np.asarray(blk).tolist()} describes {st.text()}; "
-            f"Delta is {st.ncols}-by-{st.nrows} and M must be "
-            f"{st.nrows}-by-{st.ncols} (mu-Tools convention: for a block "
-            "[r, c], Delta_i is r-by-c).")
 
 
 # --------------------------------------------------------------------------
@@ -2221,11 +2137,11 @@ def mussv(M, blk, omega=None) -> MuResult:
     How ``mussv`` works, step by step (each step is one function below):
 
     1. check the arguments (``_check_mussv_args``): ``blk``
-       (``_parse_blk`` -> ``_Structure``, which pads non-square full blocks
+       (``fourdof_edu._validate.check_blk`` -> ``_Structure``, which pads non-square full blocks
        to square ones) and ``M``, evaluating a system on the grid with the
        package's one frequency-response evaluator (``_as_stack``,
        ``fourdof_edu._validate.freqresp``, ``_check_finite``,
-       ``_check_shape``);
+       ``check_blk(blk, shape)``);
     2. upper bound (``_upper_bounds``): balanced starts for every matrix
        (``_balanced_starts``, ``_osborne``); for purely complex structures
        with diagonal scales, the smoothed Newton minimisation on all
@@ -2305,7 +2221,7 @@ def _check_mussv_args(M, blk, omega):
     ``M`` was a single matrix."""
     st = _Structure(blk)
     stack, w, single = _as_stack(M, omega)
-    _check_shape(stack, st, blk)
+    check_blk(blk, stack.shape[1:])
     return st, stack, w, single
 
 
@@ -2814,7 +2730,7 @@ def _check_mu_peak_args(sys, blk, omega, result):
             f"omega) for these {w.size} frequencies, but got "
             f"{describe(result)}.")
     _as_stack(sys, w[:1])                        # validates sys (finite, ...)
-    _check_shape(freqresp(sys, w[:1], "sys"), st, blk)
+    check_blk(blk, freqresp(sys, w[:1], "sys").shape[1:])
     if result is None:
         result = mussv(sys, blk, w)
     return st, w, result

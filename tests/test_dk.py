@@ -46,6 +46,7 @@ import control
 #   plain H-infinity design. (We reach 1.0288 after 3 designs and 1.0243
 #   after 4.)
 
+from fourdof_edu._validate import check_blk
 from fourdof_edu.dk import DKIteration, DKResult, dkiter, scaled_plant
 from fourdof_edu.mu import mussv
 from fourdof_edu.lti import nd2sys, daug
@@ -205,8 +206,8 @@ def test_dkiter_single_full_block_is_one_hinf_design(capsys):
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
-    (dict(blk=[[1, 1], [1, 1], [1, 1]]), ValueError, "3 outputs z and 3 inputs w.*4 outputs z"),
-    (dict(blk=[[1, 1], [0, 2], [2, 2]]), ValueError, "row 1 is \\[0, 2\\]"),
+    (dict(blk=[[1, 1], [1, 1], [1, 1]]), ValueError, r"closed loop w -> z of P .* is 4-by-4: it has 4 rows but blk needs 3"),
+    (dict(blk=[[1, 1], [0, 2], [2, 2]]), ValueError, "Row 1 of parameter blk is \\[0, 2\\]"),
     (dict(blk=[[1.5, 1], [1, 1], [2, 2]]), ValueError, "integers"),
     (dict(blk="full"), TypeError, "blk"),
     (dict(omega=np.logspace(3, -3, 61)), ValueError, "strictly increasing"),
@@ -245,7 +246,7 @@ def brute_sigma(M, blocks, d):
 
 def test_flattened_scales_keep_the_bound_and_move_towards_a_constant():
     rng = np.random.default_rng(7)
-    blocks = dkmod.dk_blocks([[1, 1], [2, 1], [2, 3]])
+    blocks = check_blk([[1, 1], [2, 1], [2, 3]])
     N = 25
     M = rng.standard_normal((N, 5, 5)) + 1j * rng.standard_normal((N, 5, 5))
     # frequencies where the loop is block triangular (z_1 does not see the
@@ -277,7 +278,7 @@ def test_flattening_stops_at_the_edge_of_the_allowed_interval():
     # at d*.
     M = np.array([[[0.3, 0.0], [0.5, 1.0]], [[0.3, 0.0], [0.5, 1.0]],
                   [[0.3, 2.0], [0.5, 1.0]]], dtype=complex)
-    blocks = dkmod.dk_blocks([[1, 1], [1, 1]])
+    blocks = check_blk([[1, 1], [1, 1]])
     xs = np.linspace(-10, 10, 40001)
     sig = np.array([brute_sigma(M[2], blocks, [np.exp(x), 1.0]) for x in xs])
     dstar = np.exp(xs[np.argmin(sig)])
@@ -296,7 +297,7 @@ def test_scales_within_the_band_are_not_moved():
     # designs whose D-scales already lie within _DK_FLAT_DECADES of their
     # median get exactly the D-scales they got before the remedy
     rng = np.random.default_rng(3)
-    blocks = dkmod.dk_blocks([[1, 1], [1, 1], [2, 2]])
+    blocks = check_blk([[1, 1], [1, 1], [2, 2]])
     M = rng.standard_normal((30, 4, 4)) + 1j * rng.standard_normal((30, 4, 4))
     # spread over less than the band's half-width either side of 1: every
     # scale is within the band around any median of them

@@ -500,9 +500,11 @@ def test_internal_checks_catch_a_wrong_realisation(monkeypatch):
         fit_dscale(omega, mag, 1)
 
 
-def test_the_fit_is_importable_from_dk_as_before_the_split():
+def test_the_fit_has_one_home():
+    # issue 16: dscale is the fit's only public home; dk uses it but does not
+    # re-export it
     import fourdof_edu.dk as dk
     import fourdof_edu.dscale as dscale
-    assert dk.fit_dscale is dscale.fit_dscale
-    assert dk.fit_dscale_info is dscale.fit_dscale_info
-    assert dk.DScaleFitResult is dscale.DScaleFitResult
+    assert {"fit_dscale", "fit_dscale_info", "DScaleFitResult"} <= set(dscale.__all__)
+    assert not {"fit_dscale", "fit_dscale_info", "DScaleFitResult"} & set(dk.__all__)
+    assert not hasattr(dk, "fit_dscale") and not hasattr(dk, "DScaleFitResult")

@@ -720,7 +720,7 @@ def test_size_mismatch_names_the_dimension():
         mussv(np.eye(3), [[1, 1], [3, 3]])
     with pytest.raises(ValueError, match=r"3 columns but blk needs 2 \(the sum of the row sizes r"):
         mussv(np.ones((3, 3)), [[1, 2], [1, 1]])
-    with pytest.raises(ValueError, match=r"Delta is 2-by-3 and M must be 3-by-2"):
+    with pytest.raises(ValueError, match=r"Delta is 2-by-3 and the matrix must be 3-by-2"):
         mussv(np.ones((3, 3)), [[1, 2], [1, 1]])
 
 

@@ -25,7 +25,8 @@ import scipy.optimize
 import fourdof_edu.dk as dkmod
 import fourdof_edu.dscale as dscalemod
 from fourdof_edu._validate import lower_lft
-from fourdof_edu.dk import DKIteration, dkiter, fit_dscale
+from fourdof_edu.dk import DKIteration, dkiter
+from fourdof_edu.dscale import fit_dscale
 from fourdof_edu.hinf import hinfsyn
 from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug, nd2sys

@@ -91,7 +91,7 @@ def test_errors_name_the_argument():
     G = nd2sys(1, [1, 1])
     with pytest.raises(TypeError, match="frsp"):
         mu(G, [[1, 1]])
-    with pytest.raises(ValueError, match="row 0"):
+    with pytest.raises(ValueError, match="Row 0 of parameter blk is"):
         mu(np.eye(2), [[0, 3]])
     with pytest.raises(TypeError, match="options"):
         mu(np.eye(2), [[1, 1], [1, 1]], options=3)
@@ -104,6 +104,9 @@ def test_errors_name_the_argument():
         musynfit("first", dvec, sens, [[1, 1], [1, 1]], 1, 1, order=[1, 1])
     with pytest.raises(TypeError, match="nmeas"):
         musynfit("first", dvec, sens, [[1, 1], [1, 1]], 1.5, 1)
+    # a negative count is a wrong value, not a wrong type (issue 16)
+    with pytest.raises(ValueError, match="Parameter nmeas is -1 but should be at least 0"):
+        musynfit("first", dvec, sens, [[1, 1], [1, 1]], -1, 1)
 
 
 def test_musynfit_structure_and_fit():
