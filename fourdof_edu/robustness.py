@@ -36,7 +36,8 @@ import control
 from scipy.linalg import block_diag, eig
 from scipy.optimize import brentq, minimize_scalar
 
-from fourdof_edu._validate import (ExactResponse, as_statespace, describe,
+from fourdof_edu._validate import (ExactResponse, WellPosednessError,
+                                   as_statespace, check_well_posed, describe,
                                    freqresp, unstable_poles)
 from fourdof_edu.mu import mussv
 
@@ -275,10 +276,67 @@ def _response(A, B, C, D):
     frequency at a time.
     """
     exact = ExactResponse(A, B, C, D)
+    # the scans, root finders and refinements below ask for the same
+    # frequencies several times (a scan point, then again among the
+    # candidates): each is computed once (read-only, so that no caller can
+    # change the stored matrix)
+    memo = {}
 
     def at(x):
-        return D.astype(complex) if not np.isfinite(x) else exact(x)[0]
+        x = float(x)
+        G = memo.get(x)
+        if G is None:
+            G = D.astype(complex) if not np.isfinite(x) else exact(x)[0]
+            G.setflags(write=False)
+            memo[x] = G
+        return G
     return at
+
+
+def _memo(f):
+    """``f`` of one float, each value computed once."""
+    memo = {}
+
+    def g(x):
+        x = float(x)
+        if x not in memo:
+            memo[x] = f(x)
+        return memo[x]
+    return g
+
+
+#: Grid values of real mu that agree to this relative accuracy are one
+#: plateau (rounding noise on a flat stretch is not a peak).
+_PLATEAU_RTOL = 1e-9
+
+
+def _local_maxima(values):
+    """Brackets ``(lo, hi)`` (grid indices) around each local maximum of ``values``.
+
+    Consecutive values equal to ``_PLATEAU_RTOL`` form one run; a positive
+    run whose neighbouring runs are both lower is a local maximum,
+    bracketed from the point before it to the point after it. (Testing
+    each point against its two neighbours instead finds a "maximum" at
+    every wiggle of the rounding noise on a plateau: 166 of them on
+    pendulum-output-uncertainty, where real mu is 0.1 over decades.)
+    """
+    v = np.asarray(values, float)
+    n = v.size
+    runs = []
+    s = 0
+    for k in range(1, n + 1):
+        if k == n or abs(v[k] - v[s]) > _PLATEAU_RTOL * max(abs(v[s]), abs(v[k])):
+            runs.append((s, k - 1))
+            s = k
+    out = []
+    for j, (s, e) in enumerate(runs):
+        if v[s] <= 0 or (s == 0 and e == 0) or (s == n - 1):
+            continue                  # no room for a bracket at a lone end point
+        left = j == 0 or v[runs[j - 1][1]] < v[s]
+        right = j == len(runs) - 1 or v[runs[j + 1][0]] < v[e]
+        if left and right:
+            out.append((max(s - 1, 0), min(e + 1, n - 1)))
+    return out
 
 
 def _scan_grid(A, omega):
@@ -414,12 +472,37 @@ def _two_scalars(M):
     return best, dbest
 
 
-def _closed_loop_abscissa(A, B1, C1, D11, delta):
+def _close_real_loop(A, B1, C1, D11, delta):
+    """``A + B1 Delta (I - D11 Delta)^-1 C1``: the poles' matrix of the loop
+    closed with the real parameters ``delta`` (one per channel).
+
+    The one closed-loop formula of this module. ``None`` where there is no
+    such loop: ``I - D11 Delta`` is singular by the package's one
+    well-posedness test (:func:`fourdof_edu._validate.check_well_posed`),
+    or ``det(I - D11 Delta)``, which is 1 at ``Delta = 0``, is not positive:
+    a pole has passed through infinity and come back from the right (a
+    static loop has no poles at all: its only way to fail is this one).
+    """
+    delta = np.asarray(delta, float)
+    if not np.any(D11):
+        return A + (B1 * delta) @ C1
+    Dl = np.diag(delta)
+    try:
+        check_well_posed(D11, Dl, "the real parameters' loop")
+    except WellPosednessError:
+        return None
+    L = np.eye(delta.size) - D11 @ Dl
+    if np.linalg.det(L) <= 0:
+        return None
+    return A + B1 @ Dl @ np.linalg.solve(L, C1)
+
+
+def _closed_loop_abscissa(A, B1, C1, D11, delta, top=None):
     """How far the closed loop with the real parameters ``delta`` is from instability.
 
     The largest real part of the poles of ``A + B1 Delta (I - D11 Delta)^-1 C1``
-    (``inf`` if the loop is not well posed, or if ``det(I - D11 Delta)`` has
-    changed sign: a pole has passed through infinity), where a pole in the right half
+    (``inf`` where there is no such loop, see :func:`_close_real_loop`),
+    where a pole in the right half
     plane counts only by what exceeds its rounding uncertainty
     ``10 kappa eps ||A_cl||`` (``kappa`` its eigenvalue condition number).
     DK loops carry nearly cancelled, nearly defective pole clusters left by
@@ -428,25 +511,16 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     parameters cannot move them (their residues in ``M11`` nearly cancel),
     and a plain eigenvalue test would report instability for parameters of
     1e-5. A crossing pole of the loop is well conditioned, so it is found
-    to full accuracy.
+    to full accuracy. ``top``, if given, is the largest real part of the
+    poles, already computed (see :func:`_abscissas`).
     """
-    if np.any(D11):
-        # det(I - D11 Delta) is 1 at Delta = 0; where it changes sign a pole
-        # has passed through infinity and come back from the right (a static
-        # loop has no poles at all: its only way to fail is this one)
-        Dl = np.diag(delta)
-        L = np.eye(len(delta)) - D11 @ Dl
-        if np.linalg.det(L) <= 0 or np.linalg.cond(L) > 1e12:
-            return np.inf
-        if A.shape[0] == 0:
-            return -np.inf
-        Acl = A + B1 @ Dl @ np.linalg.solve(L, C1)
-    elif A.shape[0] == 0:
+    Acl = _close_real_loop(A, B1, C1, D11, delta)
+    if Acl is None:
+        return np.inf
+    if A.shape[0] == 0:
         return -np.inf
-    else:
-        Acl = A + (B1 * delta) @ C1
-    lam = np.linalg.eigvals(Acl)
-    top = float(np.max(lam.real))
+    if top is None:
+        top = float(np.max(np.linalg.eigvals(Acl).real))
     if top < 0:
         return top
     lam, vl, vr = eig(Acl, left=True, right=True)
@@ -456,17 +530,38 @@ def _closed_loop_abscissa(A, B1, C1, D11, delta):
     return float(np.max(np.where(lam.real > 0, lam.real - slack, lam.real)))
 
 
+def _abscissas(A, B1, C1, D11, deltas):
+    """:func:`_closed_loop_abscissa` for each row of ``deltas``.
+
+    Without a feedthrough ``D11`` the loops are ``A + (B1 * delta) C1``: their
+    eigenvalues are computed as one stack (one LAPACK call per matrix, no
+    Python per matrix); only a row whose largest real part is not negative
+    goes through the rounding test of :func:`_closed_loop_abscissa`.
+    """
+    if np.any(D11) or A.shape[0] == 0:
+        return np.array([_closed_loop_abscissa(A, B1, C1, D11, d) for d in deltas])
+    Acl = A[None] + (B1[None] * deltas[:, None, :]) @ C1[None]
+    tops = np.linalg.eigvals(Acl).real.max(axis=1)
+    for j in np.flatnonzero(tops >= 0):
+        tops[j] = _closed_loop_abscissa(A, B1, C1, D11, deltas[j], top=tops[j])
+    return tops
+
+
 def _crossing_frequency(A, B1, C1, D11, sizes, delta):
     """The frequency at which the pole of the loop closed with ``delta`` (just
     beyond the sweep's margin) crosses the imaginary axis."""
     d = np.repeat(np.asarray(delta, float), sizes) * (1 + 1e-9)
     if A.shape[0] == 0:
         return np.inf
-    L = np.eye(d.size) - D11 @ np.diag(d)
-    if np.linalg.cond(L) > 1e12 or np.linalg.det(L) <= 0:
+    Acl = _close_real_loop(A, B1, C1, D11, d)
+    if Acl is None:
         return np.inf                     # through infinity
-    lam = np.linalg.eigvals(A + B1 @ np.diag(d) @ np.linalg.solve(L, C1))
+    lam = np.linalg.eigvals(Acl)
     return float(abs(lam[np.argmax(lam.real)].imag))
+
+
+#: Scale points of a ray whose closed-loop poles are computed together.
+_SCAN_CHUNK = 16
 
 
 def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
@@ -538,12 +633,17 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
         return min(crossing, t0) if t0 <= t_max else crossing
 
     def scan_ray(c, t_stop):
-        lo = 0.0
-        for t in ts:
-            if lo >= t_stop:
-                return np.inf
-            if alpha(t, c) > 0:
-                hi = t
+        # the points examined are those whose predecessor lies below t_stop,
+        # in chunks of _SCAN_CHUNK (one stacked eigenvalue call each)
+        if not t_stop > 0:
+            return np.inf
+        last = min(int(np.searchsorted(ts, t_stop, side="left")), ts.size - 1)
+        for start in range(0, last + 1, _SCAN_CHUNK):
+            chunk = ts[start:min(start + _SCAN_CHUNK, last + 1)]
+            hit = np.flatnonzero(_abscissas(A, B1, C1, D11, chunk[:, None] * c[rep]) > 0)
+            if hit.size:
+                j = start + int(hit[0])
+                lo, hi = (ts[j - 1] if j else 0.0), ts[j]
                 for _ in range(60):
                     mid = 0.5 * (lo + hi)
                     if alpha(mid, c) > 0:
@@ -553,7 +653,6 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
                     if hi - lo <= 1e-12 * hi:
                         break
                 return hi
-            lo = t
         return np.inf
 
     if k == 1:
@@ -627,12 +726,9 @@ def _pole_on_axis(A, B1, C1, D11, delta, sizes, freq, rtol=1e-6) -> bool:
     """Whether the real parameters ``delta`` put a pole of the loop at ``j freq``."""
     if not np.isfinite(freq) or delta is None or np.size(delta) != len(sizes):
         return False
-    full = np.repeat(np.asarray(delta, float), sizes)
-    Dl = np.diag(full)
-    L = np.eye(full.size) - D11 @ Dl
-    if abs(np.linalg.det(L)) < 1e-12:
+    Acl = _close_real_loop(A, B1, C1, D11, np.repeat(np.asarray(delta, float), sizes))
+    if Acl is None:
         return False
-    Acl = A + B1 @ Dl @ np.linalg.solve(L, C1)
     lam = np.linalg.eigvals(Acl)
     return bool(np.min(np.abs(lam - 1j * freq)) <= rtol * max(1.0, freq))
 
@@ -734,10 +830,11 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
     sizes = _real_scalar_sizes(b)
     fr = _response(A, B, C, D)
+    two = _memo(lambda x: _two_scalars(fr(x)))
     if not w.size:
         grid_mu = 0.0
     elif sizes == [1, 1]:      # exact per frequency, and much cheaper than mussv's bound
-        grid_mu = max(_two_scalars(fr(x))[0] for x in w)
+        grid_mu = max(two(x)[0] for x in w)
     else:
         grid_mu = float(np.max(mussv(sys, b, w).upper))
     scan = _scan_grid(A, w)
@@ -770,15 +867,14 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         for i in np.flatnonzero(np.sign(dv[:-1]) * np.sign(dv[1:]) < 0):
             r = brentq(disc, scan[i], scan[i + 1], xtol=1e-15, rtol=1e-14)
             extra += [r, r * (1 - 1e-9), r * (1 + 1e-9)]
-        mus = np.array([_two_scalars(fr(x))[0] for x in scan])
-        for i in range(1, len(scan) - 1):       # refine each local maximum of the grid
-            if mus[i] > 0 and mus[i] >= mus[i - 1] and mus[i] >= mus[i + 1]:
-                r = minimize_scalar(lambda lx: -_two_scalars(fr(10 ** lx))[0],
-                                    bounds=(np.log10(scan[i - 1]), np.log10(scan[i + 1])),
-                                    method="bounded", options={"xatol": 1e-10})
-                extra.append(10 ** r.x)
+        mus = np.array([two(x)[0] for x in scan])
+        for lo, hi in _local_maxima(mus):       # refine each local maximum of the grid
+            r = minimize_scalar(lambda lx: -two(10 ** lx)[0],
+                                bounds=(np.log10(scan[lo]), np.log10(scan[hi])),
+                                method="bounded", options={"xatol": 1e-10})
+            extra.append(10 ** r.x)
         freqs = np.unique(np.r_[extra, scan])
-        vals = [_two_scalars(fr(x)) for x in freqs]
+        vals = [two(x) for x in freqs]
     else:
         method = "mussv"
         if sizes is not None and all(r == 1 for r in sizes):
