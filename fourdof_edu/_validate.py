@@ -432,20 +432,17 @@ def check_partition(P, nmeas, ncon, *, names=("nmeas", "ncon"),
     else:
         p, m = np.shape(np.atleast_2d(P))[:2]
     shape = f"{pname} has {p} outputs and {m} inputs"
-    y, u = names
-    nmeas = check_count(
-        nmeas, y, f"the measurements y, the last {y} outputs of {pname}",
-        high=p - 1,
-        hint=f"{shape}, and at least one output z must remain: correct {y}, "
-        f"or order the outputs of {pname} as [z; y] (mu-Tools puts the "
-        "measurements last).")
-    ncon = check_count(
-        ncon, u, f"the controls u, the last {u} inputs of {pname}",
-        high=m - 1,
-        hint=f"{shape}, and at least one input w must remain: correct {u}, "
-        f"or order the inputs of {pname} as [w; u] (mu-Tools puts the "
-        "controls last).")
-    return nmeas, ncon
+    counts = []
+    for value, name, total, side, what, rest, order in (
+            (nmeas, names[0], p, "outputs", "measurements", "output z", "[z; y]"),
+            (ncon, names[1], m, "inputs", "controls", "input w", "[w; u]")):
+        counts.append(check_count(
+            value, name, f"the {what} {order[-2]}, the last {name} {side} of "
+            f"{pname}", high=total - 1,
+            hint=f"{shape}, and at least one {rest} must remain: correct "
+            f"{name}, or order the {side} of {pname} as {order} (mu-Tools "
+            f"puts the {what} last)."))
+    return counts[0], counts[1]
 
 
 def _of(bad: int, total: int) -> str:

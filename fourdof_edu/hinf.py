@@ -117,8 +117,9 @@ import numpy as np
 import scipy.linalg
 import control
 
-from ._validate import (WellPosednessError, as_positive_float, as_statespace,
-                        check_count, describe, lower_lft, unique_labels,
+from ._validate import (ExactResponse, WellPosednessError, as_positive_float,
+                        as_statespace, balance_states, check_partition,
+                        describe, indexed_labels, lower_lft, unique_labels,
                         unstable_poles)
 from .norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
 
@@ -486,18 +487,6 @@ class _Plant:
                 self.C1.shape[0], self.C2.shape[0])
 
 
-def _check_count(value, name, total):
-    """nmeas or ncon: at least 1, and at least one z (or w) must remain."""
-    side = "outputs" if name == "nmeas" else "inputs"
-    what = "the measurements y" if name == "nmeas" else "the controls u"
-    other = "output z" if name == "nmeas" else "input w"
-    return check_count(
-        value, name, f"{what}, the LAST {name} {side} of P", high=total - 1,
-        hint=f"P has {total} {side} and at least one {other} must remain. "
-        "Check the order of inputvar/outputvar (mu-Tools puts the controls "
-        "and measurements last).")
-
-
 def _partition(P, nmeas, ncon) -> _Plant:
     n = P.nstates
     p, m = P.noutputs, P.ninputs
@@ -511,9 +500,12 @@ def _partition(P, nmeas, ncon) -> _Plant:
 
 
 def _labels(labels, start, stop, kind):
+    """The names of channels ``start:stop`` of P, repeated names made
+    distinct (:func:`unique_labels`); ``kind[0]``, ... if P has none."""
     names = list(labels)[start:stop]
-    return [str(x) for x in names] if len(names) == stop - start else [
-        f"{kind}[{i}]" for i in range(start, stop)]
+    if len(names) != stop - start:
+        names = indexed_labels(kind, stop - start)
+    return unique_labels(names)
 
 
 def _quote(names):
@@ -840,12 +832,10 @@ def _pointwise_parrott(Pl: _Plant, npoints=40):
     B = np.hstack([Pl.B1, Pl.B2])
     C = np.vstack([Pl.C1, Pl.C2])
     D = np.block([[Pl.D11, Pl.D12], [Pl.D21, Pl.D22]])
+    response = ExactResponse(*balance_states((Pl.A, B, C, D)))(omega)
     best = 0.0
-    for w in omega:
-        try:
-            G = C @ np.linalg.solve(1j * w * np.eye(n) - Pl.A, B) + D
-        except np.linalg.LinAlgError:
-            continue
+    # a grid point on a pole (response inf) gives no bound: skipped
+    for G in response[np.all(np.isfinite(response), axis=(1, 2))]:
         G11, G12, G21 = G[:p1, :m1], G[:p1, m1:], G[p1:, :m1]
         U, s, _ = np.linalg.svd(G12)
         r = int(np.sum(s > _RANK_TOL * max(s[0], 1.0)))
@@ -1354,10 +1344,10 @@ def _closed_loop(P, Pl: _Plant, K):
 
 def _systems(P, Pl, K, CLm):
     n, m1, m2, p1, p2 = Pl.sizes
-    y_names = unique_labels(_labels(P.output_labels, p1, p1 + p2, "y"))
-    u_names = unique_labels(_labels(P.input_labels, m1, m1 + m2, "u"))
-    w_names = unique_labels(_labels(P.input_labels, 0, m1, "w"))
-    z_names = unique_labels(_labels(P.output_labels, 0, p1, "z"))
+    y_names = _labels(P.output_labels, p1, p1 + p2, "y")
+    u_names = _labels(P.input_labels, m1, m1 + m2, "u")
+    w_names = _labels(P.input_labels, 0, m1, "w")
+    z_names = _labels(P.output_labels, 0, p1, "z")
     Ksys = control.StateSpace(*K, inputs=y_names, outputs=u_names)
     CL = control.StateSpace(*CLm, inputs=w_names, outputs=z_names)
     return Ksys, CL
@@ -1454,13 +1444,6 @@ def _prepare(P, nmeas, ncon):
     _reject_complex(P)
     Porig = P
     P = as_statespace(P, "P", allow_static=False)
-    if from_tf:
-        # entry by entry, a pole shared by several entries is copied: the
-        # copies are modes u cannot reach or y cannot see (assumption A1
-        # would fail on a well-posed problem)
-        P = _minimal_from_tf(Porig, P)
-    else:
-        P = _without_stable_hidden_modes(P)
     if P.noutputs < 2 or P.ninputs < 2:
         raise ValueError(
             f"Parameter P is {describe(P)}, but a generalized plant needs at "
@@ -1468,8 +1451,16 @@ def _prepare(P, nmeas, ncon):
             "measurements y) and two inputs (the exogenous inputs w, then "
             "the controls u). Build P with fourdof_edu.sysic or "
             "control.augw from the plant and its weights.")
-    nmeas = _check_count(nmeas, "nmeas", P.noutputs)
-    ncon = _check_count(ncon, "ncon", P.ninputs)
+    # checked before the realisation work below (which keeps the inputs and
+    # outputs and changes only the states)
+    nmeas, ncon = check_partition(P, nmeas, ncon)
+    if from_tf:
+        # entry by entry, a pole shared by several entries is copied: the
+        # copies are modes u cannot reach or y cannot see (assumption A1
+        # would fail on a well-posed problem)
+        P = _minimal_from_tf(Porig, P)
+    else:
+        P = _without_stable_hidden_modes(P)
     Pl = _partition(P, nmeas, ncon)
     _check_sizes(Pl, P, nmeas, ncon)
     _check_d12_d21(Pl, P)

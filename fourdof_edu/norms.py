@@ -42,8 +42,8 @@ import scipy.linalg.lapack
 from control import StateSpace
 
 from fourdof_edu._validate import (ExactResponse, as_positive_float,
-                                   as_real_vector, as_statespace,
-                                   balance_states, describe,
+                                   as_statespace, balance_states,
+                                   check_frequencies, describe,
                                    largest_singular_values)
 
 __all__ = ["hinfnorm", "hinfnorm_info", "HinfNormInfo", "h2norm", "sigma",
@@ -943,7 +943,7 @@ def sigma(sys, omega):
     sys : StateSpace, TransferFunction or array_like
         Continuous-time system.
     omega : array_like
-        Frequencies in rad/s (1-D).
+        Frequencies in rad/s (1-D, nonempty, finite, >= 0).
 
     Returns
     -------
@@ -959,11 +959,11 @@ def sigma(sys, omega):
     array([[2., 1.]])
     """
     ss = _as_real_system(sys, "sys")
-    omega = as_real_vector(omega, "omega")
+    omega = check_frequencies(omega)
     A, B, C, D = balance_states(ss)
     p, m = D.shape
     out = np.zeros((omega.size, min(p, m)))
-    if omega.size == 0 or min(p, m) == 0:
+    if min(p, m) == 0:
         return out
     response = ExactResponse(A, B, C, D)
     # chunks keep the memory of the batched solves bounded; at a pole the

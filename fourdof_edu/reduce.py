@@ -68,7 +68,6 @@ approximations", Int. J. Control 39 (1984) for the error bound.
 
 from __future__ import annotations
 
-import numbers
 import warnings
 from dataclasses import dataclass
 
@@ -77,8 +76,9 @@ import scipy.linalg
 import scipy.linalg.lapack
 import control
 
-from fourdof_edu._validate import (ExactResponse, as_float, as_real_vector,
-                                   as_statespace, balance_states, describe,
+from fourdof_edu._validate import (ExactResponse, as_float, as_statespace,
+                                   balance_states, check_count,
+                                   check_frequencies, describe,
                                    largest_singular_values)
 from fourdof_edu.norms import hinfnorm, sigma
 
@@ -489,20 +489,8 @@ def hankel_singular_values(sys, *, rtol=DEFAULT_RTOL):
 # --------------------------------------------------------------------------
 
 def _check_order(order, n):
-    if isinstance(order, bool) or not isinstance(order, numbers.Integral):
-        if isinstance(order, numbers.Real) and float(order).is_integer():
-            hint = f"; use order={int(order)}"
-        else:
-            hint = ""
-        raise TypeError(
-            f"Parameter order should be an integer (the number of states to "
-            f"keep), but got {describe(order)}{hint}.")
-    order = int(order)
-    if order < 0 or order > n:
-        raise ValueError(
-            f"Parameter order is {order} but should be between 0 and the "
-            f"number of states of sys, {n}.")
-    return order
+    return check_count(order, "order", "the number of states to keep", low=0,
+                       high=n, hint=f"sys has {n} state{'' if n == 1 else 's'}.")
 
 
 def balred(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
@@ -901,7 +889,7 @@ def reduction_error(full, reduced, omega=None, *, rtol=DEFAULT_RTOL):
             f"inputs but should have the shape of full, {ss.noutputs} outputs "
             f"and {ss.ninputs} inputs.")
     if omega is not None:
-        omega = as_real_vector(omega, "omega", allow_empty=False)
+        omega = check_frequencies(omega)
     rtol = _check_rtol(rtol)
     a = _split(ss, rtol)
     b = known if known is not None else _split(ssr, rtol)

@@ -25,12 +25,11 @@ sections, never by expanding polynomials.
 
 from __future__ import annotations
 
-import numbers
 
 import numpy as np
 import control
 
-from ._validate import describe
+from ._validate import check_count, describe
 from .lti import cascade
 
 __all__ = ["lowpass", "highpass", "bandpass", "makeweight"]
@@ -88,15 +87,8 @@ def _frequency(value, name: str) -> float:
 
 
 def _order(order) -> int:
-    if isinstance(order, bool) or not isinstance(order, numbers.Integral):
-        raise TypeError(
-            f"Parameter order should be a positive integer (the number of "
-            f"first-order sections), but got {describe(order)}.")
-    if order < 1:
-        raise ValueError(
-            f"Parameter order is {order}, but it must be >= 1 (the number of "
-            "first-order sections); a static weight is just a number.")
-    return int(order)
+    return check_count(order, "order", "the number of first-order sections",
+                       hint="A static weight is just a number.")
 
 
 def _lead_lag(pole: float, dc: float, hf: float) -> control.StateSpace:

@@ -791,9 +791,11 @@ def test_sizes_that_cannot_satisfy_a2():
 @pytest.mark.parametrize("nmeas, ncon, error, text", [
     (0, 1, ValueError, "nmeas is 0"),
     (3, 1, ValueError, r"nmeas is 3 but should be between 1 and 2 \(the measurements"
-                       r" y, the LAST nmeas outputs of P\)\. P has 3 outputs"),
-    (1, 2, ValueError, r"ncon is 2 but should be exactly 1 \(the controls u, the LAST"
-                       r" ncon inputs of P\)\. P has 2 inputs"),
+                       r" y, the last nmeas outputs of P\)\. P has 3 outputs and 2 "
+                       r"inputs, and at least one output z must remain"),
+    (1, 2, ValueError, r"ncon is 2 but should be exactly 1 \(the controls u, the last"
+                       r" ncon inputs of P\)\. P has 3 outputs and 2 inputs, and at "
+                       r"least one input w must remain"),
     (1.0, 1, TypeError, "nmeas should be an integer"),
     (1, True, TypeError, "ncon should be an integer"),
 ])

@@ -473,10 +473,13 @@ def test_sigma_special_cases():
     G = control.tf([1], [1, 0, 1])                       # pole at s = j
     sv = sigma(G, [0.0, 1.0, 2.0])
     assert sv[1, 0] == np.inf and sv[0, 0] == pytest.approx(1.0)
-    assert sigma(G, []).shape == (0, 1)
-    # negative frequencies: G(-jw) is the conjugate of G(jw)
-    H = random_stable(2, 5, 2, 2)
-    np.testing.assert_allclose(sigma(H, [-0.7]), sigma(H, [0.7]), rtol=1e-12)
+    # an empty or negative grid is refused in the words of every function
+    # that takes frequencies (_validate.check_frequencies)
+    with pytest.raises(ValueError, match=r"Parameter omega is empty"):
+        sigma(G, [])
+    with pytest.raises(ValueError, match=r"should hold frequencies >= 0 .* "
+                       r"omega\[0\] = -0\.7 \(1 of its 1 entry is negative\)"):
+        sigma(G, [-0.7])
 
 
 # ---------------------------------------------------------------------------
@@ -521,9 +524,10 @@ def test_bad_method_is_rejected(method):
 def test_bad_omega_is_rejected():
     with pytest.raises(ValueError, match="Parameter omega has shape"):
         sigma(second_order(0.1), np.ones((2, 2)))
-    with pytest.raises(ValueError, match="omega contains NaN"):
+    with pytest.raises(ValueError, match=r"omega should hold finite frequencies "
+                       r"\(rad/s\), but omega\[1\] = nan"):
         sigma(second_order(0.1), [1.0, np.nan])
-    with pytest.raises(TypeError, match="omega should be a sequence of real numbers"):
+    with pytest.raises(TypeError, match="omega should be a sequence of real frequencies"):
         sigma(second_order(0.1), ["a"])
 
 

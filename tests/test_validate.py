@@ -206,54 +206,288 @@ def test_balance_states_keeps_the_response():
     np.testing.assert_allclose(dense(control.ss(A, B, C, D), w), dense(G, w), rtol=1e-12)
 
 
-NOT_A_SYSTEM = "G"
+# ---------------------------------------------------------------------------
+# One wording per mistake (issue 16). For each mistake, EVERY public function
+# that takes the argument rejects it with the sentence of the one helper in
+# _validate (check_partition, check_frequencies, check_count, as_float,
+# as_positive_float, as_statespace, check_blk): the same sentence modulo the
+# argument's name and what the number counts. A row is a mistake; a case is
+# (function, call). The reference sentence is the helper's own message for
+# the same bad value wherever the sentence cannot depend on the function
+# (frequencies, blk, tol, a bool for a float, a plant's partition); otherwise
+# (a count, a non-system) it is the helper's template as a regular expression.
+# ---------------------------------------------------------------------------
 
-
-def _public_system_functions():
-    """Public functions whose first argument is a system: (call, argument name)."""
-    import fourdof_edu as f
-    return [
-        (lambda x: f.hinfnorm(x), "sys"),
-        (lambda x: f.h2norm(x), "sys"),
-        (lambda x: f.sigma(x, [1.0]), "sys"),
-        (lambda x: f.balred(x, 1), "sys"),
-        (lambda x: f.hankel_singular_values(x), "sys"),
-        (lambda x: f.daug(x), "systems[0]"),
-        (lambda x: f.lft(control.ss(-1, [[1, 1]], [[1], [1]], 0), x), "Delta"),
-        (lambda x: f.input_multiplicative(x, 0.1), "G"),
-        (lambda x: f.hinfsyn(x, 1, 1), "P"),
-        (lambda x: f.h2syn(x, 1, 1), "P"),
-        (lambda x: f.closed_loop_maps(x, FourDOF(np.zeros((2, 2)), 1, 1, 1, 1)), "G"),
-        (lambda x: f.mutools.frsp(x, [1.0]), "sys"),
-    ]
-
-
-@pytest.mark.parametrize("call, name", _public_system_functions())
-def test_public_functions_reject_a_non_system_in_the_same_words(call, name):
-    with pytest.raises(TypeError, match=rf"^Parameter {re.escape(name)}[ ( ].*should be a "
-                                        r"control\.StateSpace or control\.TransferFunction"):
-        call(NOT_A_SYSTEM)
-
-
-def _public_count_functions():
-    """Public functions that take nmeas (a count): the same words for a bool."""
-    import fourdof_edu as f
+def _plants():
+    """The small plants of the table: P (3 outputs, 2 inputs) for hinfsyn,
+    Pd (3 x 3, blk [[1, 1], [1, 1]]) for DK-iteration, G = 1/(s + 1)."""
     P = control.ss([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]],
                    [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
-    return [
-        lambda: f.hinfsyn(P, True, 1),
-        lambda: f.h2syn(P, True, 1),
-        lambda: f.dkiter(P, True, 1, [[1, 2]], [1.0]),
-        lambda: v.lower_lft(P, np.zeros((1, 1)), True, 1),
-        lambda: f.mutools.hinfsyn(P, True, 1, 1, 10),
-    ]
+    Pd = control.ss([[-1.0]], [[1.0, 0.5, 1.0]], [[1.0], [1.0], [1.0]],
+                    [[0, 0, 0.1], [0, 0, 0.1], [0, 1.0, 0]])
+    G = control.ss(-1.0, 1.0, 1.0, 0.0)
+    return P, Pd, G
 
 
-@pytest.mark.parametrize("call", _public_count_functions())
-def test_public_functions_reject_a_bool_count_in_the_same_words(call):
-    with pytest.raises(TypeError, match=r"^Parameter nmeas should be an integer \(.*\), "
-                                        r"but got bool True\.$"):
+BLK = [[1, 1], [1, 1]]
+W = np.logspace(-1, 1, 11)        # enough for dkiter's default order 4
+
+
+def _message(call):
+    """(exception type, message) of a call that must fail."""
+    try:
         call()
+    except Exception as err:                    # noqa: BLE001 - reported below
+        return type(err), str(err)
+    return type(None), "(no error: the call returned)"
+
+
+def _helper_message(call):
+    kind, text = _message(call)
+    return kind, re.escape(text)
+
+
+def _mutools_dvec():
+    """dvec and sens of mutools.mu on a 2-block problem (for musynfit/unwrapd)."""
+    import fourdof_edu.mutools as mt
+    M = control.ss([[-1.0]], [[1.0, 1.0]], [[2.0], [1.0]], [[0.0, 0.0], [0.0, 0.5]])
+    _, dvec, sens, _ = mt.mu(mt.frsp(M, np.logspace(-2, 2, 20)), BLK)
+    return dvec, sens
+
+
+def _one_wording_rows():
+    """{mistake: (expected type, expected regex or None, [(case, call, regex or None)])}.
+
+    A case's own regex (when the expected one depends on the case, e.g. the
+    plant's shape) overrides the row's.
+    """
+    import fourdof_edu as f
+    import fourdof_edu.mutools as mt
+    from fourdof_edu import dk, dscale, mu, norms, reduce, robustness, weights
+    from fourdof_edu.uncertainty import lft
+    P, Pd, G = _plants()
+    K11 = control.ss([], [], [], [[1.0]])
+    rows = {}
+
+    # a non-system where a system is expected: as_statespace's sentence
+    # "Parameter X should be <what is accepted>, but got str 'abc'."
+    rows["non-system"] = (TypeError, r"Parameter (P|p|sys|M|M11|full|Delta|G|systems\[0\])"
+                          r"( \(argument 1 of \w+\))? should be .+, but got str 'abc'[.;]"
+                          r"( .+)?", [
+        ("hinfsyn", lambda: f.hinfsyn("abc", 1, 1), None),
+        ("h2syn", lambda: f.h2syn("abc", 1, 1), None),
+        ("mutools.hinfsyn", lambda: mt.hinfsyn("abc", 1, 1, 0, 10, 0.01), None),
+        ("mutools.h2syn", lambda: mt.h2syn("abc", 1, 1), None),
+        ("dkiter", lambda: f.dkiter("abc", 1, 1, BLK, W), None),
+        ("scaled_plant", lambda: dk.scaled_plant("abc", 1, 1, BLK, [1.0]), None),
+        ("hinfnorm", lambda: f.hinfnorm("abc"), None),
+        ("hinfnorm_info", lambda: norms.hinfnorm_info("abc"), None),
+        ("h2norm", lambda: f.h2norm("abc"), None),
+        ("sigma", lambda: f.sigma("abc", W), None),
+        ("lft", lambda: lft("abc", 0.5), None),
+        ("lft Delta", lambda: lft(control.ss(-1, [[1, 1]], [[1], [1]], 0), "abc"), None),
+        ("lower_lft", lambda: v.lower_lft("abc", G, 1, 1), None),
+        ("balred", lambda: f.balred("abc", 1), None),
+        ("balred_info", lambda: reduce.balred_info("abc", 1), None),
+        ("hankel_singular_values", lambda: f.hankel_singular_values("abc"), None),
+        ("stable_unstable_split", lambda: reduce.stable_unstable_split("abc"), None),
+        ("reduction_error", lambda: reduce.reduction_error("abc", G), None),
+        ("mussv", lambda: f.mussv("abc", BLK), None),
+        ("mu_peak", lambda: mu.mu_peak("abc", BLK, W), None),
+        ("mutools.frsp", lambda: mt.frsp("abc", W), None),
+        ("direct_search_mu", lambda: robustness.direct_search_mu("abc", [[1, 1]]), None),
+        ("daug", lambda: f.daug("abc"), None),
+        ("input_multiplicative", lambda: f.input_multiplicative("abc", 0.1), None),
+        ("closed_loop_maps", lambda: f.closed_loop_maps(
+            "abc", FourDOF(np.zeros((2, 2)), 1, 1, 1, 1)), None),
+    ])
+
+    # nmeas/ncon that are not integers: check_count's sentence
+    bool_count = r"Parameter (nmeas|ncon|nu|ny) should be an integer \(.+\), but got bool True\."
+    rows["nmeas=True"] = (TypeError, bool_count, [
+        ("hinfsyn", lambda: f.hinfsyn(P, True, 1), None),
+        ("hinfsyn ncon", lambda: f.hinfsyn(P, 1, True), None),
+        ("h2syn", lambda: f.h2syn(P, True, 1), None),
+        ("mutools.hinfsyn", lambda: mt.hinfsyn(P, True, 1, 0, 10, 0.01), None),
+        ("mutools.h2syn", lambda: mt.h2syn(P, True, 1), None),
+        ("dkiter", lambda: f.dkiter(Pd, True, 1, BLK, W), None),
+        ("scaled_plant", lambda: dk.scaled_plant(Pd, True, 1, BLK, [1.0]), None),
+        ("lower_lft", lambda: v.lower_lft(P, K11, True, 1), None),
+        ("lft nu", lambda: lft(P, np.eye(1), nu=True, ny=1), None),
+        ("musynfit", lambda: mt.musynfit("first", *_mutools_dvec(), BLK, True, 1), None),
+    ])
+    rows["nmeas=1.0"] = (TypeError, r"Parameter (nmeas|ncon) should be an integer \(.+\), "
+                         r"but got float 1\.0; use (nmeas|ncon)=1\.", [
+        ("hinfsyn", lambda: f.hinfsyn(P, 1.0, 1), None),
+        ("h2syn", lambda: f.h2syn(P, 1, 1.0), None),
+        ("mutools.hinfsyn", lambda: mt.hinfsyn(P, 1.0, 1, 0, 10, 0.01), None),
+        ("dkiter", lambda: f.dkiter(Pd, 1.0, 1, BLK, W), None),
+        ("scaled_plant", lambda: dk.scaled_plant(Pd, 1.0, 1, BLK, [1.0]), None),
+        ("lower_lft", lambda: v.lower_lft(P, K11, 1.0, 1), None),
+        ("musynfit", lambda: mt.musynfit("first", *_mutools_dvec(), BLK, 1.0, 1), None),
+    ])
+
+    # nmeas/ncon out of range for the plant: check_partition's sentence,
+    # exactly, for the plant the function was given
+    def partition(plant, nmeas, ncon, pname="P"):
+        return _helper_message(lambda: v.check_partition(plant, nmeas, ncon, pname=pname))[1]
+    for label, (nm, nc) in {"nmeas=-1": (-1, 1), "nmeas too large": (5, 1),
+                            "ncon too large": (1, 2)}.items():
+        ncd = 3 if nc == 2 else nc             # Pd has 3 inputs: 3 is too many
+        rows[label] = (ValueError, None, [
+            ("hinfsyn", lambda nm=nm, nc=nc: f.hinfsyn(P, nm, nc), partition(P, nm, nc)),
+            ("h2syn", lambda nm=nm, nc=nc: f.h2syn(P, nm, nc), partition(P, nm, nc)),
+            ("mutools.hinfsyn", lambda nm=nm, nc=nc: mt.hinfsyn(P, nm, nc, 0, 10, 0.01),
+             partition(P, nm, nc) + "|" + partition(P, nm, nc, "p")),
+            ("mutools.h2syn", lambda nm=nm, nc=nc: mt.h2syn(P, nm, nc),
+             partition(P, nm, nc) + "|" + partition(P, nm, nc, "p")),
+            ("dkiter", lambda nm=nm, nc=ncd: f.dkiter(Pd, nm, nc, BLK, W),
+             partition(Pd, nm, ncd)),
+            ("scaled_plant", lambda nm=nm, nc=ncd: dk.scaled_plant(Pd, nm, nc, BLK, [1.0]),
+             partition(Pd, nm, ncd)),
+            ("lower_lft", lambda nm=nm, nc=nc: v.lower_lft(P, K11, nm, nc),
+             partition(P, nm, nc)),
+        ])
+
+    # a count below its range: check_count's sentence
+    below = (r"Parameter (order|iterations|nu|nmeas) is -1 but should be (at least \d+|"
+             r"between \d+ and \d+|exactly \d+) \(.+\)\.( .+)?")
+    rows["count=-1"] = (ValueError, below, [
+        ("balred order", lambda: f.balred(G, -1), None),
+        ("balred_info order", lambda: reduce.balred_info(G, -1), None),
+        ("lowpass order", lambda: weights.lowpass(1, 1, order=-1), None),
+        ("highpass order", lambda: weights.highpass(1, 1, order=-1), None),
+        ("bandpass order", lambda: weights.bandpass(1, 0.1, 10, order=-1), None),
+        ("makeweight order", lambda: weights.makeweight(10, 1, 0.1, -1), None),
+        ("dkiter order", lambda: f.dkiter(Pd, 1, 1, BLK, W, order=-1), None),
+        ("dkiter iterations", lambda: f.dkiter(Pd, 1, 1, BLK, W, iterations=-1), None),
+        ("fit_dscale order", lambda: dscale.fit_dscale(W, np.ones(W.size), -1), None),
+        ("fit_dscale_info order", lambda: dscale.fit_dscale_info(W, np.ones(W.size), -1), None),
+        ("musynfit order", lambda: mt.musynfit("first", *_mutools_dvec(), BLK, 1, 1,
+                                               order=-1), None),
+        ("musynfit nmeas", lambda: mt.musynfit("first", *_mutools_dvec(), BLK, -1, 1), None),
+        ("lft nu", lambda: lft(P, np.eye(1), nu=-1, ny=1), None),
+    ])
+    bool_order = r"Parameter (order|iterations) should be an integer \(.+\), but got bool True\."
+    rows["count=True"] = (TypeError, bool_order, [
+        ("balred order", lambda: f.balred(G, True), None),
+        ("balred_info order", lambda: reduce.balred_info(G, True), None),
+        ("lowpass order", lambda: weights.lowpass(1, 1, order=True), None),
+        ("highpass order", lambda: weights.highpass(1, 1, order=True), None),
+        ("bandpass order", lambda: weights.bandpass(1, 0.1, 10, order=True), None),
+        ("makeweight order", lambda: weights.makeweight(10, 1, 0.1, True), None),
+        ("dkiter order", lambda: f.dkiter(Pd, 1, 1, BLK, W, order=True), None),
+        ("dkiter iterations", lambda: f.dkiter(Pd, 1, 1, BLK, W, iterations=True), None),
+        ("fit_dscale order", lambda: dscale.fit_dscale(W, np.ones(W.size), True), None),
+        ("fit_dscale_info order", lambda: dscale.fit_dscale_info(W, np.ones(W.size), True), None),
+        ("musynfit order", lambda: mt.musynfit("first", *_mutools_dvec(), BLK, 1, 1,
+                                               order=True), None),
+    ])
+
+    # tol=-1: as_positive_float's sentence, exactly
+    tol_text = _helper_message(lambda: v.as_positive_float(-1, "tol"))[1]
+    rows["tol=-1"] = (ValueError, tol_text, [
+        ("hinfsyn", lambda: f.hinfsyn(P, 1, 1, tol=-1), None),
+        ("mutools.hinfsyn", lambda: mt.hinfsyn(P, 1, 1, 0, 10, -1), None),
+        ("hinfnorm", lambda: f.hinfnorm(G, tol=-1), None),
+        ("hinfnorm_info", lambda: norms.hinfnorm_info(G, tol=-1), None),
+        ("direct_search_mu", lambda: robustness.direct_search_mu(np.eye(1), [[1, 1]],
+                                                                 tol=-1), None),
+    ])
+
+    # a bool where a real number is wanted: as_float's sentence, exactly
+    def real(name):
+        return _helper_message(lambda: v.as_float(True, name))[1]
+    rows["bool for a float"] = (TypeError, None, [
+        ("hinfsyn gmin", lambda: f.hinfsyn(P, 1, 1, gmin=True), real("gmin")),
+        ("hinfsyn gmax", lambda: f.hinfsyn(P, 1, 1, gmax=True), real("gmax")),
+        ("hinfsyn tol", lambda: f.hinfsyn(P, 1, 1, tol=True), real("tol")),
+        ("mutools.hinfsyn gmax", lambda: mt.hinfsyn(P, 1, 1, 0, True, 0.01), real("gmax")),
+        ("hinfnorm tol", lambda: f.hinfnorm(G, tol=True), real("tol")),
+        ("balred rtol", lambda: f.balred(G, 1, rtol=True), real("rtol")),
+        ("lowpass dc_gain", lambda: weights.lowpass(True, 1), real("dc_gain")),
+        ("makeweight crossover", lambda: weights.makeweight(10, True, 0.1), real("crossover")),
+        ("dkiter target", lambda: f.dkiter(Pd, 1, 1, BLK, W, target=True), real("target")),
+        ("direct_search_mu tol", lambda: robustness.direct_search_mu(
+            np.eye(1), [[1, 1]], tol=True), real("tol")),
+        ("real_stability_margin rtol", lambda: robustness.real_stability_margin(
+            G, [[-1, 0]], W, rtol=True), real("rtol")),
+    ])
+
+    # frequencies: check_frequencies's sentence, exactly (the same array)
+    for label, bad in {"omega negative": np.array([-1.0, 1.0, 2.0]),
+                       "omega NaN": np.array([0.5, np.nan, 2.0])}.items():
+        text = _helper_message(lambda bad=bad: v.check_frequencies(bad))[1]
+        rows[label] = (ValueError, text, [
+            ("mussv", lambda bad=bad: f.mussv(G, [[1, 1]], bad), None),
+            ("mu_peak", lambda bad=bad: mu.mu_peak(G, [[1, 1]], bad), None),
+            ("dkiter", lambda bad=bad: f.dkiter(Pd, 1, 1, BLK, bad), None),
+            ("fit_dscale", lambda bad=bad: dscale.fit_dscale(bad, np.ones(3), 0), None),
+            ("fit_dscale_info", lambda bad=bad: dscale.fit_dscale_info(bad, np.ones(3), 0),
+             None),
+            ("sigma", lambda bad=bad: f.sigma(G, bad), None),
+            ("reduction_error", lambda bad=bad: reduce.reduction_error(G, G, bad), None),
+            ("mutools.frsp", lambda bad=bad: mt.frsp(G, bad), None),
+            ("real_stability_margin", lambda bad=bad: robustness.real_stability_margin(
+                G, [[-1, 0]], bad), None),
+        ])
+
+    # a block structure that is not one: check_blk's sentence, exactly
+    for label, bad in {"blk=True": True, "blk negative": [[-1, 1], [1, 1]],
+                       "blk not integer": [[1.5, 1], [1, 1]]}.items():
+        kind, text = _helper_message(lambda bad=bad: v.check_blk(bad))
+        rows[label] = (kind, text, [
+            ("mussv", lambda bad=bad: f.mussv(np.eye(2), bad), None),
+            ("mu_peak", lambda bad=bad: mu.mu_peak(control.ss(-1, [[1, 1]], [[1], [1]], 0),
+                                                   bad, W), None),
+            ("dkiter", lambda bad=bad: f.dkiter(Pd, 1, 1, bad, W), None),
+            ("scaled_plant", lambda bad=bad: dk.scaled_plant(Pd, 1, 1, bad, [1.0]), None),
+            ("mutools.mu", lambda bad=bad: mt.mu(np.eye(2), bad), None),
+            ("mutools.unwrapd", lambda bad=bad: mt.unwrapd(_mutools_dvec()[0], bad), None),
+            ("mutools.musynfit", lambda bad=bad: mt.musynfit("first", *_mutools_dvec(),
+                                                             bad, 1, 1), None),
+            ("direct_search_mu", lambda bad=bad: robustness.direct_search_mu(np.eye(2), bad),
+             None),
+            ("real_stability_margin", lambda bad=bad: robustness.real_stability_margin(
+                np.eye(2), bad), None),
+            ("real_blk", lambda bad=bad: robustness.real_blk(bad), None),
+        ])
+    return rows
+
+
+def _one_wording_cases():
+    rows = _one_wording_rows()
+    return [pytest.param(mistake, case, id=f"{mistake}-{case}")
+            for mistake, (_, _, cases) in rows.items() for case, _, _ in cases]
+
+
+class _Rows(dict):
+    def __repr__(self):                 # keeps a failure's report short
+        return f"<{len(self)} rows>"
+
+
+@pytest.fixture(scope="module")
+def one_wording_rows():
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _Rows(_one_wording_rows())
+
+
+@pytest.mark.parametrize("mistake, case", _one_wording_cases())
+def test_one_wording_per_mistake(one_wording_rows, mistake, case):
+    """Every public function taking the argument: the helper's sentence."""
+    kind, row_regex, cases = one_wording_rows[mistake]
+    call, regex = next((c, r) for name, c, r in cases if name == case)
+    regex = regex or row_regex
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        got_kind, text = _message(call)
+    assert "np.float64" not in text, text
+    assert got_kind is kind and re.fullmatch(regex, text, flags=re.S), (
+        f"{case} for '{mistake}' says {got_kind.__name__}: {text!r}; the one "
+        f"wording is {kind.__name__}: {regex!r}")
 
 
 def stiff_graded(seed, n=28):

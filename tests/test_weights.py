@@ -113,11 +113,11 @@ def test_makeweight_errors():
         makeweight(np.nan, 1, 0.1)
     with pytest.raises(ValueError, match=r"hf_gain is -2.0, but it is a gain magnitude"):
         makeweight(10, 1, -2.0)
-    with pytest.raises(ValueError, match=r"order is 0, but it must be >= 1"):
+    with pytest.raises(ValueError, match=r"order is 0 but should be at least 1 \(the number of first-order sections\)"):
         makeweight(10, 1, 0.1, 0)
-    with pytest.raises(TypeError, match=r"order should be a positive integer"):
+    with pytest.raises(TypeError, match=r"order should be an integer \(the number of first-order sections\)"):
         makeweight(10, 1, 0.1, 1.5)
-    with pytest.raises(TypeError, match=r"order should be a positive integer"):
+    with pytest.raises(TypeError, match=r"order should be an integer \(the number of first-order sections\)"):
         makeweight(10, 1, 0.1, True)
     with pytest.raises(TypeError, match=r"crossover should be a real number"):
         makeweight(10, "fast", 0.1)
@@ -172,7 +172,7 @@ def test_lowpass_errors():
         lowpass(1, np.nan)
     with pytest.raises(ValueError, match=r"bandwidth is inf"):
         lowpass(1, np.inf)
-    with pytest.raises(TypeError, match=r"order should be a positive integer"):
+    with pytest.raises(TypeError, match=r"order should be an integer \(the number of first-order sections\)"):
         lowpass(1, 1, order=2.0)
 
 
