@@ -9,7 +9,8 @@ mistake is therefore rejected in the same words everywhere.
 Besides the checks, this module holds the few numerical building blocks that
 every layer above needs, so that each exists exactly once:
 
-* :data:`STAB_TOL` and :func:`unstable_poles` -- the one stability test;
+* :data:`STAB_TOL`, :func:`unstable_poles` and :func:`unstable_of` -- the
+  one stability test (of a system's A, or of poles at hand);
 * :func:`freqresp` (and :class:`ExactResponse` behind it) -- the one
   frequency-response evaluator, ``(N, p, m)`` arrays, ``inf`` at a pole;
 * :func:`lower_lft` and :func:`check_well_posed` -- the one lower LFT
@@ -45,7 +46,7 @@ import control
 __all__ = ["as_statespace", "as_real_vector", "as_float", "as_positive_float",
            "as_matrix",
            "describe", "check_count", "indexed_labels", "unique_labels",
-           "STAB_TOL", "unstable_poles", "freqresp", "ExactResponse",
+           "STAB_TOL", "unstable_poles", "unstable_of", "freqresp", "ExactResponse",
            "largest_singular_values", "balance_states", "lower_lft",
            "check_well_posed", "WellPosednessError", "WELL_POSED_TOL",
            "check_partition", "check_frequencies", "check_blk", "Block"]
@@ -481,7 +482,10 @@ def check_frequencies(omega, name: str = "omega", *, allow_zero: bool = True,
         If it is empty, not 1-D, not finite, negative (or zero), or not
         increasing when that is asked for.
     """
-    if isinstance(omega, (bool, np.bool_, str, bytes)) or np.iscomplexobj(omega):
+    if (omega is None or isinstance(omega, (bool, np.bool_, str, bytes))
+            or np.iscomplexobj(omega)
+            or (isinstance(omega, np.ndarray) and omega.dtype.kind not in "biuf")):
+        # None and object arrays: np.asarray(None, dtype=float) would be nan
         raise TypeError(
             f"Parameter {name} should be a sequence of real frequencies "
             f"(rad/s), but got {describe(omega)}.")
@@ -576,7 +580,19 @@ def unstable_poles(sys, dt=None) -> np.ndarray:
         A = np.asarray(sys, float)
     if A.size == 0:
         return np.zeros(0, dtype=complex)
-    p = np.linalg.eigvals(A)
+    return unstable_of(np.linalg.eigvals(A), discrete=discrete)
+
+
+def unstable_of(poles, *, discrete: bool = False) -> np.ndarray:
+    """The entries of ``poles`` that are not stable by the :data:`STAB_TOL` rule.
+
+    The one stability rule, for poles already at hand (user-given observer
+    poles, the unobservable modes of a Kalman design): continuous time
+    ``Re(p) >= -STAB_TOL * max(1, |p|)``, discrete time
+    ``|p| >= 1 - STAB_TOL``. :func:`unstable_poles` applies it to the
+    eigenvalues of ``A``. An empty array means stable.
+    """
+    p = np.atleast_1d(np.asarray(poles, dtype=complex)).ravel()
     if discrete:
         return p[np.abs(p) >= 1 - STAB_TOL]
     return p[p.real >= -STAB_TOL * np.maximum(1.0, np.abs(p))]

@@ -188,6 +188,77 @@ def test_check_count_words():
     assert "between 1 and 0" not in str(err.value)
 
 
+def test_check_partition_words():
+    P = control.ss([[1.0]], [[0.0, 1.0]], [[1.0], [0.0], [1.0]],
+                   [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])          # 3 outputs, 2 inputs
+    assert v.check_partition(P, np.int64(2), 1) == (2, 1)
+    assert v.check_partition(np.zeros((3, 2)), 2, 1) == (2, 1)    # a matrix: its shape
+    with pytest.raises(ValueError, match=r"^Parameter nmeas is 3 but should be between 1 and 2 "
+                       r"\(the measurements y, the last nmeas outputs of P\)\. P has 3 outputs "
+                       r"and 2 inputs, and at least one output z must remain"):
+        v.check_partition(P, 3, 1)
+    with pytest.raises(ValueError, match=r"^Parameter nu is 0 .* the last nu inputs of G\)\. "
+                       r"G has 3 outputs"):
+        v.check_partition(P, 1, 0, names=("ny", "nu"), pname="G")
+    with pytest.raises(TypeError, match=r"but got float 1\.0; use ncon=1\.$"):
+        v.check_partition(P, 1, 1.0)
+    # one output: no room for z and y, said as such (not "between 1 and 0")
+    with pytest.raises(ValueError, match=r"no value can work here"):
+        v.check_partition(np.zeros((1, 2)), 1, 1)
+
+
+def test_check_frequencies_words():
+    w = v.check_frequencies([3, 0, 1])                  # any order, 0 allowed
+    assert w.dtype == float and w.tolist() == [3.0, 0.0, 1.0]
+    cases = [
+        (dict(omega=[1.0, -2.0, -1.0]), ValueError,
+         r"^Parameter omega should hold frequencies >= 0 \(rad/s; the response is evaluated "
+         r"at s = j\*omega\), but omega\[1\] = -2\.0 \(2 of its 3 entries are negative\)"),
+        (dict(omega=np.array([np.inf])), ValueError,
+         r"^Parameter omega should hold finite frequencies \(rad/s\), but omega\[0\] = inf "
+         r"\(1 of its 1 entry is NaN or infinite\)"),
+        (dict(omega=[0.0, 1.0], allow_zero=False), ValueError,
+         r"^Parameter omega should hold frequencies > 0 here .* omega\[0\] = 0\.0"),
+        (dict(omega=[1.0, 1.0], increasing=True), ValueError,
+         r"^Parameter omega should be strictly increasing, but omega\[1\] = 1\.0 <= "
+         r"omega\[0\] = 1\.0"),
+        (dict(omega=[]), ValueError, r"^Parameter omega is empty"),
+        (dict(omega=np.ones((2, 2))), ValueError, r"^Parameter omega has shape \(2, 2\)"),
+        (dict(omega=None), TypeError, r"^Parameter omega should be a sequence of real "
+         r"frequencies \(rad/s\), but got NoneType None\.$"),
+        (dict(omega=[1j]), TypeError, r"^Parameter omega should be a sequence of real"),
+        (dict(omega="1, 2"), TypeError, r"^Parameter omega should be a sequence of real"),
+        (dict(omega=np.array([None, 1.0])), TypeError, r"dtype object"),
+    ]
+    for kwargs, error, text in cases:
+        with pytest.raises(error, match=text) as err:
+            v.check_frequencies(**kwargs)
+        assert "np.float64" not in str(err.value)
+    with pytest.raises(ValueError, match=r"^Parameter grid should hold"):
+        v.check_frequencies(np.array([-1.0]), "grid")
+
+
+def test_as_float_refuses_bool_and_text():
+    assert v.as_float(np.float32(0.5), "x") == 0.5 and v.as_float(3, "x") == 3.0
+    for bad in (True, np.bool_(False), "1e-3"):
+        with pytest.raises(TypeError, match=r"^Parameter x should be a real number, but got "):
+            v.as_float(bad, "x")
+    with pytest.raises(TypeError, match=r"^Parameter tol should be a real number, but got "
+                       r"bool True\.$"):
+        v.as_positive_float(True, "tol")
+
+
+def test_unstable_of_is_the_rule_of_unstable_poles():
+    # the boundary is relative: -1e-12 is on the axis to rounding, -1e-9 is not
+    poles = np.array([-1.0, 1j, -1e-12, -1e-9, 0.5, -1e3 + 1e-8j])
+    assert v.unstable_of(poles).tolist() == [1j, -1e-12, 0.5]
+    A = np.diag(poles.real) + 0j
+    np.testing.assert_array_equal(np.sort_complex(v.unstable_poles(A.real)),
+                                  np.sort_complex(v.unstable_of(poles.real)))
+    assert v.unstable_of([0.5, 1 - 1e-11, -1.2], discrete=True).tolist() == [1 - 1e-11, -1.2]
+    assert v.unstable_of([]).size == 0
+
+
 def test_labels_and_stability():
     assert v.indexed_labels("r", 1) == ["r"]
     assert v.indexed_labels("n", 2) == ["n[0]", "n[1]"]
