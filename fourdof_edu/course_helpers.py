@@ -14,24 +14,28 @@ that lives here so that the notebooks show calls and their explanation:
   :func:`inverse_with_lowpass`, :func:`imc_control_part`: the controllers
   of chapter 02, sections 1 and 3;
 * :func:`observer_run`: chapter 01's plant and observer residual
-  simulated together.
+  simulated together;
+* :func:`table1_forms`, :func:`table2_forms`: thesis Tables 1 and 2
+  written out as formulas, evaluated point by point (chapter 02, part 2).
 """
 
 from __future__ import annotations
 
+import functools
 import types
 
 import control
 import numpy as np
 import scipy.signal
 
-from fourdof_edu.fourdof import FourDOF, closed_loop_maps
+from fourdof_edu.fourdof import FourDOF, c_from_k, closed_loop_maps
 from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug
 
 __all__ = ["fresp", "assert_close", "static", "four_dof", "closed_loop_poles",
            "same_poles", "random_stable", "article_controller", "without_alarm",
-           "inverse_with_lowpass", "imc_control_part", "observer_run"]
+           "inverse_with_lowpass", "imc_control_part", "observer_run",
+           "table1_forms", "table2_forms"]
 
 
 def fresp(sys, s):
@@ -111,6 +115,21 @@ def random_stable(rng, n, p, m):
                       0.3 * rng.standard_normal((p, m)))
 
 
+@functools.lru_cache(maxsize=32)
+def _observer_gain(Ae_bytes, Ce_bytes, n, p, poles):
+    """The observer gain of :func:`article_controller`, by pole placement.
+
+    Kept per plant and poles: it does not depend on the control gains, and
+    chapter 02 sweeps those over many values (``place_poles`` iterates and
+    is the slow part of building the controller).
+    """
+    Ae = np.frombuffer(Ae_bytes).reshape(n, n)
+    Ce = np.frombuffer(Ce_bytes).reshape(p, n)
+    L = scipy.signal.place_poles(Ae.T, Ce.T, poles).gain_matrix.T
+    L.setflags(write=False)
+    return L
+
+
 def article_controller(G, k_r=0.05, k_y=0.05, tau=2.0,
                        observer_poles=(-0.6, -0.7, -0.8, -0.9)):
     """The hand-made 4DOF controller of chapter 02 for a square 2x2 plant.
@@ -135,7 +154,8 @@ def article_controller(G, k_r=0.05, k_y=0.05, tau=2.0,
     Ae = np.block([[A, B], [Z2, Z2]])
     Be = np.vstack([B, Z2])
     Ce = np.hstack([C, Z2])
-    L = scipy.signal.place_poles(Ae.T, Ce.T, observer_poles).gain_matrix.T
+    L = _observer_gain(Ae.tobytes(), Ce.tobytes(), Ae.shape[0], Ce.shape[0],
+                       tuple(observer_poles))
     AK = np.block([[-I2 / tau, Z2, np.zeros((2, 4))],
                    [-k_y * I2, Z2, np.zeros((2, 4))],
                    [np.zeros((4, 2)), Be @ G0inv, Ae - L @ Ce]])
@@ -228,3 +248,153 @@ def observer_run(G, R, t, u, *, f=None, theta=None, gain=None, sigma=0.0, seed=0
     return types.SimpleNamespace(
         t=t, r=np.zeros((N, 1)), f=f + theta * u, a=out[:, :n_a], y=out[:, n_a:],
         fault_locations=tuple(("actuator", k) for k in range(n_u)))
+
+
+def _sensitivities(Gs, K22):
+    """``S_o, S_i, H_o, H_i`` at each point from the responses of G and K22."""
+    Iy, Iu = np.eye(Gs.shape[1]), np.eye(Gs.shape[2])
+    So, Si = np.linalg.inv(Iy - Gs @ K22), np.linalg.inv(Iu - K22 @ Gs)
+    return So, Si, Iy - So, Iu - Si
+
+
+def table1_forms(G, K, s):
+    """Thesis Table 1: every nominal closed-loop map in K-form and in C-form.
+
+    Each formula is evaluated point by point from the responses of ``G``,
+    the blocks of ``K`` and those of ``C = c_from_k(K, G)`` (by
+    :func:`fresp`, a dense solve), so that the result is independent of
+    :func:`fourdof_edu.fourdof.closed_loop_maps`, which closes the loop in
+    state space. With ``S_o = (I - G K22)^-1``, ``S_i = (I - K22 G)^-1``,
+    ``H_o = -G K22 S_o`` and ``H_i = -K22 G S_i``:
+
+    ======== ======================= ===============
+    map      K-form                  C-form
+    ======== ======================= ===============
+    T_yr     S_o G K21               G C21
+    T_yn_o   -H_o                    G C22
+    T_yn_i   S_o G                   G (C22 G + I)
+    T_yw     S_o                     G C22 + I
+    T_ar     K11 + K12 S_o G K21     C11
+    T_an_i   K12 G S_i               C12 G
+    T_an_o   K12 S_o                 C12
+    T_aw     K12 S_o                 C12
+    T_ur     S_i K21                 C21
+    T_un_i   S_i                     I + C22 G
+    T_un_o   S_i K22                 C22
+    T_uw     K22 S_o                 C22
+    ======== ======================= ===============
+
+    The maps from the plant input ``u`` are not in the thesis' table; Table
+    2 needs them.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+        The plant.
+    K : FourDOF
+        A controller that stabilises ``G``.
+    s : array_like of complex
+        The points (``1j * omega`` on the imaginary axis).
+
+    Returns
+    -------
+    dict
+        ``name: (K-form, C-form)``, each an array of shape ``(len(s), rows,
+        columns)``.
+
+    Examples
+    --------
+    >>> from fourdof_edu.plants import tyler_morari
+    >>> G = tyler_morari()
+    >>> forms = table1_forms(G, article_controller(G), [0.1j, 1j])
+    >>> k_form, c_form = forms["T_yr"]
+    >>> k_form.shape, bool(np.allclose(k_form, c_form))
+    ((2, 2, 2), True)
+    """
+    Cp = c_from_k(K, G)
+    Gs = fresp(G, s)
+    K11, K12, K21, K22 = (fresp(b, s) for b in (K.K11, K.K12, K.K21, K.K22))
+    C11, C12, C21, C22 = (fresp(b, s) for b in (Cp.K11, Cp.K12, Cp.K21, Cp.K22))
+    Iy, Iu = np.eye(G.noutputs), np.eye(G.ninputs)
+    So, Si, Ho, _ = _sensitivities(Gs, K22)
+    return {
+        "T_yr": (So @ Gs @ K21, Gs @ C21),
+        "T_yn_o": (-Ho, Gs @ C22),
+        "T_yn_i": (So @ Gs, Gs @ (C22 @ Gs + Iu)),
+        "T_yw": (So, Gs @ C22 + Iy),
+        "T_ar": (K11 + K12 @ So @ Gs @ K21, C11),
+        "T_an_i": (K12 @ Gs @ Si, C12 @ Gs),
+        "T_an_o": (K12 @ So, C12),
+        "T_aw": (K12 @ So, C12),
+        "T_ur": (Si @ K21, C21),
+        "T_un_i": (Si, Iu + C22 @ Gs),
+        "T_un_o": (Si @ K22, C22),
+        "T_uw": (K22 @ So, C22),
+    }
+
+
+def table2_forms(G, K, Delta, s):
+    """Thesis Table 2: the closed-loop maps of a perturbed plant from the nominal ones.
+
+    Each row is exact for the perturbation form in its label only (thesis
+    Figure 9), with ``D`` the perturbation:
+
+    ============= ========================================== ==========================
+    plant         perturbed map                              maps ``oi``
+    ============= ========================================== ==========================
+    G(I+D)        (I + H_i D)^-1 T_oi                        un_i, un_o, uw, ur
+    G(I+D)^-1     T_oi (I + D S_i)^-1                        an_i, yn_i
+    G(I+D)^-1     T_ar - T_an_i (I + D S_i)^-1 D T_ur        ar
+    (I+D)G        T_oi (I + D H_o)^-1                        yw, un_o, uw, an_o, aw
+    (I+D)^-1G     (I + S_o D)^-1 T_oi                        yn_o, yn_i, yr
+    (I+D)^-1G     T_ar - T_an_o D (I + S_o D)^-1 T_yr        ar
+    ============= ========================================== ==========================
+
+    The nominal maps ``T_oi`` come from
+    :func:`fourdof_edu.fourdof.closed_loop_maps`, the sensitivities and the
+    perturbation from :func:`fresp` at the points ``s``.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+        The nominal plant (square).
+    K : FourDOF
+        A controller that stabilises ``G``.
+    Delta : control.StateSpace
+        The perturbation, as square as ``G``.
+    s : array_like of complex
+        The points.
+
+    Returns
+    -------
+    list of tuple
+        ``(plant label, oi, perturbed map)``, the map an array of shape
+        ``(len(s), rows, columns)``; the labels are those of the table.
+
+    Examples
+    --------
+    The first row against the loop closed on the perturbed plant itself:
+
+    >>> from fourdof_edu.plants import tyler_morari
+    >>> G = tyler_morari()
+    >>> K = article_controller(G)
+    >>> Delta = static(0.1 * np.eye(2))
+    >>> plant, oi, table = table2_forms(G, K, Delta, [0.5j])[0]
+    >>> plant, oi
+    ('G(I+D)', 'un_i')
+    >>> direct = closed_loop_maps(G * static(1.1 * np.eye(2)), K)["T_un_i"]
+    >>> bool(np.allclose(fresp(direct, [0.5j]), table))
+    True
+    """
+    q = {name: fresp(sys, s) for name, sys in closed_loop_maps(G, K).items()}
+    Dj = fresp(Delta, s)
+    So, Si, Ho, Hi = _sensitivities(fresp(G, s), fresp(K.K22, s))
+    inv, I = np.linalg.inv, np.eye(G.ninputs)
+    rows = [("G(I+D)", oi, inv(I + Hi @ Dj) @ q["T_" + oi]) for oi in ("un_i", "un_o", "uw", "ur")]
+    rows += [("G(I+D)^-1", oi, q["T_" + oi] @ inv(I + Dj @ Si)) for oi in ("an_i", "yn_i")]
+    rows += [("G(I+D)^-1", "ar", q["T_ar"] - q["T_an_i"] @ inv(I + Dj @ Si) @ Dj @ q["T_ur"])]
+    rows += [("(I+D)G", oi, q["T_" + oi] @ inv(I + Dj @ Ho))
+             for oi in ("yw", "un_o", "uw", "an_o", "aw")]
+    rows += [("(I+D)^-1G", oi, inv(I + So @ Dj) @ q["T_" + oi]) for oi in ("yn_o", "yn_i", "yr")]
+    rows += [("(I+D)^-1G", "ar", q["T_ar"] - q["T_an_o"] @ Dj @ inv(I + So @ Dj) @ q["T_yr"])]
+    return rows
