@@ -13,7 +13,7 @@ known. It prints, in Markdown for benchmarks/RESULTS.md:
 * the slowest files of the last run (sum of their tests' times);
 
 and writes ``tests/durations.json`` (file -> seconds, from the last run),
-which ``conftest.py`` reads to hand the longest files out first.
+which ``tests/ordering.py`` reads to hand the longest files out first.
 
 Issue 17's budget: the command within 5 minutes on this 2-core machine.
 """

@@ -38,6 +38,8 @@ import control
 import numpy as np
 import pytest
 
+import ordering     # tests/ordering.py: the longest files first
+
 #: The preamble that makes slycot unimportable in a subprocess.
 BLOCK_SLYCOT = "import sys; sys.modules['slycot'] = None\n"
 
@@ -181,8 +183,16 @@ _ORACLE = re.compile(r"slycot\.\w|method=[\"']slycot|linfnorm|control\.hinfsyn|"
                      r"_slicot|slicot_", re.IGNORECASE)
 
 
+def pytest_configure(config):
+    ordering.keep_our_order(config)
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests that use the SLICOT oracle with ``slycot``."""
+    """Mark the tests that use the SLICOT oracle with ``slycot``; order the files.
+
+    The files are handed out longest first (``tests/ordering.py``).
+    """
+    ordering.longest_first(items)
     for item in items:
         func = getattr(item, "function", None)
         if func is None or item.get_closest_marker("slycot"):
