@@ -51,9 +51,10 @@ from dataclasses import dataclass
 import numpy as np
 import control
 
-from ._validate import (as_real_vector, as_statespace, check_blk, check_count,
-                        describe, freqresp, lower_lft, unstable_poles)
-from .dscale import check_frequencies, check_order, fit_dscale_info
+from ._validate import (as_positive_float, as_statespace, check_blk, check_count,
+                        check_frequencies, check_partition, describe, freqresp,
+                        lower_lft, unstable_poles)
+from .dscale import check_order, fit_dscale_info
 from .hinf import hinfsyn
 from .lti import daug
 from .mu import mussv, mu_peak
@@ -530,14 +531,7 @@ def _progress_line(rec):
 def _check_target(target):
     if target is None:
         return None
-    if isinstance(target, bool) or not isinstance(target, (int, float, np.integer, np.floating)):
-        raise TypeError(f"Parameter target should be a positive number (stop once "
-                        f"the mu peak is below it) or None, but got {describe(target)}.")
-    t = float(target)
-    if not (np.isfinite(t) and t > 0):
-        raise ValueError(f"Parameter target should be a positive, finite number or "
-                         f"None, but got {t!r}.")
-    return t
+    return as_positive_float(target, "target")
 
 
 def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
@@ -545,24 +539,15 @@ def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
     """dkiter's arguments, checked and converted before any computation:
     ``(P, nmeas, ncon, blocks, omega, iterations, orders, target)``."""
     P = as_statespace(P, "P", allow_static=False)
-    nmeas = check_count(nmeas, "nmeas", "the number of measurements, the last outputs of P")
-    ncon = check_count(ncon, "ncon", "the number of controls, the last inputs of P")
-    if nmeas >= P.noutputs or ncon >= P.ninputs:
-        raise ValueError(
-            f"Parameters nmeas = {nmeas} and ncon = {ncon} leave no "
-            f"performance channels: P has {P.noutputs} outputs and "
-            f"{P.ninputs} inputs, and w, z must not be empty.")
+    nmeas, ncon = check_partition(P, nmeas, ncon)
     # blk covers ALL of w -> z: the uncertainty blocks and, last, the
     # performance block
     blocks = check_blk(
         blk, (P.noutputs - nmeas, P.ninputs - ncon),
         what=f"The closed loop w -> z of P (P without its nmeas = {nmeas} "
              f"measurements and ncon = {ncon} controls)")
-    if np.iscomplexobj(np.asarray(omega)):
-        raise TypeError("Parameter omega should contain real frequencies "
-                        f"(rad/s), but got {describe(np.asarray(omega))}.")
-    omega = as_real_vector(omega, "omega", allow_empty=False)
-    check_frequencies(omega)
+    # the D-scales are fitted on a logarithmic frequency axis
+    omega = check_frequencies(omega, allow_zero=False, increasing=True)
     iterations = check_count(iterations, "iterations",
                              "the largest number of controller designs")
     orders = check_orders(order, len(blocks) - 1)

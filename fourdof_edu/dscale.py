@@ -66,7 +66,6 @@ A fit of order ``n`` has ``2 n + 1`` free parameters (so it needs at least
 
 from __future__ import annotations
 
-import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +73,8 @@ import scipy.linalg
 import scipy.optimize
 import control
 
-from ._validate import as_real_vector, describe, freqresp
+from ._validate import (as_real_vector, check_count, check_frequencies, describe,
+                        freqresp)
 from .lti import cascade
 
 __all__ = ["DScaleFitResult", "fit_dscale", "fit_dscale_info"]
@@ -157,56 +157,24 @@ class DScaleFitResult:
 # input checking
 # ----------------------------------------------------------------------------
 
-def check_frequencies(omega: np.ndarray) -> None:
-    bad = np.flatnonzero(omega <= 0)
-    if bad.size:
-        k = int(bad[0])
-        raise ValueError(
-            f"Parameter omega should contain only positive frequencies (rad/s), "
-            f"but omega[{k}] = {float(omega[k])!r}. A D-scale is fitted on a "
-            "logarithmic frequency axis: drop omega = 0 and negative "
-            "frequencies (e.g. use np.logspace).")
-    bad = np.flatnonzero(np.diff(omega) <= 0)
-    if bad.size:
-        k = int(bad[0])
-        raise ValueError(
-            f"Parameter omega should be strictly increasing, but omega[{k + 1}] "
-            f"= {float(omega[k + 1])!r} <= omega[{k}] = {float(omega[k])!r}. Sort the data "
-            "(order = np.argsort(omega)) and drop repeated frequencies.")
-
-
 def check_order(order) -> int:
-    if isinstance(order, bool):
-        raise TypeError(
-            f"Parameter order should be an integer from 0 to {MAX_ORDER}, "
-            f"but got {describe(order)}.")
-    try:
-        n = operator.index(order)
-    except TypeError:
-        raise TypeError(
-            f"Parameter order should be an integer from 0 to {MAX_ORDER}, "
-            f"but got {describe(order)}; pass e.g. order=4.") from None
-    if not 0 <= n <= MAX_ORDER:
-        raise ValueError(
-            f"Parameter order should be an integer from 0 to {MAX_ORDER}, but "
-            f"got {n}. Higher-order D-scales make the augmented plant and the "
-            "controller of DK-iteration grow by twice the order per scale; "
-            "fit a smoother D-scale or reduce the controller afterwards.")
-    return n
+    """The order of one D-scale fit, 0 to :data:`MAX_ORDER` (the package's
+    one count check, :func:`fourdof_edu._validate.check_count`)."""
+    return check_count(
+        order, "order", "the poles and zeros of a D-scale fit", low=0,
+        high=MAX_ORDER,
+        hint="Higher-order D-scales make the augmented plant and the "
+        "controller of DK-iteration grow by twice the order per scale; fit a "
+        "smoother D-scale or reduce the controller afterwards.")
 
 
 def _check_data(omega, magnitude, order, weights, method):
     """Validated ``(omega, magnitude, order, weights, method)``."""
-    for name, value in (("omega", omega), ("magnitude", magnitude)):
-        if value is None:
-            raise TypeError(f"Parameter {name} should be a sequence of real "
-                            "numbers, but got None.")
-    if np.iscomplexobj(np.asarray(omega)):
-        raise TypeError(
-            "Parameter omega should contain real frequencies (rad/s), but got "
-            f"{describe(np.asarray(omega))}.")
-    omega = as_real_vector(omega, "omega", allow_empty=False)
-    check_frequencies(omega)
+    # a logarithmic frequency axis: no 0, increasing
+    omega = check_frequencies(omega, allow_zero=False, increasing=True)
+    if magnitude is None:
+        raise TypeError("Parameter magnitude should be a sequence of real "
+                        "numbers, but got None.")
     if np.iscomplexobj(np.asarray(magnitude)):
         raise TypeError(
             "Parameter magnitude should contain real, positive magnitudes, but "

@@ -120,7 +120,8 @@ import scipy.optimize
 import control
 
 from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
-                                   balance_states, check_blk, describe, freqresp)
+                                   balance_states, check_blk, check_frequencies,
+                                   describe, freqresp)
 
 __all__ = ["mussv", "MuResult", "mu_peak", "MuPeak"]
 
@@ -542,12 +543,7 @@ def _as_stack(M, omega):
             raise ValueError(
                 "Parameter M has NaN or infinite coefficients in its "
                 "transfer function; check how it was built.")
-        w = as_real_vector(omega, "omega", allow_empty=False)
-        if np.any(w < 0):
-            raise ValueError(
-                "Parameter omega holds negative frequencies "
-                f"(smallest {w.min()!r}); mu is evaluated at s = j*omega with "
-                "omega >= 0.")
+        w = check_frequencies(omega)
         stack = freqresp(M, w, "M")
         _check_finite(stack, "M", w)
         return stack, w, False
@@ -2716,12 +2712,7 @@ def _check_mu_peak_args(sys, blk, omega, result):
             f"points), but got {describe(sys)}; for sampled data use "
             "np.max(mussv(M, blk).upper).")
     st = _Structure(blk)
-    w = as_real_vector(omega, "omega", allow_empty=False)
-    if np.any(w < 0) or np.any(np.diff(w) <= 0):
-        raise ValueError(
-            "Parameter omega should be nonnegative and strictly increasing "
-            f"(rad/s), but got {w.size} values from {w.min()!r} to {w.max()!r} "
-            "that are not; sort them (np.sort) and drop repeats.")
+    w = check_frequencies(omega, increasing=True)   # the peak lies between points
     if result is not None and (not isinstance(result, MuResult)
                                or np.ndim(result.upper) != 1
                                or np.size(result.upper) != w.size):

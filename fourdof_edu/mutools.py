@@ -52,7 +52,8 @@ import scipy.linalg
 import control
 import matplotlib.pyplot as plt
 
-from ._validate import (as_statespace, as_real_vector, as_positive_float,
+from ._validate import (as_statespace, as_real_vector, as_float, as_positive_float,
+                        check_frequencies,
                         describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
@@ -591,11 +592,7 @@ def frsp(sys, omega) -> control.FrequencyResponseData:
     array([1. +0.j , 0.5-0.5j])
     """
     ss = as_statespace(sys, "sys")
-    omega = as_real_vector(omega, "omega", allow_empty=False)
-    if np.any(omega < 0):
-        raise ValueError(
-            f"Parameter omega contains negative frequencies (smallest "
-            f"{omega.min():g}); give frequencies in rad/s, >= 0.")
+    omega = check_frequencies(omega)
     return _FRD(_freqresp(ss, omega, "sys"), omega)
 
 
@@ -992,10 +989,7 @@ def _relative_tol(tol, gmax):
 
 
 def _real_number(value, name):
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise TypeError(f"Parameter {name} should be a real number, but got "
-                        f"{describe(value)}.")
-    value = float(value)
+    value = as_float(value, name)       # the package's one check (bool refused)
     if not np.isfinite(value):
         raise ValueError(f"Parameter {name} is {value!r} but should be finite.")
     return value

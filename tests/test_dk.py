@@ -211,14 +211,14 @@ def test_dkiter_single_full_block_is_one_hinf_design(capsys):
     (dict(blk=[[1.5, 1], [1, 1], [2, 2]]), ValueError, "integers"),
     (dict(blk="full"), TypeError, "blk"),
     (dict(omega=np.logspace(3, -3, 61)), ValueError, "strictly increasing"),
-    (dict(omega=np.r_[0.0, np.logspace(-3, 3, 60)]), ValueError, "positive frequencies"),
+    (dict(omega=np.r_[0.0, np.logspace(-3, 3, 60)]), ValueError, "frequencies > 0 here"),
     (dict(omega=np.logspace(-3, 3, 9)), ValueError, "needs at least 10"),
     (dict(iterations=0), ValueError, "iterations is 0"),
     (dict(iterations=2.5), TypeError, "iterations"),
-    (dict(order=9), ValueError, "order should be an integer from 0 to 8"),
+    (dict(order=9), ValueError, "order is 9 but should be between 0 and 8"),
     (dict(order=[4, 4, 4]), ValueError, "order has 3 entries but should have 2"),
     (dict(nmeas=True), TypeError, "nmeas"),
-    (dict(nmeas=6), ValueError, "no performance channels"),
+    (dict(nmeas=6), ValueError, "at least one output z must remain"),
 ])
 def test_dkiter_error_messages(kwargs, exc, match):
     args = dict(P=skogestad_distillation(), nmeas=2, ncon=2, blk=SP_BLK,

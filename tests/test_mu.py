@@ -739,9 +739,9 @@ def test_bad_M_and_omega():
         mussv(control.ss([[np.nan]], [[1.0]], [[1.0]], [[0.0]]), [[1, 1]], [1.0])
     with pytest.raises(ValueError, match="NaN or infinite coefficients in its transfer"):
         mussv(control.tf([np.inf], [1, 1]), [[1, 1]], [1.0])
-    with pytest.raises(ValueError, match="omega holds negative frequencies"):
+    with pytest.raises(ValueError, match="omega should hold frequencies >= 0"):
         mussv(sys, [[1, 1]], [-1.0, 1.0])
-    with pytest.raises(ValueError, match="omega contains NaN"):
+    with pytest.raises(ValueError, match="omega should hold finite frequencies"):
         mussv(sys, [[1, 1]], [np.nan])
     with pytest.raises(TypeError, match="M should be a matrix"):
         mussv("M", [[1, 1]])

@@ -269,7 +269,7 @@ def test_frsp_errors():
     G = nd2sys(1, [1, 0, 1])                                   # poles at +-1j
     with pytest.raises(ValueError, match=r"pole at s = 1j .* omega = 1.0"):
         frsp(G, [0.5, 1.0])
-    with pytest.raises(ValueError, match=r"negative frequencies"):
+    with pytest.raises(ValueError, match=r"omega should hold frequencies >= 0"):
         frsp(nd2sys(1, [1, 1]), [-1.0, 1.0])
     with pytest.raises(ValueError, match=r"Parameter omega is empty"):
         frsp(nd2sys(1, [1, 1]), [])
