@@ -36,9 +36,13 @@ import control
 from scipy.linalg import block_diag, eig
 from scipy.optimize import brentq, minimize_scalar
 
-from fourdof_edu._validate import (ExactResponse, WellPosednessError,
-                                   as_statespace, check_well_posed, describe,
-                                   freqresp, unstable_poles)
+from fourdof_edu._validate import (WELL_POSED_TOL, ExactResponse,
+                                   WellPosednessError, as_matrix,
+                                   as_positive_float, as_statespace,
+                                   check_blk, check_count, check_frequencies,
+                                   check_well_posed,
+                                   describe, freqresp,
+                                   largest_singular_values, unstable_poles)
 from fourdof_edu.mu import mussv
 
 __all__ = ["real_blk", "RealMuResult", "real_mu", "direct_search_mu",
@@ -67,6 +71,7 @@ def real_blk(blk) -> np.ndarray:
     >>> real_blk([[1, 1], [1, 1], [6, 6]]).tolist()
     [[-1, 0], [-1, 0], [6, 6]]
     """
+    check_blk(blk)
     b = np.array(blk, dtype=int).reshape(-1, 2).copy()
     for i in range(len(b) - 1):
         if (b[i, 0] == 1 and b[i, 1] == 1) or (b[i, 0] > 0 and b[i, 1] == 0):
@@ -75,18 +80,23 @@ def real_blk(blk) -> np.ndarray:
 
 
 def _n_real_scalars(blk) -> int:
-    b = np.asarray(blk).reshape(-1, 2)
-    n = 0
-    for r, c in b[:-1]:
-        if r < 0 and c == 0:
-            if r != -1:
-                raise ValueError("direct_search_mu handles single real scalars "
-                                 f"[-1, 0] only, but blk has a repeated one [{r}, 0].")
-            n += 1
-        else:
+    """The number of real scalars before the last (performance) block.
+
+    ``blk`` is read by the package's one parser
+    (:func:`fourdof_edu._validate.check_blk`); this says what
+    :func:`direct_search_mu` can search on top of that."""
+    blocks = check_blk(blk)
+    for i, b in enumerate(blocks[:-1]):
+        if b.kind == "real" and b.r != 1:
+            raise ValueError("direct_search_mu handles single real scalars "
+                             f"[-1, 0] only, but blk has a repeated one [-{b.r}, 0] "
+                             f"(row {i}); give each repeated parameter as its own "
+                             "rows [-1, 0].")
+        if b.kind != "real":
+            row = [b.r, 0] if b.kind == "complex" else [b.r, b.c]
             raise ValueError(f"direct_search_mu needs every block but the last to be a "
-                             f"real scalar [-1, 0], but blk has [{r}, {c}].")
-    return n
+                             f"real scalar [-1, 0], but blk has {row} (row {i}).")
+    return len(blocks) - 1
 
 
 def direct_search_mu(M, blk, *, points=201, tol=1e-6) -> float:
@@ -121,17 +131,12 @@ def direct_search_mu(M, blk, *, points=201, tol=1e-6) -> float:
     >>> round(direct_search_mu(M, [[-1, 0], [1, 1]]), 4)
     1.5
     """
-    M = np.asarray(M, dtype=complex)
-    if M.ndim != 2:
-        raise ValueError(f"Parameter M should be a 2-D matrix, but got {describe(M)}.")
+    M = as_matrix(M, "M")
     k = _n_real_scalars(blk)
-    last = np.asarray(blk).reshape(-1, 2)[-1]
-    cp = int(last[1]) if last[1] else int(abs(last[0]))
-    if M.shape != (k + cp, k + int(abs(last[0]))):
-        raise ValueError(f"Parameter M has shape {M.shape} but blk describes a "
-                         f"({k + cp}, {k + int(abs(last[0]))}) matrix.")
-    if not (isinstance(points, (int, np.integer)) and points >= 2):
-        raise ValueError(f"Parameter points should be an integer >= 2, but got {points!r}.")
+    check_blk(blk, M.shape)
+    points = check_count(points, "points", "grid points per real parameter, "
+                         "the vertices -1 and 1 included", low=2)
+    tol = as_positive_float(tol, "tol")
     M11, M12, M21, M22 = M[:k, :k], M[:k, k:], M[k:, :k], M[k:, k:]
     axes = np.meshgrid(*([np.linspace(-1.0, 1.0, points)] * k), indexing="ij")
     D = np.stack([a.ravel() for a in axes], axis=1)          # (P, k) grid of the box
@@ -139,13 +144,21 @@ def direct_search_mu(M, blk, *, points=201, tol=1e-6) -> float:
     def worst(beta):
         d = D / beta
         # F_u = M22 + M21 diag(d) (I - M11 diag(d))^-1 M12, for every grid point
-        lhs = np.eye(k)[None] - M11[None] * d[:, None, :]
-        cond = np.linalg.cond(lhs)
-        if np.any(~np.isfinite(cond)) or np.any(cond > 1e12):
-            return np.inf                                     # the loop itself breaks
+        loop = M11[None] * d[:, None, :]
+        lhs = np.eye(k)[None] - loop
+        # the loop itself breaks where I - M11 diag(d) is singular: the test
+        # of _validate.check_well_posed (smallest singular value against
+        # WELL_POSED_TOL (1 + ||M11 diag(d)||)), for the whole grid at once;
+        # where ||M11 diag(d)||_F < 1/2 the smallest singular value is above
+        # 1/2 and the test passes without an SVD (most points, near mu)
+        near = np.flatnonzero((loop.real ** 2 + loop.imag ** 2).sum(axis=(1, 2)) >= 0.25)
+        if near.size:
+            smin = np.linalg.svd(lhs[near], compute_uv=False)[:, -1]
+            if np.any(smin <= WELL_POSED_TOL * (1 + largest_singular_values(loop[near]))):
+                return np.inf
         X = np.linalg.solve(lhs, np.broadcast_to(M12, (len(d),) + M12.shape))
         F = M22[None] + (M21[None] * d[:, None, :]) @ X
-        return float(np.max(np.linalg.norm(F, 2, axis=(1, 2))))
+        return float(np.max(largest_singular_values(F)))
 
     lo, hi = 0.0, max(1.0, float(np.linalg.norm(M, 2)))
     while worst(hi) > hi:          # cannot happen for hi >= ||M|| but be safe
@@ -699,10 +712,13 @@ def pole_sweep_margin(A, B1, C1, D11, sizes, t_max, *, steps=None, rays=32):
     return float(best_t), best_t * best_c
 
 
-def _check_margin_args(M11, blk, omega, check):
+def _check_margin_args(M11, blk, omega, check, rtol):
     """real_stability_margin's arguments, checked before any work (as SciPy's
-    ``_are_validate_args``): the system, the block matrix and the grid."""
+    ``_are_validate_args``): the system, the block matrix, the tolerance and
+    the grid, each by the package's one check (``_validate``)."""
     sys = as_statespace(M11, "M11")
+    check_blk(blk)
+    as_positive_float(rtol, "rtol")
     b = np.asarray(blk, int).reshape(-1, 2)
     nw = int(sum(abs(r) for r, c in b))
     nz = int(sum(c if c else abs(r) for r, c in b))
@@ -712,10 +728,10 @@ def _check_margin_args(M11, blk, omega, check):
                          "pass the uncertainty channels of the closed loop only.")
     if check not in ("raise", "flag"):
         raise ValueError(f"Parameter check should be 'raise' or 'flag', but got {check!r}.")
-    w = np.zeros(0) if omega is None else np.asarray(omega, float).ravel()
-    if np.any(~np.isfinite(w)) or np.any(w < 0):
-        raise ValueError(f"Parameter omega should hold finite frequencies >= 0, "
-                         f"but got {describe(omega)}.")
+    # no grid (None, or an empty one): only 0, infinity and the roots are evaluated
+    w = (np.zeros(0) if omega is None or (isinstance(omega, (list, tuple, np.ndarray))
+                                          and np.size(omega) == 0)
+         else check_frequencies(omega))
     if unstable_poles(sys.A).size:
         raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
                          "only defined around a stable closed loop.")
@@ -826,7 +842,7 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     >>> round(m.mu, 6), m.frequency, round(m.margin, 6), round(m.sweep_margin, 6)
     (0.666667, 0.0, 1.5, 1.5)
     """
-    sys, b, w = _check_margin_args(M11, blk, omega, check)
+    sys, b, w = _check_margin_args(M11, blk, omega, check, rtol)
     A, B, C, D = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C, sys.D))
     sizes = _real_scalar_sizes(b)
     fr = _response(A, B, C, D)

@@ -43,10 +43,19 @@ def test_direct_search_agrees_with_mussv_on_random_matrices():
 def test_direct_search_validates_its_arguments():
     with pytest.raises(ValueError, match="real scalar \\[-1, 0\\]"):
         direct_search_mu(np.eye(3), [[1, 1], [2, 2]])
-    with pytest.raises(ValueError, match="Parameter M has shape"):
+    with pytest.raises(ValueError, match="repeated one \\[-2, 0\\]"):
+        direct_search_mu(np.eye(3), [[-2, 0], [1, 1]])
+    # the package's one wording for each mistake (_validate's helpers)
+    with pytest.raises(ValueError, match="Parameter M is 3-by-3: it has 3 rows but blk needs 2"):
         direct_search_mu(np.eye(3), [[-1, 0], [1, 1]])
-    with pytest.raises(ValueError, match="Parameter points"):
+    with pytest.raises(ValueError, match="Parameter points is 1 but should be at least 2"):
         direct_search_mu(np.eye(2), [[-1, 0], [1, 1]], points=1)
+    with pytest.raises(TypeError, match="Parameter points should be an integer"):
+        direct_search_mu(np.eye(2), [[-1, 0], [1, 1]], points=True)
+    with pytest.raises(TypeError, match="Parameter M should be a number or a matrix"):
+        direct_search_mu("abc", [[-1, 0], [1, 1]])
+    with pytest.raises(ValueError, match="Parameter M contains NaN"):
+        direct_search_mu([[1.0, np.nan], [0.0, 1.0]], [[-1, 0], [1, 1]])
 
 
 @functools.lru_cache(maxsize=None)
