@@ -184,30 +184,11 @@ def as_statespace(sys, name: str = "sys", *, allow_static: bool = True,
             raise ValueError(f"Parameter {name}: {err}") from None
         if not sys.isctime(strict=False):
             ss = control.StateSpace(ss.A, ss.B, ss.C, ss.D, sys.dt)
-    elif isinstance(sys, (numbers.Number, np.ndarray, list, tuple)) and allow_static:
-        raw = np.asarray(sys) if not isinstance(sys, numbers.Number) else np.asarray([sys])
-        if np.iscomplexobj(raw) and np.any(np.imag(raw) != 0):
-            # casting to float would silently drop the imaginary part
-            raise TypeError(
-                f"Parameter {name} has complex entries, but a static gain must be "
-                "real (the systems here are real-rational); pass the real system "
-                "it comes from, or its real part explicitly if that is what you mean.")
-        try:
-            D = np.asarray(np.real(np.asarray(sys)) if np.iscomplexobj(raw) else sys, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(
-                f"Parameter {name} should be a system or a real constant, but "
-                f"got {describe(sys)}; its entries could not be read as real "
-                "numbers.") from None
-        if D.ndim > 2:
-            raise ValueError(
-                f"Parameter {name} has shape {D.shape} but a static system must "
-                "be a scalar, a vector or a matrix (at most 2-D).")
-        if not np.all(np.isfinite(D)):
-            raise ValueError(
-                f"Parameter {name} contains NaN or infinite entries: a static "
-                "gain must be finite.")
-        return _static(D)
+    elif (allow_static and isinstance(sys, (numbers.Number, np.ndarray, list, tuple))
+          and not isinstance(sys, (bool, np.bool_))):
+        # a static gain: the one check of a constant matrix (real here: the
+        # systems of the package are real-rational)
+        return _static(as_matrix(sys, name, allow_complex=False))
     else:
         allowed = "a control.StateSpace or control.TransferFunction"
         if allow_static:
@@ -446,6 +427,12 @@ def check_partition(P, nmeas, ncon, *, names=("nmeas", "ncon"),
     return counts[0], counts[1]
 
 
+def _first(mask):
+    """(index of the first true entry, number of true entries) of a mask."""
+    bad = np.flatnonzero(mask)
+    return (int(bad[0]) if bad.size else None), int(bad.size)
+
+
 def _of(bad: int, total: int) -> str:
     """'1 of its 5 entries is' / '2 of its 5 entries are' (for a message)."""
     return f"{bad} of its {total} {'entry' if total == 1 else 'entries'} " + (
@@ -503,31 +490,27 @@ def check_frequencies(omega, name: str = "omega", *, allow_zero: bool = True,
         raise ValueError(
             f"Parameter {name} is empty but needs at least one frequency "
             "(rad/s), e.g. np.logspace(-2, 2, 61).")
-    bad = np.flatnonzero(~np.isfinite(w))
-    if bad.size:
-        k = int(bad[0])
+    k, count = _first(~np.isfinite(w))
+    if count:
         raise ValueError(
             f"Parameter {name} should hold finite frequencies (rad/s), but "
-            f"{name}[{k}] = {float(w[k])!r} ({_of(bad.size, w.size)} NaN or "
+            f"{name}[{k}] = {float(w[k])!r} ({_of(count, w.size)} NaN or "
             "infinite): drop them, or use e.g. np.logspace(-2, 2, 61).")
-    bad = np.flatnonzero(w < 0)
-    if bad.size:
-        k = int(bad[0])
+    k, count = _first(w < 0)
+    if count:
         raise ValueError(
             f"Parameter {name} should hold frequencies >= 0 (rad/s; the "
             f"response is evaluated at s = j*{name}), but {name}[{k}] = "
-            f"{float(w[k])!r} ({_of(bad.size, w.size)} negative): drop them, "
+            f"{float(w[k])!r} ({_of(count, w.size)} negative): drop them, "
             "or use e.g. np.logspace(-2, 2, 61).")
-    bad = np.flatnonzero(w == 0)
-    if bad.size and not allow_zero:
-        k = int(bad[0])
+    k, count = _first(w == 0)
+    if count and not allow_zero:
         raise ValueError(
             f"Parameter {name} should hold frequencies > 0 here (rad/s; a "
             f"logarithmic frequency axis has no 0), but {name}[{k}] = 0.0: "
             "drop it, or use e.g. np.logspace(-2, 2, 61).")
-    bad = np.flatnonzero(np.diff(w) <= 0)
-    if bad.size and increasing:
-        k = int(bad[0])
+    k, count = _first(np.diff(w) <= 0)
+    if count and increasing:
         raise ValueError(
             f"Parameter {name} should be strictly increasing, but "
             f"{name}[{k + 1}] = {float(w[k + 1])!r} <= {name}[{k}] = "

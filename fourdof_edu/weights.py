@@ -91,6 +91,19 @@ def _order(order) -> int:
                        hint="A static weight is just a number.")
 
 
+# what an infinite gain would mean, for the messages of _gain
+_INFINITE_DC = ("an infinite DC gain is a pole at s = 0 (an integrator); use a "
+                "large finite gain such as 1e4")
+_INFINITE_HF = "an infinite high-frequency gain makes the weight improper"
+
+
+def _sections(pole: float, dc: float, hf: float, n: int) -> control.StateSpace:
+    """``n`` equal lead-lag sections, gain ``dc`` at 0 and ``hf`` at infinity
+    in all (each section has the n-th roots)."""
+    d, h = dc ** (1.0 / n), hf ** (1.0 / n)
+    return cascade([_lead_lag(pole, d, h) for _ in range(n)])
+
+
 def _lead_lag(pole: float, dc: float, hf: float) -> control.StateSpace:
     """(hf s + pole dc) / (s + pole): gain dc at 0, hf at infinity.
 
@@ -158,21 +171,16 @@ def lowpass(dc_gain, bandwidth, order=1, hf_gain=0.0) -> control.StateSpace:
     >>> round(abs(complex(Wf(1j))), 6) == round(abs(10 / (1j + 0.01)), 6)
     True
     """
-    dc = _gain(dc_gain, "dc_gain", allow_zero=False,
-               infinite="an infinite DC gain is a pole at s = 0 (an "
-                        "integrator); use a large finite gain such as 1e4")
+    dc = _gain(dc_gain, "dc_gain", allow_zero=False, infinite=_INFINITE_DC)
     wb = _frequency(bandwidth, "bandwidth")
     n = _order(order)
-    hf = _gain(hf_gain, "hf_gain",
-               infinite="an infinite high-frequency gain makes the weight "
-                        "improper")
+    hf = _gain(hf_gain, "hf_gain", infinite=_INFINITE_HF)
     if hf >= dc:
         raise ValueError(
             f"lowpass: hf_gain={hf!r} must be smaller than dc_gain={dc!r} for "
             "a low-pass weight; for a weight that rises with frequency use "
             "highpass(hf_gain, corner, lf_gain=...) or makeweight.")
-    d, h = dc ** (1.0 / n), hf ** (1.0 / n)
-    return cascade([_lead_lag(wb, d, h) for _ in range(n)])
+    return _sections(wb, dc, hf, n)
 
 
 def highpass(hf_gain, corner, order=1, lf_gain=0.0) -> control.StateSpace:
@@ -233,8 +241,7 @@ def highpass(hf_gain, corner, order=1, lf_gain=0.0) -> control.StateSpace:
     True
     """
     hf = _gain(hf_gain, "hf_gain", allow_zero=False,
-               infinite="an infinite high-frequency gain makes the weight "
-                        "improper (like W = s)")
+               infinite=_INFINITE_HF + " (like W = s)")
     wc = _frequency(corner, "corner")
     n = _order(order)
     lf = _gain(lf_gain, "lf_gain",
@@ -244,8 +251,7 @@ def highpass(hf_gain, corner, order=1, lf_gain=0.0) -> control.StateSpace:
             f"highpass: lf_gain={lf!r} must be smaller than hf_gain={hf!r} for "
             "a high-pass weight; for a weight that falls with frequency use "
             "lowpass(dc_gain, bandwidth, hf_gain=...) or makeweight.")
-    h, l = hf ** (1.0 / n), lf ** (1.0 / n)
-    return cascade([_lead_lag(wc, l, h) for _ in range(n)])
+    return _sections(wc, lf, hf, n)
 
 
 def bandpass(peak_gain, low, high, order=1) -> control.StateSpace:
@@ -378,13 +384,9 @@ def makeweight(dc_gain, crossover, hf_gain, order=1, *, mag=1.0) -> control.Stat
     >>> [round(abs(complex(W(s))), 9) for s in (0, 0.1j, 1e9j)]
     [100.0, 1.0, 0.5]
     """
-    dc = _gain(dc_gain, "dc_gain",
-               infinite="an infinite DC gain is a pole at s = 0 (an "
-                        "integrator); use a large finite gain such as 1e4")
+    dc = _gain(dc_gain, "dc_gain", infinite=_INFINITE_DC)
     wc = _frequency(crossover, "crossover")
-    hf = _gain(hf_gain, "hf_gain",
-               infinite="an infinite high-frequency gain makes the weight "
-                        "improper")
+    hf = _gain(hf_gain, "hf_gain", infinite=_INFINITE_HF)
     n = _order(order)
     m = _gain(mag, "mag", allow_zero=False,
               infinite="the crossover gain must be finite")
@@ -398,4 +400,4 @@ def makeweight(dc_gain, crossover, hf_gain, order=1, *, mag=1.0) -> control.Stat
     d, h, mm = dc ** (1.0 / n), hf ** (1.0 / n), m ** (1.0 / n)
     # |W(j w)|^(2/n) = (h^2 w^2 + ws^2 d^2) / (w^2 + ws^2) = mm^2 at w = wc.
     ws = wc * np.sqrt((mm ** 2 - h ** 2) / (d ** 2 - mm ** 2))
-    return cascade([_lead_lag(ws, d, h) for _ in range(n)])
+    return _sections(ws, dc, hf, n)

@@ -556,7 +556,8 @@ def test_one_wording_per_mistake(one_wording_rows, mistake, case):
         warnings.simplefilter("ignore")
         got_kind, text = _message(call)
     assert "np.float64" not in text, text
-    assert got_kind is kind and re.fullmatch(regex, text, flags=re.S), (
+    same = got_kind is kind and re.fullmatch(regex, text, flags=re.S) is not None
+    assert same, (
         f"{case} for '{mistake}' says {got_kind.__name__}: {text!r}; the one "
         f"wording is {kind.__name__}: {regex!r}")
 
