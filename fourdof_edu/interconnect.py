@@ -52,7 +52,8 @@ import control
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from ._validate import as_statespace, describe, indexed_labels, unique_labels
+from ._validate import (WellPosednessError, as_statespace, check_well_posed,
+                        describe, indexed_labels, unique_labels)
 
 __all__ = [
     "sysic",
@@ -97,8 +98,12 @@ class ChannelIndexError(SysicWidthError, IndexError):
     """A channel selection such as ``Process(3)`` is out of range."""
 
 
-class AlgebraicLoopError(SysicError):
+class AlgebraicLoopError(SysicError, WellPosednessError):
     """The direct feedthrough (D matrices) forms a loop that is not well posed.
+
+    Also a :class:`fourdof_edu.WellPosednessError`: the package's one
+    well-posedness test (:func:`fourdof_edu._validate.check_well_posed`)
+    found it.
 
     ``subsystems`` lists the names of the subsystems in the loop.
     """
@@ -106,12 +111,6 @@ class AlgebraicLoopError(SysicError):
     def __init__(self, message: str, subsystems: tuple[str, ...] = ()):
         super().__init__(message)
         self.subsystems = subsystems
-
-
-# Relative size of the smallest singular value of I - D L below which the
-# loop equations are treated as singular: a loop that close to singular
-# would give an interconnection with gains of 1e12 or more.
-_LOOP_TOL = 1e-12
 
 
 # ---------------------------------------------------------------------------
@@ -482,19 +481,15 @@ def _check_loops(DL: np.ndarray, owner: list[str]) -> None:
         block = DL[np.ix_(idx, idx)]
         if not block.any():          # a single output with no loop through it
             continue
-        E = np.eye(idx.size) - block
-        smin = np.linalg.svd(E, compute_uv=False)[-1]
-        scale = 1.0 + np.linalg.norm(block, 2)
-        if smin <= _LOOP_TOL * scale:
-            names = tuple(dict.fromkeys(owner[k] for k in idx))
-            which = " -> ".join(names + names[:1])
-            raise AlgebraicLoopError(
-                f"sysic: algebraic loop through the direct feedthrough of "
-                f"{', '.join(names)} ({which}): the loop equations I - D L are "
-                f"singular (smallest singular value {smin:.2g} relative to "
-                f"{scale:.3g}), so the interconnection is not well posed. Break "
-                "the loop with dynamics (a strictly proper block, e.g. a far-away "
-                "pole) or change the loop gain so that it is not 1.", names)
+        names = tuple(dict.fromkeys(owner[k] for k in idx))
+        which = " -> ".join(names + names[:1])
+        try:
+            # the package's one well-posedness test, on this loop's I - D L
+            check_well_posed(block, np.eye(idx.size),
+                             f"sysic: algebraic loop through the direct "
+                             f"feedthrough of {', '.join(names)} ({which})")
+        except WellPosednessError as err:
+            raise AlgebraicLoopError(str(err), names) from None
 
 
 def _check_sysic_args(systems, input_to, name) -> dict:
