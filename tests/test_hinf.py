@@ -50,6 +50,8 @@ from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug, nd2sys, zp2sys
 from fourdof_edu.mutools import minv, mmult
 
+from conftest import random_generalized_plant
+
 N_RANDOM = 104          # random plants compared with sb10ad (26 of each kind)
 N_H2 = 30               # random plants compared with sb10hd
 SLICOT_TIMEOUT = 12.0   # seconds per SLICOT call before it counts as hung
@@ -72,19 +74,12 @@ def random_plant(seed, d11=None, d22=None):
     n = int(rng.integers(2, 11))
     m2, p2 = int(rng.integers(1, 3)), int(rng.integers(1, 3))
     m1, p1 = p2 + int(rng.integers(1, 4)), m2 + int(rng.integers(1, 4))
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) - rng.uniform(-1, 1)) * np.eye(n)
-    B = rng.standard_normal((n, m1 + m2))
-    C = rng.standard_normal((p1 + p2, n))
-    D = np.zeros((p1 + p2, m1 + m2))
-    D[:p1, m1:] = rng.standard_normal((p1, m2))
-    D[p1:, :m1] = rng.standard_normal((p2, m1))
     kind = seed % 4
-    if d11 if d11 is not None else kind in (1, 3):
-        D[:p1, :m1] = 0.5 * rng.standard_normal((p1, m1))
-    if d22 if d22 is not None else kind in (2, 3):
-        D[p1:, m1:] = 0.5 * rng.standard_normal((p2, m2))
-    return control.ss(A, B, C, D), p2, m2
+    with_d11 = d11 if d11 is not None else kind in (1, 3)
+    with_d22 = d22 if d22 is not None else kind in (2, 3)
+    P = random_generalized_plant(rng, n, m1, m2, p1, p2, d11_scale=0.5 * with_d11,
+                                 d22_scale=0.5 * with_d22)
+    return P, p2, m2
 
 
 def pendulum():

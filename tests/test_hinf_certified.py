@@ -47,11 +47,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 import control
-import slycot
 
 import fourdof_edu as fd
 from fourdof_edu.hinf import hinfsyn, h2syn, HinfResult
 from fourdof_edu.norms import ImaginaryAxisPoleWarning, hinfnorm, hinfnorm_info, h2norm
+
+from conftest import random_generalized_plant
 
 TOL = 1e-3                 # hinfsyn's default relative bracket
 SB10AD_TIMEOUT = 10.0      # seconds per SLICOT call before it counts as hung
@@ -75,16 +76,10 @@ def square_plant(seed, square):
         p1, m1 = m2, p2 + int(rng.integers(1, 3))
     else:
         m1, p1 = p2, m2 + int(rng.integers(1, 3))
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) - rng.uniform(-1, 0.5)) * np.eye(n)
-    B = rng.standard_normal((n, m1 + m2))
-    C = rng.standard_normal((p1 + p2, n))
-    D = np.zeros((p1 + p2, m1 + m2))
-    D[:p1, m1:] = rng.standard_normal((p1, m2)) + 2 * np.eye(p1, m2)
-    D[p1:, :m1] = rng.standard_normal((p2, m1)) + 2 * np.eye(p2, m1)
-    if seed % 3 == 1:
-        D[:p1, :m1] = 0.3 * rng.standard_normal((p1, m1))
-    return control.ss(A, B, C, D), p2, m2
+    P = random_generalized_plant(rng, n, m1, m2, p1, p2, rightmost=(-1, 0.5),
+                                 d12_offset=2, d21_offset=2,
+                                 d11_scale=0.3 * (seed % 3 == 1))
+    return P, p2, m2
 
 
 def mixed_sensitivity(name):
@@ -216,6 +211,7 @@ def ab13dd(sys, peak=False):
 
     tol=1e-10 as in control.linfnorm: with tol=1e-12 (or 0) ab13dd returns
     sigma(D) for some plain two-state systems, 2 % below the norm."""
+    slycot = pytest.importorskip("slycot")      # the oracle, imported lazily
     A, B, C, D = (np.asarray(M, float) for M in (sys.A, sys.B, sys.C, sys.D))
     n = A.shape[0]
     out = slycot.ab13dd("C", "I", "N", "D", n, B.shape[1], C.shape[0],

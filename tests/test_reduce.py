@@ -38,7 +38,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 import control
-import slycot
 
 from fourdof_edu.norms import hinfnorm
 from fourdof_edu.reduce import (ReductionResult, ReductionWarning, balred,
@@ -135,6 +134,7 @@ def response(sys, w):
 
 def slicot_hsv(G, equil="N"):
     """All Hankel singular values of a stable system, by ab09ad."""
+    slycot = pytest.importorskip("slycot")      # the oracle, imported lazily
     n, m, p = G.nstates, G.ninputs, G.noutputs
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # "nr set to the minimal order"
@@ -144,6 +144,7 @@ def slicot_hsv(G, equil="N"):
 
 def slicot_balred(G, r, equil="N"):
     """Square-root balanced truncation of a stable system by ab09ad."""
+    slycot = pytest.importorskip("slycot")      # the oracle, imported lazily
     n, m, p = G.nstates, G.ninputs, G.noutputs
     nr, Ar, Br, Cr, _ = slycot.ab09ad("C", "B", equil, n, m, p, G.A, G.B,
                                       G.C, nr=r, tol=0.0)
@@ -157,6 +158,7 @@ def slicot_md(G, r, alpha, equil="N"):
     Returns the reduced system, the number of stable states and their
     Hankel singular values.
     """
+    slycot = pytest.importorskip("slycot")
     n, m, p = G.nstates, G.ninputs, G.noutputs
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -643,7 +645,7 @@ def test_unstable_system_matches_slicot_ab09md_like_with_like():
         assert diff <= 1e-9 * np.abs(full).max()
 
 
-def test_control_balred_mishandles_integrators_and_ours_does_not():
+def test_control_balred_mishandles_integrators_and_ours_does_not(slycot):
     """What control.balred does with a system that has one integrator: on
     some seeds the integrator's computed real part is -1e-16, ab09ad then
     sees a stable system with a Hankel singular value of ~1e14 (or raises
