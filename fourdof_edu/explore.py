@@ -57,8 +57,7 @@ from fourdof_edu.lti import nd2sys, zp2sys
 from fourdof_edu.plotting import plot_explore
 
 __all__ = ["Param", "ExploreResult", "parameters", "weight_values",
-           "parameter_values", "explore", "tracking_error", "numbers_table",
-           "require_ipywidgets"]
+           "parameter_values", "explore", "tracking_error", "numbers_table"]
 
 #: Slider ranges, in decades either side of the design file's value: gains
 #: get one and a half (the false alarm of thesis Figure 35 needs the arm
@@ -814,27 +813,3 @@ def numbers_table(numbers: dict) -> str:
         for key, label, show in _ROWS if key in numbers)
     return f"<table>{rows}</table>"
 
-
-def require_ipywidgets(feature: str):
-    """ipywidgets, imported when a notebook widget is first built.
-
-    The library is used without the course's packages (graders, scripts,
-    the command line, tradeoff sweeps): ``import fourdof_edu`` must not
-    need them, so the widgets of :mod:`fourdof_edu.widgets` and the progress
-    bar of :mod:`fourdof_edu.tradeoff` import ipywidgets through this
-    function, which says how to install it.
-
-    Parameters
-    ----------
-    feature : str
-        What needs it, for the message (e.g. ``'weight_explorer'``).
-    """
-    try:
-        # deferred: ipywidgets is an optional dependency (the course extra)
-        import ipywidgets
-    except ImportError as err:
-        raise ImportError(
-            f"{feature} needs ipywidgets, which the library alone does not "
-            "install: pip install 'fourdof_edu[course]' (or pip install "
-            f"ipywidgets). The import failed with: {err}") from err
-    return ipywidgets

@@ -40,8 +40,10 @@ from fourdof_edu._validate import as_real_vector, describe
 from fourdof_edu.designs import load_spec, names
 # (the package's name fourdof_edu.explore is the function; the module's
 # names are imported from the module itself)
-from fourdof_edu.explore import (explore, parameter_values, parameters,
-                                 require_ipywidgets)
+from fourdof_edu.explore import explore, parameter_values, parameters
+# the notebook's progress bar (progress=True) is the one piece of the
+# notebook front end a tradeoff map uses: it lives in widgets
+from fourdof_edu.widgets import ProgressBar, in_kernel
 
 __all__ = ["METRICS", "TradeoffMap", "tradeoff_map", "thesis_points",
            "plot_tradeoff", "ProgressBar"]
@@ -217,55 +219,12 @@ class _TextProgress:
         print(f"[{done}/{total}] {where}: {what}", file=stream, flush=True)
 
 
-def _in_kernel() -> bool:
-    """Whether this runs in a Jupyter kernel (where a bar can be shown).
-
-    IPython is looked up in ``sys.modules`` only: a kernel has loaded it, and
-    a script must not import it for the question.
-    """
-    ipython = sys.modules.get("IPython")
-    if ipython is None:
-        return False
-    shell = ipython.get_ipython()
-    return getattr(shell, "kernel", None) is not None
-
-
-class ProgressBar:
-    """An ipywidgets progress bar shown in the notebook, as a progress callback.
-
-    ``tradeoff_map(..., progress=True)`` uses it in a Jupyter kernel; it is
-    called as ``bar(done, total, point, numbers, message)`` after each design.
-
-    Parameters
-    ----------
-    title : str
-        Shown before the bar.
-    """
-
-    def __init__(self, title: str = ""):
-        ipw = require_ipywidgets("a tradeoff map's progress bar")
-        # deferred: IPython comes with the optional ipywidgets
-        from IPython.display import display
-        self.bar = ipw.IntProgress(value=0, min=0, max=1, description=title)
-        self.label = ipw.Label("starting")
-        self.widget = ipw.HBox([self.bar, self.label])
-        display(self.widget)
-
-    def __call__(self, done, total, point, numbers, message=""):
-        self.bar.max, self.bar.value = total, done
-        where = ", ".join(f"{k}={v:.3g}" for k, v in point.items())
-        self.label.value = (f"{done}/{total}: {where}"
-                            + (" failed" if numbers is None else ""))
-        if done == total:
-            self.bar.bar_style = "success"
-
-
 def _reporter(progress):
     """The callable behind ``progress=``: None when silent."""
     if progress is None or progress is False:
         return None
     if progress is True:
-        if _in_kernel():
+        if in_kernel():
             try:
                 return ProgressBar("tradeoff map")
             except ImportError:

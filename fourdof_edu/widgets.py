@@ -9,35 +9,104 @@ module :mod:`fourdof_edu.explore`, which tests, scripts and
 :mod:`fourdof_edu.tradeoff` use without a notebook; the parametrisation of
 the weights is explained there.
 
-ipywidgets is the course's optional dependency: this module imports it when
-a widget is first built, not when the library is imported.
+This is the package's notebook front end and the only module that imports
+ipywidgets and IPython (``tests/test_layers.py`` checks it): the explorer
+widget, the progress bar of ``tradeoff_map(..., progress=True)``
+(:class:`ProgressBar`), :func:`in_kernel` and :func:`require_ipywidgets`.
+ipywidgets is the course's optional dependency: it is imported when a widget
+is first built, not when the library is imported.
 
 The headless names (``parameters``, ``weight_values``, ``parameter_values``,
 ``explore``, ``ExploreResult``, ``tracking_error``, ``numbers_table``,
-``Param``) and the tradeoff sweep's ``ProgressBar`` are re-exported here, so
-that code written against the earlier layout keeps working.
+``Param``) are re-exported here, so that code written against the earlier
+layout keeps working.
 """
 from __future__ import annotations
 
 import base64
 import io
 import math
+import sys
 import time
 
 import matplotlib.pyplot as plt
 
 from fourdof_edu.explore import (ExploreResult, Param, STEPS_PER_DECADE,
                                  explore, numbers_table, parameter_values,
-                                 parameters, require_ipywidgets,
-                                 tracking_error, weight_values)
+                                 parameters, tracking_error, weight_values)
 from fourdof_edu.hinf import SynthesisError
-from fourdof_edu.tradeoff import ProgressBar
 
-__all__ = ["weight_explorer", "WeightExplorer",
-           # re-exported from fourdof_edu.explore and fourdof_edu.tradeoff
+__all__ = ["weight_explorer", "WeightExplorer", "ProgressBar", "in_kernel",
+           "require_ipywidgets",
+           # re-exported from fourdof_edu.explore
            "Param", "ExploreResult", "parameters", "weight_values",
-           "parameter_values", "explore", "tracking_error", "numbers_table",
-           "ProgressBar"]
+           "parameter_values", "explore", "tracking_error", "numbers_table"]
+
+
+def require_ipywidgets(feature: str):
+    """ipywidgets, imported when a notebook widget is first built.
+
+    The library is used without the course's packages (graders, scripts,
+    the command line, tradeoff sweeps): ``import fourdof_edu`` must not
+    need them, so the widgets of this module import ipywidgets through this
+    function, which says how to install it.
+
+    Parameters
+    ----------
+    feature : str
+        What needs it, for the message (e.g. ``'weight_explorer'``).
+    """
+    try:
+        import ipywidgets  # optional dependency: ipywidgets (the course extra)
+    except ImportError as err:
+        raise ImportError(
+            f"{feature} needs ipywidgets, which the library alone does not "
+            "install: pip install 'fourdof_edu[course]' (or pip install "
+            f"ipywidgets). The import failed with: {err}") from err
+    return ipywidgets
+
+
+def in_kernel() -> bool:
+    """Whether this runs in a Jupyter kernel (where a widget can be shown).
+
+    IPython is looked up in ``sys.modules`` only: a kernel has loaded it, and
+    a script must not import it for the question.
+    """
+    ipython = sys.modules.get("IPython")
+    if ipython is None:
+        return False
+    shell = ipython.get_ipython()
+    return getattr(shell, "kernel", None) is not None
+
+
+class ProgressBar:
+    """An ipywidgets progress bar shown in the notebook, as a progress callback.
+
+    ``tradeoff_map(..., progress=True)`` uses it in a Jupyter kernel; it is
+    called as ``bar(done, total, point, numbers, message)`` after each design.
+
+    Parameters
+    ----------
+    title : str
+        Shown before the bar.
+    """
+
+    def __init__(self, title: str = ""):
+        ipw = require_ipywidgets("a tradeoff map's progress bar")
+        # optional dependency: IPython (comes with ipywidgets)
+        from IPython.display import display
+        self.bar = ipw.IntProgress(value=0, min=0, max=1, description=title)
+        self.label = ipw.Label("starting")
+        self.widget = ipw.HBox([self.bar, self.label])
+        display(self.widget)
+
+    def __call__(self, done, total, point, numbers, message=""):
+        self.bar.max, self.bar.value = total, done
+        where = ", ".join(f"{k}={v:.3g}" for k, v in point.items())
+        self.label.value = (f"{done}/{total}: {where}"
+                            + (" failed" if numbers is None else ""))
+        if done == total:
+            self.bar.bar_style = "success"
 
 
 def _png(fig) -> bytes:
@@ -113,13 +182,7 @@ class _Explorer:
     def _clear_dk_log(self):
         """Remove the previous DK progress bar."""
         self.dk_log.outputs = ()
-        try:
-            # deferred: IPython comes with the optional ipywidgets
-            from IPython import get_ipython
-            in_kernel = getattr(get_ipython(), "kernel", None) is not None
-        except ImportError:             # pragma: no cover
-            in_kernel = False
-        if in_kernel:
+        if in_kernel():
             # the front end holds what was displayed into the widget
             self.dk_log.clear_output()
 

@@ -1,22 +1,32 @@
 """The layer table of fourdof_edu/ARCHITECTURE.md, enforced on the source.
 
 Every module of the package is parsed with ``ast`` (nothing is imported or
-run), and every import -- at the top of a module and inside functions -- is
-an edge ``importer -> imported``. The tests fail on
+run), and every import -- at the top of a module, inside functions, and
+through ``importlib.import_module``/``__import__`` -- is an edge
+``importer -> imported``. The tests fail on
 
 * an edge that runs up a layer (a module may import its own layer and the
   layers below it, never one above),
 * an import of ``__main__`` (the command line is a leaf: nothing imports it),
+* a dynamic import whose module name is not a string constant (the test
+  could not see the edge),
 * a cycle among the package's modules (a same-layer edge is allowed, a loop
   is not),
 * a private name (``_x``) imported from, or read as an attribute of,
-  another module of the package (a shared building block gets a public
-  name in the module that owns it),
-* a third-party dependency used below the layer that may use it
-  (ipywidgets/IPython only in the widgets layer, matplotlib from plotting
-  up),
-* a function-local import that does not say, in a comment on the line or
-  the line above, that it defers an optional dependency.
+  another module of the package, also through a chain
+  (``fourdof_edu.mu._y``, ``import fourdof_edu.dk as d; d._x``) or
+  ``getattr(module, "_x")`` (a shared building block gets a public name in
+  the module that owns it),
+* a third-party dependency used outside its home: ipywidgets and IPython
+  only in ``widgets`` (the notebook front end), matplotlib from the
+  plotting layer up, slycot nowhere (a test oracle),
+* a function-local import without the comment ``# optional dependency:
+  NAME`` (on its line or the line above) naming the package it imports,
+  where NAME really is optional: in one of pyproject's extras (or a
+  requirement of one, as IPython of ipywidgets), not a core dependency,
+* an allowance that is no longer used (a ghost): a module in the table that
+  is not in the package, an ``ESSENTIAL`` long function that is gone or
+  short, a third-party home that no longer imports the package.
 
 ``test_the_checks_can_fail`` plants each kind of bad edge in a copy of a
 module and shows that the same checker reports it.
@@ -24,12 +34,16 @@ module and shows that the same checker reports it.
 from __future__ import annotations
 
 import ast
+import functools
+import importlib.metadata
 import pathlib
 import re
+import tomllib
 
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "fourdof_edu"
+PYPROJECT = PACKAGE.parent / "pyproject.toml"
 
 #: The layer table (ARCHITECTURE.md): a module may import modules of its own
 #: layer or of a lower one. Keep the two in step.
@@ -40,15 +54,16 @@ LAYERS = {
     4: ["dscale", "dk", "simulate", "diagnosis", "robustness"],
     5: ["plants", "designs", "implementation", "cache"],
     6: ["plotting"],
-    7: ["explore", "tradeoff", "exercises", "course_helpers"],
-    8: ["widgets", "mutools", "_mutools_mu", "__main__", "__init__"],
+    7: ["explore", "exercises", "course_helpers"],
+    8: ["widgets", "tradeoff", "mutools", "_mutools_mu", "__main__", "__init__"],
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 
-#: Third-party packages that only some layers may use (lowest layer allowed):
-#: no numerics and no plotting code needs a notebook front end.
-#: slycot is a test oracle only: no module of the package imports it.
-THIRD_PARTY_FLOOR = {"ipywidgets": 7, "IPython": 7, "matplotlib": 6, "slycot": 99}
+#: Third-party packages that only some layers may use (lowest layer allowed).
+THIRD_PARTY_FLOOR = {"matplotlib": 6}
+#: Third-party packages that only the named modules may import: the notebook
+#: front end lives in one module; slycot is a test oracle only.
+THIRD_PARTY_HOME = {"ipywidgets": {"widgets"}, "IPython": {"widgets"}, "slycot": set()}
 
 #: The agreed "numerics" of the brief (they never import plants, designs,
 #: plotting, widgets, explore, tradeoff or __main__).
@@ -57,9 +72,49 @@ NUMERICS = ["lti", "_validate", "norms", "hinf", "mu", "dscale", "dk", "reduce",
 APPLICATION = ["plants", "designs", "plotting", "widgets", "explore", "tradeoff",
                "__main__"]
 
+#: The one form of the comment that lets an import stay inside a function.
+OPTIONAL_COMMENT = re.compile(r"#\s*optional dependency:\s*([A-Za-z_][\w.-]*)")
+
 
 def modules():
     return sorted(p.stem for p in PACKAGE.glob("*.py"))
+
+
+# ----------------------------------------------------------------------------
+# which dependencies are optional (pyproject.toml)
+# ----------------------------------------------------------------------------
+
+def _dist(name: str) -> str:
+    """A normalised distribution name (PEP 503), extras and versions cut."""
+    name = re.match(r"\s*([A-Za-z0-9_.-]+)", name).group(1)
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def _requirements(dist: str) -> set[str]:
+    """What an installed distribution needs (without its own extras)."""
+    try:
+        reqs = importlib.metadata.requires(dist) or []
+    except importlib.metadata.PackageNotFoundError:
+        return set()
+    return {_dist(r) for r in reqs if "extra ==" not in r}
+
+
+def dependency_kinds(pyproject: dict | None = None):
+    """(core, optional): normalised distribution names from pyproject.
+
+    Optional: the packages of the extras other than ``test`` (the test tools
+    are not the library's), and what those packages themselves require
+    (IPython comes with ipywidgets), minus the core dependencies.
+    """
+    pyproject = pyproject or tomllib.loads(PYPROJECT.read_text())
+    project = pyproject["project"]
+    core = {_dist(d) for d in project["dependencies"]}
+    direct = {_dist(d) for extra, deps in project.get("optional-dependencies", {}).items()
+              if extra != "test" for d in deps} - {_dist(project["name"])}
+    optional = set(direct)
+    for d in direct:
+        optional |= _requirements(d)
+    return core, optional - core
 
 
 # ----------------------------------------------------------------------------
@@ -69,10 +124,7 @@ def modules():
 def _resolve(node: ast.ImportFrom | ast.Import, alias: ast.alias):
     """(package module or None, imported name or None, external top name)."""
     if isinstance(node, ast.Import):
-        parts = alias.name.split(".")
-        if parts[0] == "fourdof_edu":
-            return (parts[1] if len(parts) > 1 else "__init__"), None, None
-        return None, None, parts[0]
+        return _resolve_dotted(alias.name)
     mod = node.module or ""
     if node.level:                      # from . import x / from .x import y
         if not mod:
@@ -89,16 +141,69 @@ def _resolve(node: ast.ImportFrom | ast.Import, alias: ast.alias):
     return parts[1], alias.name, None
 
 
-def _has_optional_comment(lines, lineno):
-    text = " ".join(lines[max(0, lineno - 2):lineno]).lower()
-    return "optional" in text and "#" in text
+def _resolve_dotted(name: str, package: str | None = None):
+    """A module name as ``import`` or ``import_module`` sees it."""
+    if name.startswith(".") and package and package.split(".")[0] == "fourdof_edu":
+        name = "fourdof_edu" + (name if name != "." else "")
+    parts = name.split(".")
+    if parts[0] == "fourdof_edu":
+        return (parts[1] if len(parts) > 1 and parts[1] else "__init__"), None, None
+    return None, None, parts[0]
+
+
+def _optional_named(lines, lineno):
+    """The dependency named by ``# optional dependency: NAME`` (line or above)."""
+    for text in (lines[lineno - 1], lines[lineno - 2] if lineno > 1 else ""):
+        m = OPTIONAL_COMMENT.search(text)
+        if m:
+            return m.group(1)
+    return None
+
+
+def _is_private(attr: str) -> bool:
+    return attr.startswith("_") and not attr.startswith("__")
 
 
 def edges(source: str, name: str):
-    """Every import of ``source`` (module ``name``) as a list of dicts."""
+    """Every import of ``source`` (module ``name``) as a list of dicts.
+
+    Besides imports: dynamic imports (``importlib.import_module``,
+    ``__import__``; ``dynamic`` set when the name is not a constant) and
+    private attributes read from package modules (``attribute`` set).
+    """
+    return [dict(e) for e in _edges(source, name)]
+
+
+@functools.lru_cache(maxsize=None)
+def _edges(source: str, name: str):
+    """:func:`edges`, parsed once per source (the tests ask many times)."""
     tree = ast.parse(source)
     lines = source.splitlines()
     found = []
+    # names bound to importlib.import_module / the importlib module
+    import_module_names, importlib_names = {"__import__"}, set()
+
+    def record(line, local, target, imported, external, bound, **extra):
+        found.append(dict(importer=name, target=target, name=imported,
+                          external=external, line=line, local=local,
+                          optional=_optional_named(lines, line), bound=bound, **extra))
+
+    def dynamic(call, local):
+        func = call.func
+        is_dynamic = ((isinstance(func, ast.Name) and func.id in import_module_names)
+                      or (isinstance(func, ast.Attribute) and func.attr == "import_module"
+                          and isinstance(func.value, ast.Name)
+                          and func.value.id in importlib_names))
+        if not is_dynamic:
+            return
+        args = call.args
+        if args and isinstance(args[0], ast.Constant) and isinstance(args[0].value, str):
+            package = (args[1].value if len(args) > 1 and isinstance(args[1], ast.Constant)
+                       else None)
+            target, _, external = _resolve_dotted(args[0].value, package)
+            record(call.lineno, local, target, None, external, None)
+        else:
+            record(call.lineno, local, None, None, None, None, dynamic=True)
 
     def visit(node, local):
         for child in ast.iter_child_nodes(node):
@@ -107,45 +212,87 @@ def edges(source: str, name: str):
             if isinstance(child, (ast.Import, ast.ImportFrom)):
                 for alias in child.names:
                     target, imported, external = _resolve(child, alias)
-                    found.append(dict(importer=name, target=target,
-                                      name=imported, external=external,
-                                      line=child.lineno, local=local,
-                                      optional=_has_optional_comment(lines, child.lineno),
-                                      bound=alias.asname or alias.name.split(".")[0]))
+                    if isinstance(child, ast.Import) and alias.asname is None:
+                        bound = alias.name.split(".")[0]
+                        if target:              # import fourdof_edu.mu binds the package
+                            target_bound = "__init__"
+                        else:
+                            target_bound = None
+                    else:
+                        bound = alias.asname or alias.name
+                        target_bound = target if imported is None else None
+                    if isinstance(child, ast.Import) and alias.name == "importlib":
+                        importlib_names.add(bound)
+                    if (isinstance(child, ast.ImportFrom) and child.module == "importlib"
+                            and alias.name == "import_module"):
+                        import_module_names.add(bound)
+                    record(child.lineno, local, target, imported, external, bound,
+                           module_bound=target_bound)
+            elif isinstance(child, ast.Call):
+                dynamic(child, local)
             visit(child, inner)
 
     visit(tree, False)
-    # attribute access to a private name of an imported package module,
-    # e.g. ``from fourdof_edu import norms; norms._balanced``
-    module_names = {e["bound"]: e["target"] for e in found
-                    if e["target"] and e["name"] is None}
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                and node.value.id in module_names and node.attr.startswith("_")
-                and not node.attr.startswith("__")):
-            found.append(dict(importer=name, target=module_names[node.value.id],
-                              name=node.attr, external=None, line=node.lineno,
-                              local=False, optional=False, bound=None,
+    # attribute access to a private name of an imported package module, also
+    # through the package (``fourdof_edu.mu._y``) or getattr(module, "_y")
+    bound = {e["bound"]: e["module_bound"] for e in found if e.get("module_bound")}
+
+    def module_of(node):
+        if isinstance(node, ast.Name):
+            return bound.get(node.id)
+        if isinstance(node, ast.Attribute):
+            inner = module_of(node.value)
+            if inner == "__init__" and (PACKAGE / f"{node.attr}.py").exists():
+                return node.attr
+        return None
+
+    def private(line, target, attr):
+        if target != name:
+            found.append(dict(importer=name, target=target, name=attr, external=None,
+                              line=line, local=False, optional=None, bound=None,
                               attribute=True))
-    return found
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _is_private(node.attr):
+            target = module_of(node.value)
+            if target and not (target == "__init__"
+                               and (PACKAGE / f"{node.attr}.py").exists()):
+                private(node.lineno, target, node.attr)
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+              and node.func.id == "getattr" and len(node.args) >= 2
+              and isinstance(node.args[1], ast.Constant)
+              and isinstance(node.args[1].value, str) and _is_private(node.args[1].value)):
+            target = module_of(node.args[0])
+            if target:
+                private(node.lineno, target, node.args[1].value)
+    return tuple(found)
 
 
-def problems(source: str, name: str):
+def problems(source: str, name: str, kinds=None):
     """Every violation of the layer rules in one module's source."""
     out = []
     own = LAYER_OF.get(name)
     if own is None:
         return [f"{name}.py: not in the layer table (add it to ARCHITECTURE.md "
                 "and LAYERS)"]
+    core, optional = kinds or dependency_kinds()
     for e in edges(source, name):
         where = f"{name}.py:{e['line']}"
         t = e["target"]
+        if e.get("dynamic"):
+            out.append(f"{where}: a dynamic import whose module name is not a string "
+                       "constant (the layer test cannot see the edge: import it by name)")
+            continue
         if e["external"]:
             floor = THIRD_PARTY_FLOOR.get(e["external"])
+            home = THIRD_PARTY_HOME.get(e["external"])
             if floor and own < floor:
                 out.append(f"{where}: imports {e['external']} (allowed from layer "
-                           f"{floor} up, {name} is layer {own})" if floor < 99 else
-                           f"{where}: imports {e['external']} (a test oracle only)")
+                           f"{floor} up, {name} is layer {own})")
+            if home is not None and name not in home:
+                out.append(f"{where}: imports {e['external']} ("
+                           + (f"only {', '.join(sorted(home))} may: move the code there)"
+                              if home else "a test oracle only)"))
         elif t is not None and t != name:
             if t == "__main__":
                 out.append(f"{where}: imports __main__ (nothing imports the CLI)")
@@ -154,17 +301,43 @@ def problems(source: str, name: str):
             elif LAYER_OF[t] > own and name != "__init__":
                 out.append(f"{where}: {name} (layer {own}) imports {t} "
                            f"(layer {LAYER_OF[t]}): up a layer")
-            if e["name"] and e["name"].startswith("_") and not e["name"].startswith("__"):
+            if e["name"] and _is_private(e["name"]):
                 out.append(f"{where}: uses the private name {t}.{e['name']} "
                            "across modules (give the building block a public name)")
-        if e["local"] and not e["optional"]:
-            what = e["external"] or f"fourdof_edu.{t}"
-            out.append(f"{where}: function-local import of {what} without a "
-                       "comment saying which optional dependency it defers")
+        if e["local"]:
+            out.extend(_local_import_problems(e, where, core, optional))
     return list(dict.fromkeys(out))     # one line per problem, in order
 
 
+def _local_import_problems(e, where, core, optional):
+    """A function-local import is allowed only to defer an optional dependency."""
+    what = e["external"] or f"fourdof_edu.{e['target']}"
+    named = e["optional"]
+    if e["external"] is None:
+        return [f"{where}: function-local import of {what} (the package's own "
+                "modules are imported at the top)"]
+    if named is None:
+        return [f"{where}: function-local import of {what} without the comment "
+                f"'# optional dependency: {what}' (import it at the top unless it "
+                "defers an optional dependency)"]
+    if _dist(named) != _dist(what):
+        return [f"{where}: function-local import of {what}, but its comment names "
+                f"the optional dependency {named}"]
+    if _dist(what) in core or _dist(what) not in optional:
+        return [f"{where}: function-local import of {what} says it is an optional "
+                f"dependency, but {what} is "
+                + ("a core dependency in pyproject.toml" if _dist(what) in core else
+                   "in none of pyproject.toml's extras (nor required by one)")
+                + ": import it at the top"]
+    return []
+
+
 def graph():
+    return {m: set(deps) for m, deps in _graph().items()}
+
+
+@functools.lru_cache(maxsize=1)
+def _graph():
     g = {}
     for m in modules():
         src = (PACKAGE / f"{m}.py").read_text()
@@ -211,9 +384,9 @@ def cycles(g):
 # ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", modules())
-def test_module_respects_the_layers(name):
+def test_module_respects_the_layers(name, kinds):
     source = (PACKAGE / f"{name}.py").read_text()
-    found = problems(source, name)
+    found = problems(source, name, kinds)
     assert not found, "\n".join(found)
 
 
@@ -221,9 +394,52 @@ def test_every_module_is_in_the_table_and_the_table_has_no_ghosts():
     present = set(modules())
     listed = set(LAYER_OF)
     assert present <= listed, f"modules missing from the layer table: {present - listed}"
-    # modules planned in the table but not (yet) in the package are allowed
-    # only if they are named in issue 16 (dscale, explore) or cache
-    assert listed - present <= {"dscale", "explore", "cache"}
+    assert listed <= present, f"the layer table lists modules that do not exist: {listed - present}"
+
+
+def ghost_allowances(sources: dict[str, str], essential: dict[str, str]):
+    """Allowances that nothing uses any more.
+
+    ``sources`` maps module names to their source. A ghost is a module in
+    the layer table that is not in ``sources``, an ``essential`` entry
+    (``module.function``) that is not a function longer than
+    ``MAX_CODE_LINES`` there, or a module named as the home of a third-party
+    package (``THIRD_PARTY_HOME``) that does not import it.
+    """
+    out = [f"layer table: {m} does not exist" for m in sorted(set(LAYER_OF) - set(sources))]
+    for key in essential:
+        module, _, func = key.partition(".")
+        long = {f for f, _, _ in _long_functions(sources.get(module, ""))}
+        if func not in long:
+            out.append(f"ESSENTIAL: {key} is not a function longer than "
+                       f"{MAX_CODE_LINES} lines of code (any more): drop the entry")
+    for package, homes in THIRD_PARTY_HOME.items():
+        for home in homes:
+            used = {e["external"] for e in edges(sources.get(home, ""), home)}
+            if package not in used:
+                out.append(f"THIRD_PARTY_HOME: {home} does not import {package}: "
+                           "drop it from the allowed homes")
+    return out
+
+
+def _sources():
+    return {m: (PACKAGE / f"{m}.py").read_text() for m in modules()}
+
+
+def test_every_allowance_is_used():
+    assert ghost_allowances(_sources(), ESSENTIAL) == []
+
+
+def test_a_ghost_allowance_is_found():
+    sources = _sources()
+    assert ghost_allowances(sources, {"hinf.no_such_function": "planted"})
+    assert ghost_allowances(sources, {"hinf.hinfsyn": "planted: short enough"})
+    del sources["cache"]
+    assert any("cache does not exist" in g for g in ghost_allowances(sources, {}))
+    sources = _sources()
+    sources["widgets"] = "import math\n"
+    assert any("widgets does not import ipywidgets" in g
+               for g in ghost_allowances(sources, {}))
 
 
 def test_the_table_matches_the_architecture_document():
@@ -254,28 +470,85 @@ PLANTED = [
     ("implementation", "from fourdof_edu.__main__ import main\n", "imports __main__"),
     ("reduce", "from fourdof_edu.norms import _axis_tolerance\n", "private name"),
     ("mutools", "from fourdof_edu import norms\nx = norms._norm1\n", "private name"),
+    # private names through attribute chains and getattr
+    ("widgets", "from fourdof_edu import dk\nx = dk._x\n", "private name"),
+    ("widgets", "import fourdof_edu\nx = fourdof_edu.mu._y\n", "private name"),
+    ("widgets", "import fourdof_edu.mu\nx = fourdof_edu.mu._y\n", "private name"),
+    ("widgets", "import fourdof_edu.dk as d\nx = d._x\n", "private name"),
+    ("widgets", "from . import dk\nx = getattr(dk, '_x')\n", "private name"),
+    ("widgets", "import fourdof_edu\nx = fourdof_edu._hidden\n", "private name"),
+    # imports through importlib and __import__
+    ("norms", "import importlib\nm = importlib.import_module('fourdof_edu.plants')\n",
+     "up a layer"),
+    ("norms", "from importlib import import_module\nm = import_module('.designs', "
+     "'fourdof_edu')\n", "up a layer"),
+    ("norms", "m = __import__('fourdof_edu.widgets')\n", "up a layer"),
+    ("hinf", "import importlib as il\ndef f(name):\n    return il.import_module(name)\n",
+     "dynamic import"),
+    ("dk", "import importlib\nw = importlib.import_module('ipywidgets')\n",
+     "imports ipywidgets"),
+    # third-party homes
     ("dk", "import ipywidgets\n", "imports ipywidgets"),
+    ("tradeoff", "def f():\n    import ipywidgets  # optional dependency: ipywidgets\n",
+     "imports ipywidgets"),
+    ("explore", "from IPython.display import display\n", "imports IPython"),
     ("simulate", "import matplotlib.pyplot as plt\n", "imports matplotlib"),
+    ("norms", "def f():\n    import slycot  # optional dependency: slycot\n",
+     "test oracle only"),
+    # function-local imports: only "# optional dependency: NAME", NAME optional
     ("lti", "def f():\n    import scipy.signal\n", "function-local import"),
-    ("norms", "def f():\n    import slycot  # optional\n", "test oracle only"),
+    ("lti", "def f():\n    import scipy.signal  # optional\n", "function-local import"),
+    ("lti", "def f():\n    import dask  # optional, deferred\n", "function-local import"),
+    ("lti", "def f():\n    # optional dependency: scipy\n    import scipy.signal\n",
+     "a core dependency"),
+    ("lti", "def f():\n    import json  # optional dependency: json\n",
+     "in none of pyproject.toml's extras"),
+    ("lti", "def f():\n    import dask  # optional dependency: ipywidgets\n",
+     "its comment names"),
+    ("lti", "def f():\n    import pytest  # optional dependency: pytest\n",
+     "in none of pyproject.toml's extras"),
+    ("plotting", "def f():\n    from fourdof_edu import norms  # optional dependency: norms\n",
+     "the package's own modules"),
 ]
 
 
+@pytest.fixture(scope="module")
+def kinds():
+    return dependency_kinds()
+
+
 @pytest.mark.parametrize("module, line, message", PLANTED)
-def test_the_checks_can_fail(module, line, message):
+def test_the_checks_can_fail(module, line, message, kinds):
     """The checker reports each planted edge (and did not before)."""
     source = (PACKAGE / f"{module}.py").read_text()
-    before = [p for p in problems(source, module) if message in p]
+    before = [p for p in problems(source, module, kinds) if message in p]
     planted = source + "\n\n" + line
-    after = [p for p in problems(planted, module) if message in p]
+    after = [p for p in problems(planted, module, kinds) if message in p]
     assert len(after) == len(before) + 1, after
 
 
-def test_an_optional_dependency_may_be_imported_late():
+def test_an_optional_dependency_may_be_imported_late(kinds):
     src = ("def f():\n"
-           "    # joblib is optional: deferred until a cache is used\n"
-           "    import joblib\n")
-    assert problems(src, "cache") == []
+           "    # optional dependency: dask (tradeoff maps on a cluster)\n"
+           "    import dask\n"
+           "def g():\n"
+           "    from IPython.display import display  # optional dependency: IPython\n")
+    assert problems(src, "widgets", kinds) == []
+
+
+def test_the_optional_dependencies_come_from_pyproject(kinds):
+    core, optional = kinds
+    assert {"numpy", "scipy", "control", "matplotlib", "joblib"} <= core
+    assert {"ipywidgets", "jupyterlab", "dask"} <= optional
+    assert "ipython" in optional        # required by ipywidgets
+    assert not optional & core
+    assert not {"slycot", "pytest", "hypothesis"} & optional   # test tools only
+    # a planted pyproject moves a package between the kinds
+    planted = {"project": {"name": "x", "dependencies": ["dask>=1"],
+                           "optional-dependencies": {"course": ["ipywidgets"],
+                                                     "test": ["numpy"]}}}
+    core, optional = dependency_kinds(planted)
+    assert "dask" in core and "dask" not in optional and "numpy" not in optional
 
 
 def test_a_planted_cycle_is_found():
@@ -325,7 +598,7 @@ WITHOUT_SLYCOT = {
     "dscale": "from fourdof_edu import dscale\n"
               "w = np.logspace(-1, 1, 20)\n"
               "dscale.fit_dscale(w, np.abs((1j * w + 2) / (1j * w + 0.5)), 1)\n",
-    "dk": "from fourdof_edu.dk import dkiter, fit_dscale\n"
+    "dk": "from fourdof_edu.dk import dkiter\n"
           "Pd = control.ss([[-1.0]], [[1.0, 0.5, 1.0]], [[1.0], [1.0], [1.0]],"
           " [[0, 0, 0.1], [0, 0, 0.1], [0, 1.0, 0]])\n"
           "dkiter(Pd, 1, 1, [[1, 1], [1, 1]], np.logspace(-2, 2, 20), iterations=1, order=1)\n",
@@ -394,6 +667,51 @@ def test_the_slycot_block_can_fail():
     from conftest import run_without_slycot
     with pytest.raises(pytest.fail.Exception, match="ImportError|ModuleNotFoundError"):
         run_without_slycot("import slycot\n")
+
+
+#: ``pytest -m "not slycot" --collect-only`` of a folder, as on a machine
+#: without slycot (the preamble of ``run_without_slycot``). pyproject's
+#: addopts (doctests, nbval) and assertion rewriting are off: they do not
+#: change whether a module imports, and cost a good part of the time.
+_COLLECT = """
+import sys, pytest
+rc = pytest.main(["--collect-only", "-q", "-m", "not slycot", "-o", "addopts=",
+                  "-p", "no:cacheprovider", "-p", "no:nbval", "--assert=plain",
+                  *{extra!r}, {folder!r}])
+print("RC", int(rc))
+"""
+
+
+def _collect_without_slycot(folder, *extra):
+    """(exit code, output) of the slycot-free collection of ``folder``."""
+    import os
+    import subprocess
+    import sys
+    from conftest import BLOCK_SLYCOT
+    code = BLOCK_SLYCOT + _COLLECT.format(folder=str(folder), extra=list(extra))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, cwd=folder,
+                         env=dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg"))
+    rc = re.search(r"^RC (\d+)$", out.stdout, re.MULTILINE)
+    assert rc, out.stdout[-3000:] + out.stderr[-3000:]
+    return int(rc.group(1)), out.stdout
+
+
+def test_a_top_level_slycot_import_fails_the_collection(tmp_path):
+    """The check above can fail: a planted top-level import breaks the
+    collection, and a test that takes the fixture is deselected."""
+    tests = pathlib.Path(__file__).resolve().parent
+    for helper in tests.glob("*.py"):             # conftest and what it imports
+        if not helper.name.startswith("test_"):
+            (tmp_path / helper.name).write_text(helper.read_text())
+    (tmp_path / "test_fixture.py").write_text(
+        "def test_uses_the_oracle(slycot):\n    pass\n\n"
+        "def test_plain():\n    pass\n")
+    (tmp_path / "test_top_level.py").write_text("import slycot\n\n\ndef test_x():\n    pass\n")
+    rc, out = _collect_without_slycot(tmp_path, "--continue-on-collection-errors")
+    assert rc != 0 and "ERROR test_top_level.py" in out, out
+    assert "test_plain" in out and "test_uses_the_oracle" not in out, out
+    assert "(1 deselected), 1 error" in out, out
 
 
 # ----------------------------------------------------------------------------

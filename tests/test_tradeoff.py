@@ -255,7 +255,7 @@ def test_a_map_prints_in_a_few_lines(serial):
 
 def test_in_a_notebook_progress_is_a_bar(monkeypatch):
     # a kernel is simulated: True then gives the ipywidgets bar, fed by the sweep
-    monkeypatch.setattr(tradeoff, "_in_kernel", lambda: True)
+    monkeypatch.setattr(tradeoff, "in_kernel", lambda: True)
     bars = []
     real = tradeoff.ProgressBar
 
@@ -271,7 +271,7 @@ def test_in_a_notebook_progress_is_a_bar(monkeypatch):
 
 
 def test_outside_a_notebook_no_course_package_is_asked_for():
-    assert tradeoff._in_kernel() is False
+    assert tradeoff.in_kernel() is False
 
 
 def test_a_sweep_read_back_from_the_cache_starts_no_workers(tmp_path, monkeypatch):

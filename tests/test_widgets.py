@@ -392,15 +392,28 @@ def _imports(module, top_level_only):
     return found
 
 
-def test_explore_is_headless_and_tradeoff_does_not_use_the_widgets():
+def _names_from(module, source_module):
+    import ast
+    import importlib.util
+    path = importlib.util.find_spec(module).origin
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    return {a.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+            and node.module == source_module for a in node.names}
+
+
+def test_explore_is_headless_and_tradeoff_uses_only_the_progress_bar_of_the_widgets():
     """Issue 16: the plain explorer is below the widgets, the tradeoff maps
-    use it, not the UI; ipywidgets waits until a widget is asked for."""
-    top = _imports("fourdof_edu.explore", top_level_only=True)
-    assert not {m for m in top if m.startswith("ipywidgets")}, top
+    compute with it, not with the UI (from widgets they take only the
+    notebook's progress bar of ``progress=True``); ipywidgets waits until a
+    widget is asked for."""
     every = _imports("fourdof_edu.explore", top_level_only=False)
+    assert not {m for m in every if m.startswith(("ipywidgets", "IPython"))}, every
     assert not {m for m in every if m.endswith((".widgets", ".tradeoff"))}, every
-    assert "fourdof_edu.widgets" not in _imports("fourdof_edu.tradeoff", False)
+    assert _names_from("fourdof_edu.tradeoff", "fourdof_edu.widgets") == {
+        "ProgressBar", "in_kernel"}
     assert "fourdof_edu.explore" in _imports("fourdof_edu.tradeoff", True)
+    every = _imports("fourdof_edu.tradeoff", top_level_only=False)
+    assert not {m for m in every if m.startswith(("ipywidgets", "IPython"))}, every
 
 
 def test_widgets_re_exports_the_moved_names():
