@@ -24,7 +24,6 @@ import control
 import numpy as np
 import pytest
 import scipy.optimize
-import slycot  # noqa: F401  (the reference; run in a subprocess below)
 
 from conftest import random_stable_ss
 
@@ -298,7 +297,7 @@ np.savez(sys.argv[2], **out)
 
 
 @pytest.fixture(scope="module")
-def ab13md_reference(tmp_path_factory):
+def ab13md_reference(tmp_path_factory, slycot):
     """Upper bounds of slycot.ab13md (cold start) for every structure of
     AB13MD_STRUCTURES, computed in a subprocess under a time limit: SLICOT
     can loop forever (it does with its warm start on some grids; see
@@ -638,7 +637,8 @@ def seeded_frequency_response(n, nfreq, seed, states=8):
 
 
 def ab13md_on_stack(tmp_path, stack, blk):
-    """slycot.ab13md (cold start) at every matrix, in a subprocess."""
+    """slycot.ab13md (cold start) at every matrix, in a subprocess (the
+    caller takes the ``slycot`` fixture)."""
     np.savez(tmp_path / "in.npz", M0=stack, nb0=np.array([abs(r) for r, c in blk]),
              it0=np.array([1 if r < 0 else 2 for r, c in blk]))
     subprocess.run([sys.executable, "-c", _AB13MD_SCRIPT, str(tmp_path / "in.npz"),
@@ -650,7 +650,7 @@ def ab13md_on_stack(tmp_path, stack, blk):
                                           (4, [[-1, 0], [-1, 0], [2, 2]], 3),
                                           (8, [[-1, 0], [-1, 0], [1, 1], [1, 1], [4, 4]], 8)],
                          ids=["complex 4x4", "mixed 4x4", "mixed 8x8"])
-def test_upper_bound_along_a_frequency_grid_against_ab13md(n, blk, seed, tmp_path):
+def test_upper_bound_along_a_frequency_grid_against_ab13md(n, blk, seed, tmp_path, slycot):
     """The rows of benchmarks/mu.py (61 frequencies, where the warm starts
     and their extrapolation along the grid are used): never above ab13md
     beyond rounding, and for the complex structure equal to it (to 1e-10,

@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 import control
 import scipy.linalg
-import slycot
 from scipy.optimize import linear_sum_assignment
+
+from conftest import random_generalized_plant, random_stable_ss
 
 from fourdof_edu import lti, mutools, weights
 from fourdof_edu.mutools import (pck, unpck, mmult, madd, msub, minv, sel, frsp, vplot,
@@ -35,12 +36,6 @@ def resp(sys, w):
     out = [sys.C @ np.linalg.solve(1j * wk * np.eye(n) - sys.A, sys.B) + sys.D if n
            else sys.D.astype(complex) for wk in w]
     return np.moveaxis(np.array(out), 0, 2)
-
-
-def random_ss(rng, n, p, m, d=True):
-    A = rng.standard_normal((n, n)) - 3 * np.eye(n)
-    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-                      rng.standard_normal((p, m)) if d else np.zeros((p, m)))
 
 
 W = np.logspace(-2, 2, 37)
@@ -96,7 +91,7 @@ def test_pck_errors():
 
 def test_mmult_is_series_product_in_mu_tools_order():
     rng = np.random.default_rng(1)
-    a, b, c = random_ss(rng, 3, 2, 3), random_ss(rng, 2, 3, 1), random_ss(rng, 4, 1, 2)
+    a, b, c = random_stable_ss(rng, 3, 2, 3), random_stable_ss(rng, 2, 3, 1), random_stable_ss(rng, 4, 1, 2)
     P = mmult(a, b, c)
     assert (P.noutputs, P.ninputs, P.nstates) == (2, 2, 9)
     Ha, Hb, Hc = resp(a, W), resp(b, W), resp(c, W)
@@ -119,7 +114,7 @@ def test_mmult_constants_scalars_and_transfer_functions():
 
 def test_mmult_with_frequency_responses():
     rng = np.random.default_rng(2)
-    a, b = random_ss(rng, 3, 2, 2), random_ss(rng, 2, 2, 2)
+    a, b = random_stable_ss(rng, 3, 2, 2), random_stable_ss(rng, 2, 2, 2)
     F = mmult(frsp(a, W), b, 1j)
     assert isinstance(F, control.FrequencyResponseData)
     np.testing.assert_allclose(F.frdata, 1j * np.einsum("ijk,jlk->ilk", resp(a, W), resp(b, W)),
@@ -128,7 +123,7 @@ def test_mmult_with_frequency_responses():
 
 
 def test_mmult_errors():
-    a = random_ss(np.random.default_rng(3), 2, 2, 3)
+    a = random_stable_ss(np.random.default_rng(3), 2, 2, 3)
     with pytest.raises(ValueError, match=r"argument 1 has 3 inputs but argument 2 .* has 2 outputs"):
         mmult(a, np.ones((2, 1)))
     with pytest.raises(ValueError, match=r"different frequency grid"):
@@ -143,7 +138,7 @@ def test_mmult_errors():
 
 def test_madd_msub_against_response_sums():
     rng = np.random.default_rng(4)
-    a, b, c = random_ss(rng, 3, 2, 2), random_ss(rng, 1, 2, 2), random_ss(rng, 2, 2, 2, d=False)
+    a, b, c = random_stable_ss(rng, 3, 2, 2), random_stable_ss(rng, 1, 2, 2), random_stable_ss(rng, 2, 2, 2, d_scale=0.0)
     S = madd(a, b, c)
     assert S.nstates == 6
     np.testing.assert_allclose(resp(S, W), resp(a, W) + resp(b, W) + resp(c, W), rtol=1e-11, atol=1e-13)
@@ -158,7 +153,7 @@ def test_madd_msub_against_response_sums():
 
 
 def test_madd_errors():
-    a = random_ss(np.random.default_rng(5), 2, 2, 2)
+    a = random_stable_ss(np.random.default_rng(5), 2, 2, 2)
     with pytest.raises(ValueError, match=r"madd: argument 2 is 1x1 .* argument 1 is 2x2.*np.eye"):
         madd(a, 1.0)
     with pytest.raises(ValueError, match=r"msub: argument 3 is 2x3"):
@@ -171,21 +166,22 @@ def test_madd_errors():
 
 def test_minv_times_sys_is_identity():
     rng = np.random.default_rng(6)
-    G = random_ss(rng, 4, 3, 3)
+    G = random_stable_ss(rng, 4, 3, 3)
     Gi = minv(G)
     np.testing.assert_allclose(resp(mmult(Gi, G), W), np.repeat(np.eye(3)[:, :, None], W.size, 2),
                                atol=1e-10)
     np.testing.assert_allclose(resp(mmult(G, Gi), W), np.repeat(np.eye(3)[:, :, None], W.size, 2),
                                atol=1e-10)
-    # poles of the inverse are the zeros of G
-    np.testing.assert_allclose(spoles(Gi), szeros(G), rtol=1e-9)
+    # poles of the inverse are the zeros of G (matched pairwise: a sorted
+    # conjugate pair may come in either order)
+    assert_same_zeros(spoles(Gi), szeros(G), rtol=1e-9)
 
 
 def test_minv_constants_and_frequency_responses():
     M = np.array([[2.0, 1.0], [0.0, 4.0]])
     np.testing.assert_allclose(minv(M) @ M, np.eye(2), atol=1e-15)
     assert isinstance(minv(M), np.ndarray)
-    G = random_ss(np.random.default_rng(7), 3, 2, 2)
+    G = random_stable_ss(np.random.default_rng(7), 3, 2, 2)
     F = minv(frsp(G, W))
     assert isinstance(F, control.FrequencyResponseData)
     prod = np.einsum("ijk,jlk->ilk", F.frdata, resp(G, W))
@@ -214,7 +210,7 @@ def test_minv_errors():
 
 def test_sel_picks_one_based_entries():
     rng = np.random.default_rng(8)
-    G = random_ss(rng, 3, 4, 3)
+    G = random_stable_ss(rng, 3, 4, 3)
     H = resp(G, W)
     S = sel(G, [3, 1], 2)
     assert S.nstates == 3
@@ -229,7 +225,7 @@ def test_sel_picks_one_based_entries():
 
 
 def test_sel_errors():
-    G = random_ss(np.random.default_rng(9), 2, 2, 3)
+    G = random_stable_ss(np.random.default_rng(9), 2, 2, 3)
     with pytest.raises(ValueError, match=r"outputs contains 0, but channel numbers are 1-based"):
         sel(G, 0, 1)
     with pytest.raises(ValueError, match=r"inputs contains 4, but the system has only 3"):
@@ -250,7 +246,7 @@ def test_sel_errors():
 
 def test_frsp_matches_direct_evaluation_and_keeps_order():
     rng = np.random.default_rng(10)
-    G = random_ss(rng, 5, 2, 3)
+    G = random_stable_ss(rng, 5, 2, 3)
     omega = np.array([3.0, 0.1, 0.0, 10.0])                  # not sorted
     F = frsp(G, omega)
     assert isinstance(F, control.FrequencyResponseData)
@@ -287,7 +283,7 @@ def close_figures():
     ("iv,d", "linear", "linear"), ("liv,m", "log", "linear"), ("liv,lm", "log", "log"),
     ("liv,ld", "log", "log"), ("iv,m", "linear", "linear"), ("liv,p", "log", "linear")])
 def test_vplot_axes_and_plotted_values(spec, xscale, yscale, close_figures):
-    G = random_ss(np.random.default_rng(11), 2, 2, 2)
+    G = random_stable_ss(np.random.default_rng(11), 2, 2, 2)
     F = frsp(G, W)
     fig = vplot(spec, F)
     assert isinstance(fig, matplotlib.figure.Figure)
@@ -347,14 +343,15 @@ def test_vplot_errors(close_figures):
 
 def test_spoles_are_sorted_eigenvalues():
     rng = np.random.default_rng(12)
-    G = random_ss(rng, 7, 2, 2)
+    G = random_stable_ss(rng, 7, 2, 2)
     np.testing.assert_allclose(spoles(G), np.sort_complex(np.linalg.eigvals(G.A)), rtol=1e-12)
     assert spoles(np.eye(2)).size == 0
     np.testing.assert_allclose(spoles(control.tf([1], [1, 3, 2])), [-2, -1], rtol=1e-14)
 
 
-def slicot_zeros(sys):
-    """Invariant zeros from SLICOT AB08ND, as python-control computes them."""
+def slicot_zeros(slycot, sys):
+    """Invariant zeros from SLICOT AB08ND, as python-control computes them
+    (``slycot``: the module, from the fixture)."""
     A, B, C, D = (np.array(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     out = slycot.ab08nd(n, m, p, A, B, C, D, ldwork=max(1, 10 * (n + m + p) ** 2))
@@ -373,7 +370,7 @@ def assert_same_zeros(z, ref, rtol):
         assert np.all(cost[r, c] <= rtol * np.maximum(1.0, np.abs(ref[c]))), (z, ref)
 
 
-def test_szeros_against_slicot_on_random_systems():
+def test_szeros_against_slicot_on_random_systems(slycot):
     rng = np.random.default_rng(13)
     for trial in range(300):
         n, m, p = rng.integers(1, 9), rng.integers(1, 5), rng.integers(1, 5)
@@ -387,20 +384,20 @@ def test_szeros_against_slicot_on_random_systems():
             r = rng.integers(0, min(p, m) + 1)
             D = rng.standard_normal((p, r)) @ rng.standard_normal((r, m))
         G = control.ss(A, B, C, D)
-        assert_same_zeros(szeros(G), slicot_zeros(G), rtol=1e-8)
+        assert_same_zeros(szeros(G), slicot_zeros(slycot, G), rtol=1e-8)
     # larger systems: square, tall, fat, with and without feedthrough
     for n, m, p, with_d in [(30, 3, 3, False), (40, 2, 4, False), (40, 4, 2, True),
                             (25, 5, 5, True), (50, 1, 1, False)]:
         A = rng.standard_normal((n, n)) / np.sqrt(n) - np.eye(n)
         G = control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
                        rng.standard_normal((p, m)) if with_d else np.zeros((p, m)))
-        assert_same_zeros(szeros(G), slicot_zeros(G), rtol=1e-9)
+        assert_same_zeros(szeros(G), slicot_zeros(slycot, G), rtol=1e-9)
 
 
-def test_szeros_agrees_with_python_control_on_square_systems():
+def test_szeros_agrees_with_python_control_on_square_systems(slycot):   # G.zeros() is SLICOT ab08nd
     rng = np.random.default_rng(14)
     for _ in range(20):
-        G = random_ss(rng, 6, 3, 3, d=False)
+        G = random_stable_ss(rng, 6, 3, 3, d_scale=0.0)
         assert_same_zeros(szeros(G), np.asarray(G.zeros(), dtype=complex), rtol=1e-8)
 
 
@@ -426,14 +423,14 @@ def test_szeros_square_mimo_and_nonsquare_hand_known():
     assert (F.noutputs, F.ninputs) == (1, 2)
     np.testing.assert_allclose(szeros(F), [-2], rtol=1e-12)
     # a generic tall 3x2 system has no zeros
-    assert szeros(random_ss(np.random.default_rng(15), 5, 3, 2)).size == 0
+    assert szeros(random_stable_ss(np.random.default_rng(15), 5, 3, 2)).size == 0
 
 
-def test_szeros_decoupling_zeros_and_degenerate_inputs():
+def test_szeros_decoupling_zeros_and_degenerate_inputs(slycot):
     # an uncontrollable mode at -2 is an invariant zero (input-decoupling)
     G = pck([[-1, 0], [0, -2]], [[1], [0]], [[1, 1]])
     np.testing.assert_allclose(szeros(G), [-2], rtol=1e-12)
-    assert_same_zeros(szeros(G), slicot_zeros(G), rtol=1e-10)
+    assert_same_zeros(szeros(G), slicot_zeros(slycot, G), rtol=1e-10)
     # two identical inputs: the pencil has the column space of the square
     # system with one copy removed, so the zeros are eig(A - B D^-1 C) of
     # that square system. (SLICOT, with its rank decisions, can miss them
@@ -447,7 +444,7 @@ def test_szeros_decoupling_zeros_and_degenerate_inputs():
 
 
 def test_szeros_is_deterministic():
-    G = random_ss(np.random.default_rng(17), 20, 3, 4, d=False)
+    G = random_stable_ss(np.random.default_rng(17), 20, 3, 4, d_scale=0.0)
     z1, z2 = szeros(G), szeros(G)
     np.testing.assert_array_equal(z1, z2)
 
@@ -490,15 +487,8 @@ def slicot_gammas(plants, tmp_path, timeout=120):
 
 def random_plant(rng, n, m1, m2, p1, p2, d11=True):
     """A generalized plant that satisfies A1 to A4 (generically), mildly unstable."""
-    A = rng.standard_normal((n, n)) / np.sqrt(n) - 0.7 * np.eye(n)
-    B = rng.standard_normal((n, m1 + m2))
-    C = rng.standard_normal((p1 + p2, n))
-    D = np.zeros((p1 + p2, m1 + m2))
-    D[:p1, m1:] = rng.standard_normal((p1, m2))
-    D[p1:, :m1] = rng.standard_normal((p2, m1))
-    if d11:
-        D[:p1, :m1] = 0.3 * rng.standard_normal((p1, m1))
-    return control.ss(A, B, C, D)
+    return random_generalized_plant(rng, n, m1, m2, p1, p2, a_shift=0.7,
+                                    d11_scale=0.3 * d11)
 
 
 def appendix_b_system():
@@ -532,7 +522,7 @@ def assert_verified(P, nmeas, ncon, k, g, gfin):
     assert norm <= gfin * (1 + 1e-6), (norm, gfin)
 
 
-def test_hinfsyn_absolute_tol_against_slicot(tmp_path):
+def test_hinfsyn_absolute_tol_against_slicot(tmp_path, slycot):
     rng = np.random.default_rng(42)
     cases = [(random_plant(rng, n, 2, 1, 2, 1, d11=bool(k % 2)), 1, 1)
              for k, n in enumerate((2, 3, 4, 5, 6, 8))]
@@ -571,7 +561,7 @@ def test_hinfsyn_riccati_outputs():
     assert np.max(np.abs(np.linalg.eigvals(X @ Y))) < gfin ** 2
 
 
-def test_hinfsyn_gmin_above_optimum_and_gmin_zero():
+def test_hinfsyn_gmin_above_optimum_and_gmin_zero(slycot):    # the oracle: control.linfnorm (SLICOT ab13dd)
     P = random_plant(np.random.default_rng(32), 3, 2, 1, 2, 1)
     gopt = hinfsyn(P, 1, 1, tol=1e-6, gmax=1e3)[2]
     k, g, gfin, *_ = hinfsyn(P, 1, 1, 2 * gopt, 4 * gopt, 0.1)
@@ -581,7 +571,7 @@ def test_hinfsyn_gmin_above_optimum_and_gmin_zero():
     assert gopt * (1 - 1e-9) <= gfin0 <= gopt * (1 + 1.1e-3)
 
 
-def test_hinfsyn_appendix_b_call():
+def test_hinfsyn_appendix_b_call(slycot):    # the oracle: control.linfnorm (SLICOT ab13dd)
     System = appendix_b_system()
     Nmeas, Ncon = 3, 2
     Knew, Gnew, gfin, *_ = hinfsyn(System, Nmeas, Ncon, 90, 110, 0.1)
@@ -642,7 +632,7 @@ def test_hinfsyn_errors():
         hinfsyn(Q, 1, 1)
 
 
-def test_h2syn_against_slicot_and_its_identities():
+def test_h2syn_against_slicot_and_its_identities(slycot):
     rng = np.random.default_rng(35)
     for trial in range(12):
         n = int(rng.integers(2, 8))
