@@ -1019,16 +1019,10 @@ def fit_dscale(omega, magnitude, order, *, weights=None,
 
     Parameters
     ----------
-    omega : array_like
-        Frequencies in rad/s, positive and strictly increasing.
-    magnitude : array_like
-        Positive D-scale magnitudes, one per frequency.
-    order : int
-        Number of poles and zeros, 0 to 8 (at least ``2 order + 2`` points).
-    weights : array_like, optional
-        Nonnegative weights on the log error at each frequency.
-    method : {'log-ls', 'log-chebyshev'}, optional
-        Least squares (default) or minimax of the log-magnitude error.
+    omega, magnitude, order, weights, method
+        As for :func:`fit_dscale_info`: increasing positive frequencies in
+        rad/s, one positive magnitude each, the order (0 to 8, at least
+        ``2 order + 2`` points), optional weights and the criterion.
 
     Returns
     -------
