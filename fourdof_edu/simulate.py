@@ -109,9 +109,10 @@ import scipy.linalg
 import scipy.signal
 import control
 
-from fourdof_edu._validate import (as_float, as_positive_float, as_real_vector,
-                                   as_statespace, check_count, describe,
-                                   unstable_poles)
+from fourdof_edu._validate import (WellPosednessError, as_float,
+                                   as_positive_float, as_real_vector,
+                                   as_statespace, check_count,
+                                   check_well_posed, describe, unstable_poles)
 from fourdof_edu.fourdof import FourDOF
 
 __all__ = ["PiecewiseLinear", "step", "ramp", "constant", "Fault", "Noise",
@@ -132,8 +133,6 @@ _ETD_STEP = 0.05
 _MERGE_TOL = 1e-9
 #: Steps whose lengths differ by less than this (relative) share one expm.
 _STEP_TOL = 1e-12
-#: The loop is not well posed when cond(I - D_K D) exceeds this.
-_COND_MAX = 1e12
 #: Knots per chunk of the FOH recursion (bounds the memory of noisy runs).
 _CHUNK = 50_000
 _LOCATIONS = ("actuator", "sensor")
@@ -1204,18 +1203,22 @@ def _output_times(sc: Scenario, tol: float) -> np.ndarray:
 # the loop algebra (the same formulas in every path)
 # ----------------------------------------------------------------------------
 
-class _NotWellPosed(ValueError):
+class _NotWellPosed(WellPosednessError):
     """The algebraic loop through the feedthroughs has no unique solution."""
 
 
-def _not_well_posed(M: np.ndarray, where: str) -> ValueError:
-    return _NotWellPosed(
-        f"The loop is not well posed{where}: I - D_K22 * output_gain * D * "
-        f"input_gain is singular (condition number {np.linalg.cond(M):.3g}), "
-        "so the algebraic loop through the feedthrough of the plant "
-        "(parameter plant, its D matrix) and of the controller (parameter "
-        "controller, its D from y to u) has no unique solution. Make one of "
-        "them strictly proper.")
+def _require_well_posed(Duy: np.ndarray, DG: np.ndarray, where: str) -> None:
+    """The package's one well-posedness test on ``I - D_K22 DG`` (``DG`` the
+    plant's feedthrough with the input and output gains), in its own words
+    plus which feedthroughs form the loop."""
+    try:
+        check_well_posed(Duy, DG, f"simulate{where}")
+    except WellPosednessError as err:
+        raise _NotWellPosed(
+            f"{err} The loop runs through the feedthrough of the plant "
+            "(parameter plant, its D matrix, times input_gain and output_gain) "
+            "and of the controller (parameter controller, its D from y to u)."
+        ) from None
 
 
 def _loop_matrices(plant: _PlantModel, K: _Controller, gi, go,
@@ -1228,9 +1231,8 @@ def _loop_matrices(plant: _PlantModel, K: _Controller, gi, go,
     A, B, C, D = plant.lin
     n, nk, nw = plant.n, K.n, ex.nw
     Gi, Go = np.diag(gi), np.diag(go)
+    _require_well_posed(K.Duy, Go @ D @ Gi, "")
     M = np.eye(plant.n_u) - K.Duy @ Go @ D @ Gi
-    if np.linalg.cond(M) > _COND_MAX:
-        raise _not_well_posed(M, "")
 
     def row(x=None, k=None, w=None, rows=None):
         out = np.zeros((rows, n + nk + nw))
@@ -1296,9 +1298,9 @@ class _Loop:
         rhs = K.Cu @ xk + K.Dur @ r + K.Duy @ (go * yf + fs)
         M = None
         if self.d_loop:
-            M = np.eye(p.n_u) - K.Duy @ (go[:, None] * p.D * gi[None, :])
-            if np.linalg.cond(M) > _COND_MAX:
-                raise _not_well_posed(M, f" at t = {t!r}")
+            DG = go[:, None] * p.D * gi[None, :]
+            _require_well_posed(K.Duy, DG, f" at t = {t!r}")
+            M = np.eye(p.n_u) - K.Duy @ DG
             uc = np.linalg.solve(M, rhs)
         else:
             uc = rhs
@@ -1351,14 +1353,24 @@ def _check_well_posed_along(loop: _Loop, sc: Scenario):
                        loop.ex.at(ts[-1:], "left")])
         _r, _fa, _fs, gi, go = loop.parts(W)
         D, Duy = loop.p.D, loop.K.Duy
-        M = np.eye(D.shape[1]) - np.einsum("ij,kj,jl,kl->kil", Duy, go, D, gi)
-        det = np.linalg.det(M)
-        bad = np.flatnonzero((np.abs(det) < 1e-12)
-                             | (np.sign(det) != np.sign(det[0])))
-        if bad.size:
-            k = max(int(bad[0]) - 1, 0)
-            raise _not_well_posed(M[bad[0]], f" at t = {ts[k]:.6g} to "
-                                  f"{ts[k + 1]:.6g}")
+        DG = go[:, :, None] * D[None] * gi[:, None, :]          # (65, ny, nu)
+        det = np.linalg.det(np.eye(D.shape[1]) - Duy[None] @ DG)
+        # a sign change of det M between two samples: M was singular there
+        crossed = np.flatnonzero(np.sign(det) != np.sign(det[0]))
+        for j in range(crossed[0] if crossed.size else ts.size):
+            _require_well_posed(Duy, DG[j], f" at t = {ts[j]:.6g}")
+        if crossed.size:
+            j = int(crossed[0])
+            raise _NotWellPosed(
+                f"simulate at t = {ts[j - 1]:.6g} to {ts[j]:.6g}: the "
+                "interconnection is not well posed: det(I - D_K22 * "
+                "output_gain * D * input_gain) changes sign between these "
+                "times, so the loop matrix is singular in between and the loop "
+                "equations have no unique solution there. The loop runs "
+                "through the feedthrough of the plant (parameter plant, its D "
+                "matrix, times input_gain and output_gain) and of the "
+                "controller (parameter controller, its D from y to u); make "
+                "one of them strictly proper.")
 
 
 def _format_poles(p: np.ndarray) -> str:
@@ -1393,9 +1405,8 @@ def _warn_if_unstable(plant: _PlantModel, K: _Controller, gi, go, x0):
                               * K.Ts)
         Fx, Fu = E[:n, :n], E[:n, n:]
     Gi, Go = np.diag(gi), np.diag(go)
+    _require_well_posed(K.Duy, Go @ D @ Gi, "")
     M = np.eye(nu) - K.Duy @ Go @ D @ Gi
-    if np.linalg.cond(M) > _COND_MAX:
-        raise _not_well_posed(M, "")
     Ux = np.linalg.solve(M, K.Duy @ Go @ H)
     Uk = np.linalg.solve(M, K.Cu)
     Acl = np.block([[Fx + Fu @ Gi @ Ux, Fu @ Gi @ Uk],

@@ -17,6 +17,7 @@ import scipy.integrate
 import scipy.linalg
 import scipy.signal
 
+from fourdof_edu import WellPosednessError
 from fourdof_edu.fourdof import FourDOF, closed_loop_maps, is_stabilising
 from fourdof_edu.simulate import (PiecewiseLinear, step, ramp, constant, Fault,
                                   Noise, Scenario, NonlinearPlant, SimResult,
@@ -902,7 +903,9 @@ def test_simulate_rejects_bad_arguments(call, exc, match):
 def test_algebraic_loop_is_rejected():
     G = control.ss(-1.0, 1.0, 1.0, 1.0)                  # D = 1
     K = FourDOF(control.ss([], [], [], [[0, 0], [0, 1.0]]), 1, 1, 1, 1)
-    with pytest.raises(ValueError, match="not well posed.*plant.*controller"):
+    # the package's one well-posedness test and wording, then which loop it is
+    with pytest.raises(WellPosednessError, match="simulate: the interconnection is not well "
+                       "posed.*The loop runs through the feedthrough of the plant.*controller"):
         simulate(G, K, Scenario(1.0, 0.1))
     # a gain perturbation that makes I - D_K D g singular is caught too
     K2 = FourDOF(control.ss([], [], [], [[0, 0], [0, 0.5]]), 1, 1, 1, 1)
@@ -917,7 +920,8 @@ def test_loop_that_becomes_ill_posed_during_the_run():
     sc = Scenario(2.0, 0.1, faults=(Fault("actuator", 0, ramp(0.5, 1.5, 4.0),
                                           "multiplicative"),))
     # nominally well posed and stable (u = (x + u) / 4), singular at g = 4
-    with pytest.raises(ValueError, match="not well posed at t"):
+    with pytest.raises(WellPosednessError, match=r"simulate at t = [\d.]+ to [\d.]+: the "
+                       "interconnection is not well posed"):
         simulate(G, K, sc)
 
 
