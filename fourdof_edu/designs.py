@@ -69,7 +69,8 @@ import control
 import numpy as np
 
 from fourdof_edu import cache as _cache
-from fourdof_edu._validate import as_statespace, check_count, describe
+from fourdof_edu._validate import (as_statespace, check_count, describe,
+                                   unstable_poles)
 from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.dk import dkiter
 from fourdof_edu.fourdof import FourDOF
@@ -489,8 +490,8 @@ def _as_weight(value, name: str) -> control.StateSpace:
 
 
 def _check_weight(W: control.StateSpace, name: str):
-    poles = W.poles() if W.nstates else np.zeros(0)
-    if poles.size and np.max(poles.real) >= 0:
+    poles = unstable_poles(W)           # the package's one stability test
+    if poles.size:
         raise ValueError(
             f"Weight {name} has a pole at {poles[np.argmax(poles.real)]:.3g}: a "
             "weight must be stable (thesis 4.2.2), or the H-infinity problem "
