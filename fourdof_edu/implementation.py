@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from fourdof_edu._validate import as_statespace, describe
+from fourdof_edu._validate import (as_positive_float, as_statespace, freqresp,
+                                   largest_singular_values, unstable_poles)
 from fourdof_edu.diagnosis import alarm_metrics, threshold_from_fault_free
 from fourdof_edu.mu import mu_peak, mussv
 from fourdof_edu.reduce import balred, hankel_singular_values
@@ -170,11 +171,8 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 Kr = balred(result.K_raw, order)
-            # balred is becoming control.balred-like (a StateSpace, details
-            # elsewhere); take the system from either form
-            Kr = getattr(Kr, "system", Kr)
         CL = _closed_loop(design, Kr)
-        stable = not CL.nstates or bool(np.max(np.linalg.eigvals(CL.A).real) < 0)
+        stable = unstable_poles(CL).size == 0     # the package's one stability test
         entry = {"order": order, "stable": stable, "mu_peak": None,
                  "mu_ok": False, "alarms_ok": None}
         tried.append(entry)
@@ -201,8 +199,7 @@ def reduce_controller(design, result, evaluation=None, *, mu_tol=0.05,
 
 def _upper_corner(F, w):
     """Highest frequency where |F| is within 3 dB of its peak."""
-    mag = np.abs(np.atleast_1d(F(1j * w)).reshape(-1, w.size)[0]) if F.nstates \
-        else np.full(w.size, abs(float(F.D[0, 0])))
+    mag = np.abs(freqresp(F, w, "design.alarm_target")[:, 0, 0])
     return float(w[np.nonzero(mag >= mag.max() / np.sqrt(2))[0][-1]])
 
 
@@ -231,9 +228,8 @@ def sampling_period(design, K, *, ratio: float = SAMPLING_RATIO):
     """
     G = design.nominal
     w = np.logspace(-5, 5, 2000)
-    L = np.moveaxis(np.atleast_3d(K.K22(1j * w)), -1, 0) @ \
-        np.moveaxis(np.atleast_3d(G(1j * w)), -1, 0)
-    gain = np.linalg.norm(L, 2, axis=(1, 2))
+    L = freqresp(K.K22, w, "K.K22") @ freqresp(G, w, "design.nominal")
+    gain = largest_singular_values(L)
     above = np.nonzero(gain >= 1)[0]
     if above.size == 0:
         raise ValueError("The loop gain sigma_max(K22 G) never reaches 1: the "
@@ -271,9 +267,7 @@ def sample_controller(K, Ts: float, method: str = "tustin") -> control.StateSpac
     (0.1, 0.904837)
     """
     Kss = as_statespace(getattr(K, "K", K), "K")
-    if not (isinstance(Ts, (int, float, np.floating)) and np.isfinite(Ts) and Ts > 0):
-        raise ValueError(f"Parameter Ts should be a positive sampling period in "
-                         f"seconds, but got {describe(Ts)}.")
+    Ts = as_positive_float(Ts, "Ts")        # the sampling period, seconds
     if method not in ("tustin", "zoh"):
         raise ValueError(f"Parameter method should be 'tustin' or 'zoh', but got {method!r}.")
     return control.sample_system(Kss, Ts, method=method)

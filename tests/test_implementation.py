@@ -66,8 +66,11 @@ def test_sample_controller_is_control_sample_system_and_validates():
         ref = control.sample_system(K, 0.05, method=m)
         np.testing.assert_allclose(Kd.A, ref.A, atol=1e-14)
         assert Kd.dt == 0.05
-    with pytest.raises(ValueError, match="Parameter Ts should be a positive"):
+    # the package's one wording (_validate.as_positive_float)
+    with pytest.raises(ValueError, match=r"Parameter Ts should be finite and > 0, but got 0\.0\."):
         sample_controller(K, 0.0)
+    with pytest.raises(TypeError, match="Parameter Ts should be a real number, but got bool True"):
+        sample_controller(K, True)
     with pytest.raises(ValueError, match="Parameter method should be 'tustin' or 'zoh'"):
         sample_controller(K, 0.1, "euler")
 
