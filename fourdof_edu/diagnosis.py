@@ -80,12 +80,14 @@ import scipy.linalg
 import scipy.signal
 import control
 
-from fourdof_edu._validate import (STAB_TOL, as_positive_float, as_real_vector,
-                                   as_statespace, describe)
+from fourdof_edu._validate import (as_positive_float, as_real_vector,
+                                   as_statespace, describe, unstable_of,
+                                   unstable_poles)
 
 __all__ = ["AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
            "threshold_from_fault_free", "DecisionResult", "decision_logic",
            "observer_gain", "observer_residual", "residual_response",
+           "as_residual_generator",
            "DetectionCheck", "check_detection",
            "TRACKING_MIN_CORRELATION", "TRACKING_MAX_RELATIVE_ERROR"]
 
@@ -514,21 +516,17 @@ class AlarmMetrics:
         """All false alarms of all channels (including reference ones)."""
         return sum(c.n_false_alarms for c in self.channels)
 
-    @property
-    def correlation(self) -> np.ndarray:
-        return np.array([c.correlation for c in self.channels], dtype=float)
+    def _per_channel(self, name: str, dtype) -> np.ndarray:
+        return np.array([getattr(c, name) for c in self.channels], dtype=dtype)
 
-    @property
-    def relative_error(self) -> np.ndarray:
-        return np.array([c.relative_error for c in self.channels], dtype=float)
-
-    @property
-    def sign_consistent(self) -> np.ndarray:
-        return np.array([c.sign_consistent for c in self.channels], dtype=bool)
-
-    @property
-    def tracking(self) -> np.ndarray:
-        return np.array([c.tracking for c in self.channels], dtype=bool)
+    correlation = property(lambda self: self._per_channel("correlation", float),
+                           doc="ChannelMetrics.correlation of each channel.")
+    relative_error = property(lambda self: self._per_channel("relative_error", float),
+                              doc="ChannelMetrics.relative_error of each channel.")
+    sign_consistent = property(lambda self: self._per_channel("sign_consistent", bool),
+                               doc="ChannelMetrics.sign_consistent of each channel.")
+    tracking = property(lambda self: self._per_channel("tracking", bool),
+                        doc="ChannelMetrics.tracking of each channel.")
 
     def verdicts(self) -> list:
         """One line per alarm (:meth:`ChannelMetrics.verdict`)."""
@@ -1088,11 +1086,6 @@ def _unobservable_modes(A: np.ndarray, C: np.ndarray) -> list:
     return modes
 
 
-def _is_stable(p: complex) -> bool:
-    # the package's one stability rule (fourdof_edu._validate.STAB_TOL)
-    return p.real < -STAB_TOL * max(1.0, abs(p))
-
-
 def _default_poles(A: np.ndarray) -> np.ndarray:
     lam = np.linalg.eigvals(A)
     rho = np.abs(lam).max(initial=0.0)
@@ -1121,7 +1114,7 @@ def _check_poles(poles, n: int, p_out: int) -> np.ndarray:
             f"Parameter poles {[_fmt(z) for z in P]} is not closed under "
             "complex conjugation; a real observer gain needs every complex "
             "pole together with its conjugate.")
-    bad = [z for z in P if not _is_stable(z)]
+    bad = list(unstable_of(P))          # the package's one stability rule
     if bad:
         raise ValueError(
             f"Parameter poles has poles [{', '.join(_fmt(z) for z in bad)}] "
@@ -1221,7 +1214,7 @@ def observer_gain(G, *, poles=None, kalman=None) -> np.ndarray:
                              "static (no states): its observer has no poles.")
         return np.zeros((0, p_out))
     unobs = _unobservable_modes(A, C)
-    undetectable = [z for z in unobs if not _is_stable(z)]
+    undetectable = list(unstable_of(unobs))
     if undetectable:
         raise ValueError(
             f"The plant G is not detectable: its mode at s = "
@@ -1274,7 +1267,7 @@ def _kalman_gain(A, C, kalman) -> np.ndarray:
             f"({err}); usually a mode on the imaginary axis gets no noise "
             "from Qw. Make Qw positive definite.") from None
     L = P @ C.T @ np.linalg.inv(Rv)
-    bad = [z for z in np.linalg.eigvals(A - L @ C) if not _is_stable(z)]
+    bad = list(unstable_poles(A - L @ C))
     if bad:
         raise ValueError(
             f"The Kalman gain leaves A - L C with poles "
@@ -1362,6 +1355,35 @@ def _fault_location(fault, G) -> tuple:
     return kind, int(index)
 
 
+def as_residual_generator(R, G):
+    """``R`` and ``G`` as StateSpace, ``R`` a residual generator of ``G``.
+
+    The one check of the pair (used by :func:`residual_response` and by
+    ``fourdof_edu.exercises.check_residual_generator``): ``R`` takes
+    ``[u; y]``, the plant input first and then the measurement, so it has
+    ``G.ninputs + G.noutputs`` inputs.
+
+    Returns
+    -------
+    (control.StateSpace, control.StateSpace)
+        ``R`` and ``G``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If either is not a system, or ``R`` has the wrong number of inputs.
+    """
+    R = as_statespace(R, "R")
+    G = as_statespace(G, "G")
+    m, p = G.ninputs, G.noutputs
+    if R.ninputs != m + p:
+        raise ValueError(
+            f"Parameter R has {R.ninputs} inputs but should have G.ninputs + "
+            f"G.noutputs = {m + p}: the plant input u first, then the "
+            "measurement y ([u; y]), to be a residual generator of G.")
+    return R, G
+
+
 def residual_response(G, R, fault) -> control.StateSpace:
     """The transfer from one additive fault to the residuals.
 
@@ -1397,14 +1419,8 @@ def residual_response(G, R, fault) -> control.StateSpace:
     >>> round(float(np.real(T(0))), 12)   # C (-A + L C)^-1 B = 1/4
     0.25
     """
-    G = as_statespace(G, "G")
-    R = as_statespace(R, "R")
-    m, p_out = G.ninputs, G.noutputs
-    if R.ninputs != m + p_out:
-        raise ValueError(
-            f"Parameter R has {R.ninputs} inputs but should have G.ninputs + "
-            f"G.noutputs = {m + p_out} ([u; y]) to be a residual generator of "
-            "G.")
+    R, G = as_residual_generator(R, G)
+    m = G.ninputs
     kind, i = _fault_location(fault, G)
     By, Dy = R.B[:, m:], R.D[:, m:]
     if kind == "sensor":
