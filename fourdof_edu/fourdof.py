@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 import control
 
-from ._validate import (as_statespace, check_count, describe, freqresp,
+from ._validate import (as_statespace, check_count, freqresp,
                         lower_lft, unstable_poles)
 
 __all__ = ["FourDOF", "standard_problem", "c_from_k", "k_from_c",
