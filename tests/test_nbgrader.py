@@ -9,12 +9,23 @@ folder) serves every test of this module:
 2. two students submit: ``right`` with the solutions of the source
    notebooks, ``wrong`` with a typical mistake per exercise (each chosen so
    that a checker has to name its cause);
-3. ``nbgrader autograde exercises`` grades both into the SQLite gradebook
-   (one call per student, side by side), and ``nbgrader generate_feedback``
-   writes the HTML feedback;
+3. ``nbgrader autograde exercises`` grades every submission into the SQLite
+   gradebook (one call, as the lecturer runs it), and ``nbgrader
+   generate_feedback`` writes the HTML feedback;
 4. the scores are read back from the gradebook: full marks for ``right``,
    the expected partial or zero score (cell by cell) for ``wrong``, and the
    feedback of ``wrong`` quotes the checker's explanation.
+
+The autograded notebooks of ``right`` are the source notebooks cell for cell
+(the solutions and the hidden tests back in place), run in nbgrader's own
+kernel: :func:`test_right_submission_is_the_source_and_runs_without_error`
+checks both, so this module is also the run of the source notebooks (nbval
+does not run them a second time: ``course/exercises/conftest.py``).
+Each notebook costs a fresh kernel, whose imports (control, scipy.signal,
+matplotlib) are most of the time of the light exercises; the designs of
+exercises 07 to 11 go through the design cache (``FOURDOF_EDU_CACHE`` is
+inherited by nbgrader's kernels), so the wrong submission reuses what the
+right one computed.
 
 The expected scores of the wrong submissions follow from which check cells
 each mistake must fail (listed per exercise below); they are not outputs of
@@ -145,25 +156,6 @@ def nbgrader(root, *args):
     return out.stdout + out.stderr
 
 
-def autograde(root, students):
-    """``nbgrader autograde`` of every student's submission, one process per student.
-
-    Each notebook runs in a fresh kernel, and that kernel's imports (control,
-    scipy.signal, matplotlib: about 3 s) dominate the cost of the light
-    exercises; the students' submission sets are independent, so they are
-    graded side by side (SQLite serialises the few writes to the gradebook).
-    """
-    procs = [subprocess.Popen(_command(root, "autograde", ASSIGNMENT, f"--student={s}", "--force"),
-                              cwd=root, env=ENV, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True) for s in students]
-    logs = []
-    for s, p in zip(students, procs):
-        out, _ = p.communicate(timeout=1800)
-        assert p.returncode == 0, f"autograde of {s} failed:\n{out[-4000:]}"
-        logs.append(out)
-    return "".join(logs)
-
-
 def _grade_id(cell):
     return cell.get("metadata", {}).get("nbgrader", {}).get("grade_id", "")
 
@@ -204,7 +196,7 @@ def course(tmp_path_factory):
     # a student who hands in the release untouched (one notebook is enough)
     _submit(root, "blank", {BLANK: None})
     t0 = time.perf_counter()
-    log += autograde(root, ["right", "wrong", "blank"])
+    log += nbgrader(root, "autograde", ASSIGNMENT, "--force")      # every student
     seconds["autograde"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     log += nbgrader(root, "generate_feedback", ASSIGNMENT, "--force")
@@ -316,6 +308,25 @@ def test_right_submission_gets_full_marks(course, nb):
     assert max_score > 0
     lost = {k: v for k, v in cells.items() if v[0] < v[1]}
     assert score == max_score and not lost, f"{nb}: the solution loses points in {lost}"
+
+
+@pytest.mark.parametrize("nb", NOTEBOOKS)
+def test_right_submission_is_the_source_and_runs_without_error(course, nb):
+    # what nbval checked on the source notebooks (every cell runs, none raises),
+    # now checked on the notebook nbgrader graded: the same code cells, in order
+    root, _, _ = course
+    graded = json.loads((root / "autograded" / "right" / ASSIGNMENT / f"{nb}.ipynb").read_text())
+    source = json.loads((SOURCE / f"{nb}.ipynb").read_text())
+
+    def code(cells):
+        return ["".join(c["source"]).rstrip() for c in cells if c["cell_type"] == "code"]
+
+    assert code(graded["cells"]) == code(source["cells"]), \
+        f"{nb}: the graded right submission is not the source notebook"
+    for k, cell in enumerate(c for c in graded["cells"] if c["cell_type"] == "code"):
+        assert cell.get("execution_count"), f"{nb}: code cell {k} did not run"
+        errors = [o for o in cell.get("outputs", []) if o.get("output_type") == "error"]
+        assert not errors, f"{nb}: code cell {k} raised {errors[0].get('ename')}: {errors[0].get('evalue')}"
 
 
 @pytest.mark.parametrize("nb", NOTEBOOKS)
