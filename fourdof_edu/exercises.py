@@ -51,7 +51,7 @@ import control
 import numpy as np
 import scipy.optimize
 
-from fourdof_edu._validate import (as_positive_float, as_real_vector,
+from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
                                    as_statespace, describe, freqresp,
                                    unstable_poles)
 from fourdof_edu.designs import Design, DesignResult
@@ -166,6 +166,23 @@ def _rtol(value, name="rtol"):
     if x >= 1:
         raise ValueError(f"Parameter {name} is {x!r} but should be a relative "
                          "tolerance below 1 (e.g. 0.05 for 5 %).")
+    return x
+
+
+def _size(value, name, expected, what):
+    """A student's number that sizes something (a bound on mu, a mu peak): finite, >= 0.
+
+    ``expected`` names what ``value`` may be (for the TypeError), ``what`` the
+    quantity (for the ValueError).
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"Parameter {name} should be {expected}, but got "
+                        f"{describe(value)}.") from None
+    if not np.isfinite(x) or x < 0:
+        raise ValueError(f"Parameter {name} is {x!r}, but {what} is a finite "
+                         "number >= 0.")
     return x
 
 
@@ -903,16 +920,10 @@ def check_destabilising_delta(M, Delta, *, rtol: float = 1e-6) -> Feedback:
         size = hinfnorm(D)[0]
         lti = True
     else:
-        try:
-            Dc = np.atleast_2d(np.asarray(Delta, dtype=complex))
-        except (TypeError, ValueError):
-            raise TypeError(f"Parameter Delta should be a matrix or a system, but got "
-                            f"{describe(Delta)}.") from None
+        Dc = as_matrix(Delta, "Delta")     # the package's matrix check (finite, 2-D)
         if Dc.shape != (m, p):
             raise ValueError(f"Parameter Delta has shape {Dc.shape} but should be "
                              f"({m}, {p}): from the outputs of M back to its inputs.")
-        if not np.all(np.isfinite(Dc)):
-            raise ValueError("Parameter Delta contains NaN or infinite entries.")
         size = float(_sigma_max(Dc))
         lti = False
 
@@ -1272,18 +1283,8 @@ def check_mu_bounds(M, blk, lower, upper, *, rtol: float = 1e-3) -> Feedback:
     if Mc.ndim != 2:
         raise ValueError(f"Parameter M has shape {Mc.shape} but should be a 2-D "
                          "matrix (check one frequency at a time).")
-    bounds = {}
-    for name, val in (("lower", lower), ("upper", upper)):
-        try:
-            x = float(val)
-        except (TypeError, ValueError):
-            raise TypeError(f"Parameter {name} should be a real number, but got "
-                            f"{describe(val)}.") from None
-        if not np.isfinite(x) or x < 0:
-            raise ValueError(f"Parameter {name} is {x!r}, but a bound on mu is a "
-                             "finite number >= 0.")
-        bounds[name] = x
-    lower, upper = bounds["lower"], bounds["upper"]
+    lower = _size(lower, "lower", "a real number", "a bound on mu")
+    upper = _size(upper, "upper", "a real number", "a bound on mu")
     rtol = _rtol(rtol)
     ref = mussv(Mc, blk)           # validates blk against the shape of M
     smax = float(_sigma_max(Mc))
@@ -1773,15 +1774,8 @@ def _mu_peak(value, name, blk, omega):
         if bad.size:
             return np.nan, bad
         return float(np.max(mussv(CL, blk, omega).upper)), None
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"Parameter {name} should be a mu peak (number), a MuResult or "
-                        f"a closed loop, but got {describe(value)}.") from None
-    if not np.isfinite(x) or x < 0:
-        raise ValueError(f"Parameter {name} is {x!r}, but a mu peak is a finite "
-                         "number >= 0.")
-    return x, None
+    return _size(value, name, "a mu peak (number), a MuResult or a closed loop",
+                 "a mu peak"), None
 
 
 def check_reduced_controller(full, reduced, mu_full, mu_reduced, *,
