@@ -47,8 +47,12 @@ def fresp(sys, s):
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
     n = A.shape[0]
-    return np.array([C @ np.linalg.solve(si * np.eye(n) - A, B) + D if n else D + 0j
-                     for si in np.atleast_1d(s)])
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    if not n:
+        return np.broadcast_to(D + 0j, (s.size,) + D.shape).copy()
+    # one batched LAPACK solve for all points: the same dense solve at each
+    pencils = s[:, None, None] * np.eye(n) - A
+    return C @ np.linalg.solve(pencils, np.broadcast_to(B, (s.size,) + B.shape)) + D
 
 
 def assert_close(X, Y, tol=1e-9):
