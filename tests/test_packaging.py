@@ -195,17 +195,24 @@ def test_help_reads_no_design_file(installed, tmp_path):
     python, _scripts, work = installed
     empty = tmp_path / "no-designs"
     empty.mkdir()
-    code = ("import sys, pathlib\n"
+    # both helps in one process (one import of the library, not two); each
+    # ends in SystemExit, whose code must be 0
+    code = ("import pathlib\n"
             "import fourdof_edu.designs as d\n"
             f"d.DESIGN_DIR = pathlib.Path({str(empty)!r})\n"
             "from fourdof_edu.__main__ import main\n"
-            "try:\n"
-            "    main(sys.argv[1:])\n"
-            "except SystemExit as e:\n"
-            "    sys.exit(e.code)\n")
-    for args in (["--help"], ["reproduce", "--help"]):
-        out = _run([str(python), "-c", code, *args], cwd=work, env=_clean_env())
-        assert "usage" in out.lower(), out
+            "for args in (['--help'], ['reproduce', '--help']):\n"
+            "    try:\n"
+            "        main(args)\n"
+            "    except SystemExit as e:\n"
+            "        assert not e.code, (args, e.code)\n"
+            "    print('=== end of', ' '.join(args), flush=True)\n")
+    out = _run([str(python), "-c", code], cwd=work, env=_clean_env())
+    parts = out.split("=== end of")
+    assert len(parts) == 3, out
+    for part in parts[:2]:
+        assert "usage" in part.lower(), out
+    assert "reproduce" in parts[1].split("usage")[-1], out     # the subcommand's own help
 
 
 BLOCKER = textwrap.dedent("""
@@ -252,15 +259,17 @@ def test_importing_the_library_loads_no_course_package():
         import fourdof_edu, fourdof_edu.widgets, fourdof_edu.tradeoff
         course = ("ipywidgets", "IPython", "jupyterlab", "ipykernel")
         print(sorted(m for m in sys.modules if m.split(".")[0] in course))
+        # and the widget is still there when asked for (in the same process:
+        # what the import left alone loads on demand)
+        import ipywidgets
+        w = fourdof_edu.widgets
+        assert issubclass(w.WeightExplorer, ipywidgets.VBox)
+        print(w.WeightExplorer.__module__, w.WeightExplorer.__qualname__)
     """)
     out = _run([sys.executable, "-c", code], cwd=ROOT, env=_clean_env())
-    assert out.strip() == "[]", out
-    # and the widget is still there when asked for
-    code = ("import fourdof_edu.widgets as w, ipywidgets\n"
-            "assert issubclass(w.WeightExplorer, ipywidgets.VBox)\n"
-            "print(w.WeightExplorer.__module__, w.WeightExplorer.__qualname__)\n")
-    out = _run([sys.executable, "-c", code], cwd=ROOT, env=_clean_env())
-    assert out.split() == ["fourdof_edu.widgets", "WeightExplorer"]
+    first, second = out.strip().splitlines()
+    assert first == "[]", out
+    assert second.split() == ["fourdof_edu.widgets", "WeightExplorer"]
 
 
 def test_the_blocker_blocks():
