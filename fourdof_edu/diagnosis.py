@@ -80,7 +80,7 @@ import scipy.linalg
 import scipy.signal
 import control
 
-from fourdof_edu._validate import (as_positive_float, as_real_vector,
+from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
                                    as_statespace, describe, unstable_of,
                                    unstable_poles)
 
@@ -124,23 +124,16 @@ def _columns(value, name: str, N: int) -> np.ndarray:
 
     ``name`` is the signal's name in the messages (``'sim.a'``).
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(
-            f"Parameter {name} should be an array of real numbers, but "
-            f"got {describe(value)}.") from None
-    if arr.ndim == 1:
-        arr = arr[:, None]
-    if arr.ndim != 2 or arr.shape[0] != N:
+    # the package's one matrix check (numbers, real, at most 2-D, finite);
+    # a 1-D signal is one column here, not as_matrix's row
+    arr = as_matrix(value, name, allow_complex=False)
+    if np.ndim(value) == 1:
+        arr = arr.T
+    if arr.shape[0] != N:
         raise ValueError(
             f"Parameter {name} has shape {arr.shape} but should be "
             f"({N}, n) with one row per time sample (len(sim.t) = {N}); "
             "store one signal per column.")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"Parameter {name} contains NaN or infinite entries; check the "
-            "simulation that produced it.")
     return arr
 
 
@@ -940,15 +933,10 @@ class DecisionResult:
 
 
 def _signatures(signatures, n_f: int, n_a: int) -> np.ndarray:
-    try:
-        S = np.asarray(signatures, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(
-            f"Parameter signatures should be an (n_f, n_a) array of 0 and 1, "
-            f"but got {describe(signatures)}.") from None
-    if S.shape != (n_f, n_a):
+    S = as_matrix(signatures, "signatures", allow_complex=False)
+    if S.shape != (n_f, n_a) or np.ndim(signatures) != 2:
         raise ValueError(
-            f"Parameter signatures has shape {S.shape} but should be "
+            f"Parameter signatures has shape {np.shape(signatures)} but should be "
             f"({n_f}, {n_a}): one row per fault column of sim.f, one column "
             "per alarm of sim.a.")
     if not np.all((S == 0) | (S == 1)):

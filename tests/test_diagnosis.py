@@ -532,7 +532,7 @@ GOOD = Run(T, 0 * T, np.zeros((11, 2)), np.zeros((11, 2)))
     (Run(T, 0 * T, 0 * T, np.full(11, np.nan)), "NaN"),
     (Run(T, 0 * T, np.zeros((11, 2)), 0 * T, fault_locations=(("actuator", 0),)),
      "fault_locations has 1 entries"),
-    (Run(T, 0 * T, 0 * T, ["a"] * 11), "array of real numbers"),
+    (Run(T, 0 * T, 0 * T, ["a"] * 11), "Parameter sim.a should hold numbers"),
 ])
 def test_alarm_metrics_rejects_malformed_runs(sim, match):
     with pytest.raises((TypeError, ValueError), match=match):
@@ -580,7 +580,7 @@ def test_threshold_from_fault_free_errors():
     ([[1, 2], [0, 1]], "only 0 and 1"),
     ([[1, 1], [0, 0]], "Row 1 of parameter signatures is all zero"),
     ([[0, 1], [0, 1]], "Faults 0 and 1 have the same signature"),
-    ("abc", "should be an \\(n_f, n_a\\) array"),
+    ("abc", "Parameter signatures should be a number or a matrix"),
 ])
 def test_decision_logic_rejects_bad_signatures(signatures, match):
     with pytest.raises((TypeError, ValueError), match=match):
@@ -927,7 +927,7 @@ def test_ideal_as_a_function_or_a_field_of_the_run():
     (np.zeros((10, 1)), r"ideal has shape \(10, 1\)"),
     (np.zeros((11, 3)), "ideal has 3 column"),
     (np.full((11, 2), np.nan), "ideal contains NaN"),
-    ([["x"] * 2] * 11, "ideal should be an array"),
+    ([["x"] * 2] * 11, "Parameter ideal should hold numbers"),
     (lambda t, f: np.zeros((t.size, 1)), r"ideal\(t, f\) has 1 column"),
 ])
 def test_alarm_metrics_rejects_a_bad_ideal_alarm(ideal, match):
