@@ -49,10 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fourdof_edu import cache as _cache
 from fourdof_edu._validate import as_positive_float, describe
 from fourdof_edu.designs import build, load_spec
-from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.lti import nd2sys, zp2sys
 from fourdof_edu.plotting import plot_explore
 
@@ -562,27 +560,6 @@ def _numbers(design, result, sim, metrics) -> dict:
     }
 
 
-def _simulation(key: str, design, result):
-    """The thesis scenario simulated (what the cache stores under ``key``)."""
-    return design.simulate(result, design.scenario())
-
-
-def _simulate(design, result, method: str, cache: bool):
-    """:meth:`Design.simulate` of the thesis scenario, through the design cache.
-
-    A simulation is decided by the same things as the synthesis before it
-    (plant, weights, design file with its scenario, method, library source
-    and versions: :meth:`Design.cache_key`), so a second Run All of a
-    chapter, or a tradeoff map run again, loads it instead of integrating
-    the nonlinear pendulum again.
-    """
-    if not cache or _cache.location() is None:
-        return _simulation("", design, result)
-    key = ":".join(["explore-simulation", _cache.design_fingerprint(design),
-                    _cache.result_token(result)])
-    return _cache.cached(key, lambda: _simulation(key, design, result))
-
-
 def explore(name: str, *, method: str = "hinf", progress=False,
             figure: bool = True, on_stage=None, callback=None,
             cache: bool = True, **weights) -> ExploreResult:
@@ -673,17 +650,16 @@ def explore(name: str, *, method: str = "hinf", progress=False,
     seconds["synthesis"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    stage(1, total, "simulation")
-    scenario = design.scenario()
-    sim = _simulate(design, result, method, cache)
+    stage(1, total, "simulation and alarm metrics")
+    # the design layer's evaluation (the thesis scenario simulated, its
+    # threshold, each alarm judged against its ideal alarm W_d f), read from
+    # the design cache when it has been computed before
+    evaluation = design.evaluate(result, cache=cache)
+    sim, threshold, metrics = evaluation.sim, evaluation.threshold, evaluation.metrics
     seconds["simulation"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    stage(2, total, "alarm metrics")
-    threshold = design.threshold(sim)
-    # with the ideal alarm, so that tracking is judged, not only crossing
-    metrics = alarm_metrics(sim, threshold, alarm_for=design.alarm_for(scenario),
-                            ideal=design.ideal_alarm)
+    stage(2, total, "scoring")
     numbers = _numbers(design, result, sim, metrics)
     seconds["metrics"] = time.perf_counter() - t0
 
