@@ -697,6 +697,15 @@ def _collect_without_slycot(folder, *extra):
     return int(rc.group(1)), out.stdout
 
 
+def test_the_suite_collects_without_slycot():
+    """Every test module imports on a machine without slycot, and the tests
+    that need the oracle are deselected by ``-m "not slycot"``."""
+    rc, out = _collect_without_slycot(pathlib.Path(__file__).resolve().parent)
+    assert rc == 0, ("collection fails without slycot (take the `slycot` fixture "
+                     "instead of a top-level import):\n" + out[-3000:])
+    assert re.search(r"\d+ deselected", out), out[-500:]
+
+
 def test_a_top_level_slycot_import_fails_the_collection(tmp_path):
     """The check above can fail: a planted top-level import breaks the
     collection, and a test that takes the fixture is deselected."""
