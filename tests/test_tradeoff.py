@@ -11,7 +11,9 @@ from fourdof_edu.hinf import SynthesisError
 
 NAME = "pendulum-input"
 X, Y = "Wc1_gain", "Wd_gain"
-XS, YS = [1.0, 5.0, 30.0], [0.3, 1.0, 3.0]
+# 2 x 3, not square: a map with its axes swapped has another shape; the
+# rows are the default diagnosis weight and three times it
+XS, YS = [1.0, 5.0, 30.0], [1.0, 3.0]
 
 
 #: What a grid point counts (exact in any process) and what it measures.
@@ -45,14 +47,14 @@ def test_map_shape_and_axes(serial):
     np.testing.assert_array_equal(serial.x_values, XS)
     np.testing.assert_array_equal(serial.y_values, YS)
     for key in tradeoff.METRICS:
-        assert serial.metric(key).shape == (3, 3)
+        assert serial.metric(key).shape == (2, 3)       # (y values, x values)
     assert not serial.failed.any()
     np.testing.assert_array_equal(serial.metric("all_false_alarms"),
                                   serial.metric("false_alarms")
                                   + serial.metric("reference_alarms"))
 
 
-@pytest.mark.parametrize("i, j", [(0, 0), (1, 1), (2, 2), (1, 2)])
+@pytest.mark.parametrize("i, j", [(0, 0), (1, 1), (0, 2), (1, 2)])
 def test_each_point_equals_explore(serial, i, j):
     res = explore(NAME, figure=False, **{X: XS[j], Y: YS[i]})
     for key in tradeoff.METRICS:
@@ -74,9 +76,9 @@ def test_the_map_shows_the_false_alarm_of_figure_35(serial):
 
 def test_serial_and_parallel_sweeps_are_identical(serial):
     # the corners of the serial grid, in two worker processes
-    par = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS[::2], processes=2)
+    par = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS, processes=2)
     assert par.processes == 2
-    assert_same_map(par, serial, np.ix_([0, 2], [0, 2]))
+    assert_same_map(par, serial, np.ix_([0, 1], [0, 2]))
     assert par.marks == serial.marks
 
 
@@ -121,7 +123,7 @@ def test_plot_marks_the_designs_and_draws_the_cloud(serial):
     fig = tradeoff.plot_tradeoff(serial, "reference_alarms")
     ax_map, ax_cloud = fig.axes[:2]          # then their colour bars
     mesh = ax_map.collections[0]
-    np.testing.assert_array_equal(np.asarray(mesh.get_array()).reshape(3, 3),
+    np.testing.assert_array_equal(np.asarray(mesh.get_array()).reshape(2, 3),
                                   serial.metric("reference_alarms"))
     legend = [t.get_text().split("\n")[0] for t in ax_map.get_legend().get_texts()]
     assert legend == list(serial.marks)
@@ -129,7 +131,7 @@ def test_plot_marks_the_designs_and_draws_the_cloud(serial):
     marks = {(l.get_xdata()[0], l.get_ydata()[0]) for l in ax_map.lines}
     assert (1.0, 1.0) in marks and (10.0, 1.0) in marks     # default, overweighted
     cloud = ax_cloud.collections[0].get_offsets()
-    assert len(cloud) == 9
+    assert len(cloud) == 6
     np.testing.assert_array_equal(np.sort(cloud[:, 0]),
                                   np.sort(serial.metric("tracking_error").ravel()))
     # the default design is labelled in the cloud
@@ -224,14 +226,14 @@ def test_a_dask_cluster_gives_the_serial_map(serial):
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         # two points, the default and the false alarm of Figure 35
-        m = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS[1:2],
+        m = tradeoff.tradeoff_map(NAME, X, Y, XS[::2], YS[:1],
                                   executor=client.get_executor(),
                                   progress=lambda d, t, p, n, msg: seen.append(d))
         workers = client.scheduler_info()["workers"]
     assert len(workers) == 2 and m.processes == 2
     assert sorted(seen) == [1, 2]
-    assert_same_map(m, serial, np.ix_([1], [0, 2]))
-    assert m.messages == ((serial.messages[1][0], serial.messages[1][2]),)
+    assert_same_map(m, serial, np.ix_([0], [0, 2]))
+    assert m.messages == ((serial.messages[0][0], serial.messages[0][2]),)
 
 
 def test_executor_and_progress_errors_name_the_parameter():
@@ -248,7 +250,7 @@ def test_executor_and_progress_errors_name_the_parameter():
 def test_a_map_prints_in_a_few_lines(serial):
     text = repr(serial)
     assert len(text.splitlines()) <= 4 and len(text) < 400, text
-    assert text.startswith(f"TradeoffMap: {NAME} (hinf), 3 {Y} x 3 {X}, 9 of 9 designs")
+    assert text.startswith(f"TradeoffMap: {NAME} (hinf), 2 {Y} x 3 {X}, 6 of 6 designs")
     mu = serial.metric("mu_peak")
     assert f"mu peak {mu.min():.3g} to {mu.max():.3g}" in text
 
