@@ -6,7 +6,10 @@ the figure when a slider moves. This test starts JupyterLab on a copy of ``cours
 opens ``10_choosing_weights.ipynb`` in Chromium (Debian's ``chromium``
 package, driven by Playwright), runs all cells, checks that the widgets
 rendered without "Error displaying widget", moves the first slider and
-checks that the explorer's figure changed. It saves screenshots before and
+checks that the explorer's figure changed. The copy of the chapter ends
+with the last cell that builds a widget (:func:`through_the_last_widget`):
+the cells after it compute (a tradeoff map, exercises) and show no widget,
+and nbval runs them. It saves screenshots before and
 after into the pytest temporary folder (the path is printed).
 
 Needs ``/usr/bin/chromium`` (``apt-get install chromium``; ``.ci/run``
@@ -14,6 +17,7 @@ installs it). Without it the test fails with that instruction.
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import socket
@@ -152,11 +156,44 @@ def _drive(page, seen, shots, timeout_s):
     page.screenshot(path=str(shots / "after.png"), full_page=True)
 
 
+#: What a code cell that shows a widget contains.
+WIDGET_CALLS = ("weight_explorer(", "ipywidgets", "progress=True", "interact(",
+                "ProgressBar(")
+
+
+def through_the_last_widget(path: Path) -> int:
+    """Cut a notebook after its last code cell that builds a widget; return
+    how many cells were cut."""
+    nb = json.loads(path.read_text())
+    cells = nb["cells"]
+    shows = [i for i, c in enumerate(cells) if c["cell_type"] == "code"
+             and any(w in "".join(c["source"]) for w in WIDGET_CALLS)]
+    assert shows, f"{path.name} builds no widget: nothing for the browser to check"
+    nb["cells"] = cells[:shows[-1] + 1]
+    path.write_text(json.dumps(nb, indent=1))
+    return len(cells) - len(nb["cells"])
+
+
+def test_the_cut_keeps_every_widget(tmp_path):
+    nb = {"cells": [{"cell_type": "code", "source": ["x = 1"]},
+                    {"cell_type": "code", "source": ["ex = weight_explorer('a')"]},
+                    {"cell_type": "markdown", "source": ["text"]},
+                    {"cell_type": "code", "source": ["m = tradeoff_map(..., progress=True)"]},
+                    {"cell_type": "code", "source": ["heavy()"]}],
+          "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    path = tmp_path / "n.ipynb"
+    path.write_text(json.dumps(nb))
+    assert through_the_last_widget(path) == 1
+    assert [c["source"] for c in json.loads(path.read_text())["cells"]][-1] == [
+        "m = tradeoff_map(..., progress=True)"]
+
+
 def test_weight_explorer_renders_and_redraws_in_a_real_browser(tmp_path):
     # a copy of the course: JupyterLab autosaves what it runs (outputs,
     # checkpoints), and the committed notebooks stay without outputs
     root = tmp_path / "course"
     shutil.copytree(COURSE, root, ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    assert through_the_last_widget(root / NOTEBOOK) > 0
     seen = run_notebook_in_browser(root, NOTEBOOK, tmp_path)
     print(f"screenshots: {tmp_path / 'before.png'}, {tmp_path / 'after.png'}")
     assert not seen["errors"], seen["errors"]
