@@ -2530,11 +2530,24 @@ _PEAK_SAMPLES = 5
 # fraction of the best value so far (a bump more than 2 % lower between
 # samples a third of a grid interval apart cannot overtake it).
 _REFINE_FRACTION = 0.98
-# Bounded scalar search (Brent) on log(omega): xatol 1e-8 puts the frequency
-# within 1e-8 relative; the peak value then is within about 1e-8 relative
-# of the maximum even for a resonance of damping 1e-4.
-_PEAK_XATOL = 1e-8
+# Bounded scalar search (Brent) on log(omega), to a tolerance relative to
+# the bracket's width: a bracket spans about 8 half-widths of the peak it
+# holds (4 either side of a pole, or two grid intervals around a grid
+# maximum, which a peak narrower than them would not make), so a tolerance
+# of 1e-5 of the width puts the frequency within about 1e-4 half-widths and
+# the peak value within about 1e-8 relative of the maximum (the error is
+# quadratic), however sharp the peak; 1e-8 and 1e-5 bound it absolutely.
+# (A fixed 1e-8 gave the same peaks with 20 % more evaluations.)
+_PEAK_XATOL_REL = 1e-5
+_PEAK_XATOL = (1e-8, 1e-5)
 _PEAK_MAXITER = 60
+# Within this distance in log(omega) (5 % in frequency) of the point
+# evaluated last, its scales alone start the next evaluation (Brent's steps
+# soon become that small): the bound's optimum is the same, and the cold
+# starts (Perron and Osborne balancing) cost 40 % of the search. On 46 closed
+# loops (40 DK problems of test_properties_mu, 6 pendulum designs) the peaks
+# stayed equal to 2e-10 relative.
+_WARM_ONLY = 0.05
 
 
 @dataclass(frozen=True)
@@ -2676,7 +2689,8 @@ def mu_peak(sys, blk, omega, *, result=None) -> MuPeak:
             break
         res = scipy.optimize.minimize_scalar(
             lambda x: -upper_at(x), bounds=(xa, xb), method="bounded",
-            options=dict(xatol=_PEAK_XATOL, maxiter=_PEAK_MAXITER))
+            options=dict(xatol=float(np.clip(_PEAK_XATOL_REL * (xb - xa), *_PEAK_XATOL)),
+                         maxiter=_PEAK_MAXITER))
         if -res.fun > best_u:
             best_u, best_w = -res.fun, float(np.exp(res.x))
     for x, val in upper_at.cache.items():        # every evaluated point counts
@@ -2737,6 +2751,7 @@ class _UpperAt:
         self.sc = _scales_for(st)
         self.cache = {}
         self.warm = []                           # the last point's scales
+        self.warm_x = None                       # ... and its log-frequency
 
     def prefill(self, xs):
         """Evaluate many points at once (the grid path of
@@ -2764,9 +2779,13 @@ class _UpperAt:
             self.cache[x] = np.inf               # a pole on the axis
             return np.inf
         Mp = st.pad(stack)[0]
-        # cold starts, and the scales of the point evaluated last (the search
-        # moves in small steps): the optimum is the same, found sooner
-        starts = _cold_starts(Mp, st, sc) + self.warm[-1:]
+        # the scales of the point evaluated last: the search moves in small
+        # steps, and from nearby scales the optimum is found sooner. Far
+        # from that point (or with none) the cold starts are added.
+        if self.warm and abs(x - self.warm_x) <= _WARM_ONLY:
+            starts = list(self.warm)
+        else:
+            starts = _cold_starts(Mp, st, sc) + self.warm[-1:]
         try:
             state, _ = _upper_one(Mp, st, starts, sc)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
@@ -2775,6 +2794,7 @@ class _UpperAt:
         val = float(np.sqrt(max(ev[1][0], 0.0))) if ev is not None else -np.inf
         if ev is not None:
             self.warm[:] = [_normalised(state, sc, st)]
+            self.warm_x = x
         self.cache[x] = val
         return val
 
