@@ -1,5 +1,6 @@
 """Real-parameter mu (beyond the thesis) against a brute-force search over
-the box of real parameters, on every design of the thesis."""
+the box of real parameters, on the designs of the thesis (each path once:
+see COVERED_BY)."""
 import functools
 
 import numpy as np
@@ -68,16 +69,47 @@ def analysis(name):
 
 
 #: One design of each kind of uncertainty (input gain, the article's two
-#: actuators, numerator-denominator, sensor gain) runs by default; every
-#: other design of data/designs/ runs as a slow test (CI runs both).
+#: actuators, numerator-denominator, sensor gain) runs by default; the other
+#: designs that take another path run as slow tests (CI runs both).
 REPRESENTATIVE = ("article-incomplete", "pendulum-input", "pendulum-nd",
                   "pendulum-output-uncertainty")
-ALL_DESIGNS = [n if n in REPRESENTATIVE else pytest.param(n, marks=pytest.mark.slow)
-               for n in designs.names()]
+OTHER_PATHS = ("pendulum-input-all-faults",    # the largest loop (58 states), 6x8 block
+               "pendulum-sensor-faults",       # one sensor-gain scalar
+               "pendulum-nd-arm-sensor",       # mu set by the performance block alone
+               "pendulum-nd-combined")         # nd with the sensor faults, 6x7 block
+#: Designs that retest the path of another one: the same plant and the same
+#: real uncertainty (the same method of real_stability_margin, the same
+#: branch of the test below), only other weights. Each maps to the case that
+#: still covers it; test_every_design_is_covered checks the structures.
+COVERED_BY = {"article-complete": "article-incomplete",
+              "pendulum-input-low": "pendulum-input",
+              "pendulum-input-low-heavy-wc": "pendulum-input",
+              "pendulum-overweighted": "pendulum-input",
+              "pendulum-input-const-wa": "pendulum-input",
+              "pendulum-input-const-wf": "pendulum-input",
+              "pendulum-sensor-faults-low": "pendulum-sensor-faults",
+              "pendulum-output-faults": "pendulum-output-uncertainty",
+              "pendulum-nd-theta-sensor": "pendulum-nd"}
+ALL_DESIGNS = list(REPRESENTATIVE) + [pytest.param(n, marks=pytest.mark.slow)
+                                      for n in OTHER_PATHS]
 
 
 def test_the_representative_designs_exist():
     assert set(REPRESENTATIVE) <= set(designs.names())
+
+
+def test_every_design_is_covered():
+    # every design of data/designs/ is run, or retests a run one's path:
+    # the same uncertainty channels (the real scalars of blk) on the same
+    # kind of plant (a pendulum design is covered by a pendulum design)
+    run = set(REPRESENTATIVE) | set(OTHER_PATHS)
+    assert set(designs.names()) == run | set(COVERED_BY)
+    assert not run & set(COVERED_BY)
+    for name, by in COVERED_BY.items():
+        assert by in run
+        a, b = designs.build(name), designs.build(by)
+        assert real_blk(a.blk)[:-1].tolist() == real_blk(b.blk)[:-1].tolist(), name
+        assert name.split("-")[0] == by.split("-")[0], name
 
 
 @pytest.mark.parametrize("name", ALL_DESIGNS)
