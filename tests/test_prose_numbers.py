@@ -22,6 +22,7 @@ The exercises are not checked: their prose states the task's data.
 """
 from __future__ import annotations
 
+import ast
 import json
 import math
 import re
@@ -102,13 +103,48 @@ def prose_numbers(markdown: str) -> list[tuple[str, float, bool]]:
     return numbers
 
 
+#: A call that checks: assert_allclose, np.isclose, pytest.approx, check_*.
+_CHECKING_CALL = re.compile(r"assert|isclose|allclose|check|approx|raises", re.I)
+
+
+def _constants(node: ast.AST) -> set[float]:
+    """The numeric literals inside ``node`` (a format spec is text, not one)."""
+    return {abs(float(n.value)) for n in ast.walk(node)
+            if isinstance(n, ast.Constant) and isinstance(n.value, (int, float))
+            and not isinstance(n.value, bool)}
+
+
+def _call_name(call: ast.Call) -> str:
+    f = call.func
+    return f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+
+
 def asserted_numbers(code: str) -> set[float]:
-    """Numeric literals on the lines of `code` that assert or check."""
-    values = set()
-    for line in code.splitlines():
-        if _ASSERTING.search(line):
-            for literal in _CODE_NUMBER.findall(line):
-                values.add(abs(float(literal.replace("_", ""))))
+    """Numeric literals that `code` asserts or checks.
+
+    Those in the condition of an ``assert`` statement, and those among the
+    arguments of a checking call (``np.isclose``, ``assert_allclose``,
+    ``pytest.approx``, a ``check_*`` function). Not a number that merely
+    stands on the same line (a format width ``:10s``, a ``100 * s``
+    beside a call). A cell that does not parse (an IPython magic) is read
+    line by line, as before.
+    """
+    try:
+        tree = ast.parse(code)
+    except SyntaxError:
+        values = set()
+        for line in code.splitlines():
+            if _ASSERTING.search(line):
+                for literal in _CODE_NUMBER.findall(line):
+                    values.add(abs(float(literal.replace("_", ""))))
+        return values
+    values: set[float] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assert):
+            values |= _constants(node.test)
+        elif isinstance(node, ast.Call) and _CHECKING_CALL.search(_call_name(node)):
+            for arg in [*node.args, *(k.value for k in node.keywords)]:
+                values |= _constants(arg)
     return values
 
 
@@ -181,4 +217,18 @@ def test_an_assert_of_a_negated_or_power_form_backs_it():
     nb = _notebook(("code", "assert np.all(poles.real < -15)\n"
                             "assert spread > 1e10"),
                    ("markdown", "Poles at -15, a spread of 10^10."))
+    assert unbacked_numbers(nb) == []
+
+
+def test_a_format_width_or_a_neighbour_on_the_line_does_not_back_a_number():
+    nb = _notebook(("code", 'print(f"{form:10s} {assert_close(a, b):9.1e}")\n'
+                            "x = 100 * s; check(x)"),
+                   ("markdown", "A 10 % error and 100 points, 9.1 in all."))
+    assert unbacked_numbers(nb) == ["cell 1: '10 %'", "cell 1: '100'", "cell 1: '9.1'"]
+
+
+def test_a_checking_call_backs_its_arguments():
+    nb = _notebook(("code", "np.testing.assert_allclose(mu, 3.92, rtol=0.01)\n"
+                            "assert order == pytest.approx(30)"),
+                   ("markdown", "mu is 3.92 and the order 30, within 0.01."))
     assert unbacked_numbers(nb) == []
