@@ -325,9 +325,16 @@ def _png(w):
     return w.output.outputs[0]["data"]["image/png"]
 
 
-def test_widget_builds_sliders_and_draws_once():
+@pytest.fixture(scope="module")
+def default_widget():
+    """One explorer built with the defaults, for the tests that do not move
+    its sliders (a failed redesign changes only its status line)."""
+    return widgets.weight_explorer(NAME)
+
+
+def test_widget_builds_sliders_and_draws_once(default_widget):
     import ipywidgets
-    w = widgets.weight_explorer(NAME)
+    w = default_widget
     assert isinstance(w, ipywidgets.Widget)
     params = parameters(NAME)
     assert list(w.sliders) == list(params)
@@ -362,8 +369,8 @@ def test_widget_slider_and_buttons_redesign_and_redraw():
     assert "H-infinity redesign" in w.status.value
 
 
-def test_widget_reports_a_failed_redesign_and_keeps_the_figure(monkeypatch):
-    w = widgets.weight_explorer(NAME)
+def test_widget_reports_a_failed_redesign_and_keeps_the_figure(default_widget, monkeypatch):
+    w = default_widget
     png, last = _png(w), w.last
 
     def fail(*args, **kwargs):
