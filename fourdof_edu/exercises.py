@@ -55,7 +55,7 @@ from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
                                    as_statespace, describe, freqresp,
                                    unstable_poles)
 from fourdof_edu.designs import Design, DesignResult
-from fourdof_edu.diagnosis import alarm_metrics, residual_response
+from fourdof_edu.diagnosis import alarm_metrics, as_residual_generator, residual_response
 from fourdof_edu.fourdof import FourDOF, c_from_k, k_from_c
 from fourdof_edu.hinf import AssumptionError, SynthesisError, hinfsyn
 from fourdof_edu.mu import MuResult, mussv
@@ -367,14 +367,8 @@ def check_residual_generator(R, G, *, fault=None, dc_gain=None,
     if R is None:
         return _not_attempted("your residual generator R (a control.StateSpace from "
                               "[u; y] to the alarms)")
-    R = as_statespace(R, "R")
-    G = as_statespace(G, "G")
+    R, G = as_residual_generator(R, G)     # the package's one check of the pair
     m, p = G.ninputs, G.noutputs
-    if R.ninputs != m + p:
-        raise ValueError(
-            f"Parameter R has {R.ninputs} inputs but should have G.ninputs + "
-            f"G.noutputs = {m + p}: the plant input u first, then the "
-            "measurement y.")
     rtol = _rtol(rtol)
     if dc_gain is not None:
         if fault is None:
