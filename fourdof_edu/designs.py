@@ -805,9 +805,14 @@ class Design:
         return simulate(self.plant, K, self.scenario() if scenario is None else scenario,
                         method=self.spec["scenario"].get("method", "auto"))
 
-    def threshold(self, sim) -> float:
-        """Alarm threshold: ``threshold_fraction`` times the ideal alarm's peak."""
-        ideal = self.ideal_alarm(sim.t, sim.f)
+    def threshold(self, sim, ideal=None) -> float:
+        """Alarm threshold: ``threshold_fraction`` times the ideal alarm's peak.
+
+        ``ideal``, the ideal alarm of ``sim`` if already computed
+        (:meth:`ideal_alarm`; a simulation of the fault weights).
+        """
+        if ideal is None:
+            ideal = self.ideal_alarm(sim.t, sim.f)
         peak = float(np.max(np.abs(ideal))) if ideal.size else 1.0
         return self.spec["threshold_fraction"] * peak
 
@@ -860,10 +865,10 @@ class Design:
 
     def _evaluate(self, result, sc) -> "Evaluation":
         sim = self.simulate(result, sc)
-        threshold = self.threshold(sim)
         # each alarm is judged by whether it tracks its fault's ideal alarm,
         # not only by whether it crosses the threshold
         ideal = self.ideal_alarm(sim.t, sim.f)
+        threshold = self.threshold(sim, ideal)
         metrics = alarm_metrics(sim, threshold, alarm_for=self.alarm_for(sc),
                                 ideal=ideal)
         return Evaluation(sim=sim, threshold=threshold, metrics=metrics,
