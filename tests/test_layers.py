@@ -697,6 +697,7 @@ def _collect_without_slycot(folder, *extra):
     return int(rc.group(1)), out.stdout
 
 
+@pytest.mark.slow          # a fresh interpreter imports every test module (~9 s CPU)
 def test_the_suite_collects_without_slycot():
     """Every test module imports on a machine without slycot, and the tests
     that need the oracle are deselected by ``-m "not slycot"``."""
