@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import pathlib
 from dataclasses import dataclass
@@ -382,6 +383,15 @@ def _parameters(p) -> PendulumParameters:
 
 def _state_and_input(t, x, u):
     """Check ``t``, ``x`` (4 states) and ``u`` (one input); return floats."""
+    # the solvers call this with float arrays of the right shapes, 1e5 times
+    # a run: accept those at once, finite entries checked one by one (all
+    # the checks below would pass)
+    if (type(x) is np.ndarray and type(u) is np.ndarray and isinstance(t, float)
+            and x.dtype == np.float64 and u.dtype == np.float64
+            and x.shape == (4,) and u.shape in ((), (1,))):
+        ub = float(u.reshape(()))
+        if math.isfinite(ub) and all(map(math.isfinite, x.tolist())):
+            return x, ub
     t_arr = np.asarray(t)
     if t_arr.shape != () or t_arr.dtype.kind not in "iuf":
         raise TypeError(f"Parameter t should be a real number (the time, s), but "
