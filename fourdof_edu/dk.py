@@ -225,6 +225,15 @@ def _siso_inverse(d: control.StateSpace) -> control.StateSpace:
                               -d.C * dinv, [[dinv]])
 
 
+def _check_loop_blk(P, nmeas, ncon, blk):
+    """The blocks of ``blk``, which must cover ALL of w -> z of ``P`` (the
+    uncertainty blocks and, last, the performance block)."""
+    return check_blk(
+        blk, (P.noutputs - nmeas, P.ninputs - ncon),
+        what=f"The closed loop w -> z of P (P without its nmeas = {nmeas} "
+             f"measurements and ncon = {ncon} controls)")
+
+
 def scaled_plant(P, nmeas, ncon, blk, dscales) -> control.StateSpace:
     """Absorb D-scales into a generalized plant (step 4 of DK-iteration).
 
@@ -261,7 +270,9 @@ def scaled_plant(P, nmeas, ncon, blk, dscales) -> control.StateSpace:
     >>> bool(np.allclose(Ps.D, P.D))
     True
     """
-    blocks = check_blk(blk)
+    P = as_statespace(P, "P")
+    nmeas, ncon = check_partition(P, nmeas, ncon)
+    blocks = _check_loop_blk(P, nmeas, ncon, blk)
     if len(dscales) != len(blocks) - 1:
         raise ValueError(
             f"Parameter dscales has {len(dscales)} entries but should have "
@@ -276,13 +287,6 @@ def scaled_plant(P, nmeas, ncon, blk, dscales) -> control.StateSpace:
         dinv = _siso_inverse(d)
         left += [d] * b.c
         right += [dinv] * b.r
-    nz, nw = sum(b.c for b in blocks), sum(b.r for b in blocks)
-    P = as_statespace(P, "P")
-    if P.noutputs != nz + nmeas or P.ninputs != nw + ncon:
-        raise ValueError(
-            f"Parameter blk describes a closed loop with {nz} outputs z and "
-            f"{nw} inputs w, but P has {P.noutputs} outputs ({nmeas} "
-            f"measurements) and {P.ninputs} inputs ({ncon} controls).")
     last = blocks[-1]
     DL = daug(*left, np.eye(last.c + nmeas))
     DRinv = daug(*right, np.eye(last.r + ncon))
@@ -540,12 +544,7 @@ def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
     ``(P, nmeas, ncon, blocks, omega, iterations, orders, target)``."""
     P = as_statespace(P, "P", allow_static=False)
     nmeas, ncon = check_partition(P, nmeas, ncon)
-    # blk covers ALL of w -> z: the uncertainty blocks and, last, the
-    # performance block
-    blocks = check_blk(
-        blk, (P.noutputs - nmeas, P.ninputs - ncon),
-        what=f"The closed loop w -> z of P (P without its nmeas = {nmeas} "
-             f"measurements and ncon = {ncon} controls)")
+    blocks = _check_loop_blk(P, nmeas, ncon, blk)
     # the D-scales are fitted on a logarithmic frequency axis
     omega = check_frequencies(omega, allow_zero=False, increasing=True)
     iterations = check_count(iterations, "iterations",
