@@ -2077,7 +2077,7 @@ def _singular_enough(Mp, Dp):
 # Public function
 
 
-def mussv(M, blk, omega=None) -> MuResult:
+def mussv(M, blk, omega=None, *, lower=True) -> MuResult:
     """Upper and lower bounds on the structured singular value mu.
 
     mu-Tools ``mu`` / MATLAB ``mussv`` for a constant matrix, a stack of
@@ -2098,6 +2098,11 @@ def mussv(M, blk, omega=None) -> MuResult:
         Frequencies in rad/s; required for StateSpace and TransferFunction
         input, optional labels for a stack, not allowed to differ from the
         frequencies of a FrequencyResponseData.
+    lower : bool, optional
+        Compute the lower bound and its perturbation (default). With
+        ``lower=False`` only the upper bound and its scales are computed
+        (step 3 below is skipped: it can cost most of the time with real
+        blocks); ``lower`` is then NaN and ``delta`` is None.
 
     Returns
     -------
@@ -2195,7 +2200,16 @@ def mussv(M, blk, omega=None) -> MuResult:
     True
     """
     st, stack, w, single = _check_mussv_args(M, blk, omega)
+    if not isinstance(lower, (bool, np.bool_)):
+        raise TypeError(f"Parameter lower should be True or False (compute the "
+                        f"lower bound too, or not), but got {describe(lower)}.")
     up = _upper_bounds(stack, st)
+    if not lower:
+        if single:
+            return MuResult(float(up.upper[0]), float("nan"), up.dl[0], up.dr[0],
+                            None, w, up.g[0])
+        return MuResult(up.upper, np.full(up.upper.shape, np.nan), up.dl, up.dr,
+                        None, w, up.g)
     Mp = st.pad(stack)
     # lower bound: power iteration from the upper bound's vector, from the
     # dominant eigenvector of M, and from seeded random vectors

@@ -761,3 +761,21 @@ def test_bad_M_and_omega():
 def test_docstring_examples():
     failures, tried = doctest.testmod(mu_module, verbose=False)
     assert tried > 0 and failures == 0
+
+
+def test_upper_bound_only():
+    # lower=False skips the lower bound (for callers that need the upper
+    # bound only, e.g. robustness' real stability margin): the same upper
+    # bound and scales, computed by the same code, no lower bound
+    rng = np.random.default_rng(44)
+    blk = [[-1, 0], [-1, 0], [1, 1]]
+    M = crandn(rng, 12, 3, 3)
+    full, only = mussv(M, blk), mussv(M, blk, lower=False)
+    np.testing.assert_array_equal(only.upper, full.upper)
+    np.testing.assert_array_equal(only.dl, full.dl)
+    np.testing.assert_array_equal(only.g, full.g)
+    assert np.all(np.isnan(only.lower)) and only.delta is None
+    one = mussv(M[0], blk, lower=False)
+    assert one.upper == full.upper[0] and np.isnan(one.lower)
+    with pytest.raises(TypeError, match="Parameter lower should be True or False"):
+        mussv(M, blk, lower=1)
