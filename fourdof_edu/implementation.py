@@ -327,7 +327,7 @@ class Implementation:
 
 
 def implement(design, result, evaluation=None, *, method="tustin",
-              noise=None) -> Implementation:
+              noise=None, reduced=None) -> Implementation:
     """Reduce, sample and simulate a design with noise.
 
     The reduced controller (:func:`reduce_controller`) is discretised at the
@@ -336,11 +336,30 @@ def implement(design, result, evaluation=None, *, method="tustin",
     :func:`measurement_noise` on both sensors, on the design's simulation
     plant (the nonlinear pendulum for chapter 6).
 
+    Parameters
+    ----------
+    design : fourdof_edu.designs.Design
+    result : fourdof_edu.designs.DesignResult
+    evaluation : optional
+        ``design.evaluate(result)``, computed if not given.
+    method : {'tustin', 'zoh'}, optional
+        The discretisation (:func:`sample_controller`).
+    noise : fourdof_edu.simulate.Noise, optional
+        Default :func:`measurement_noise`.
+    reduced : ReducedController, optional
+        ``reduce_controller(design, result, evaluation)``, computed if not
+        given. It does not depend on the noise or the discretisation: a
+        study over noise levels computes it once and passes it here.
+
     Returns
     -------
     Implementation
     """
-    red = reduce_controller(design, result, evaluation)
+    if reduced is not None and not isinstance(reduced, ReducedController):
+        raise TypeError("Parameter reduced should be the ReducedController of "
+                        "reduce_controller(design, result), or None, but got "
+                        f"{type(reduced).__name__}.")
+    red = reduce_controller(design, result, evaluation) if reduced is None else reduced
     Ts, wc = sampling_period(design, red.K)
     Kd = sample_controller(red.K, Ts, method)
     nz = measurement_noise() if noise is None else noise

@@ -107,3 +107,11 @@ def test_implementation_does_not_go_through_the_command_line():
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     assert not any(m and m.endswith("__main__") for m in imported), imported
+
+
+def test_implement_checks_a_given_reduced_controller(pend):
+    d, res, ev, im = pend
+    # a reduced controller computed once can be passed (a study over noise
+    # levels); anything else is refused before any simulation
+    with pytest.raises(TypeError, match="Parameter reduced should be the ReducedController"):
+        implement(d, res, ev, reduced=im.reduced.K)
