@@ -878,8 +878,8 @@ INLINE = {"00_start_here": "my_answer = None", "01_monitoring_and_diagnosis": "m
           "05_hinf_synthesis": "P_ex = None", "07_article_example": "my_mu_prediction = None",
           "08_pendulum_designs": "Wc_answer = None", "10_choosing_weights": "my_weights = None",
           "11_beyond_the_thesis": "my_std = None"}
-# the chapters whose navigation links this work added
-# every chapter, and every part of a chapter split in two or three
+# every notebook of the course: each chapter and each part of a split chapter
+# (02 ... part2, 08b, A ... part2), globbed, so a new part is covered when it lands
 NAV = sorted(p.stem for p in COURSE.glob("*.ipynb"))
 
 
