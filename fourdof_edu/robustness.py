@@ -852,7 +852,7 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
     elif sizes == [1, 1]:      # exact per frequency, and much cheaper than mussv's bound
         grid_mu = max(two(x)[0] for x in w)
     else:
-        grid_mu = float(np.max(mussv(sys, b, w).upper))
+        grid_mu = float(np.max(mussv(sys, b, w, lower=False).upper))
     scan = _scan_grid(A, w)
     extra = [0.0] + ([np.inf] if np.any(D) else [])
 
@@ -899,7 +899,7 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
                 extra += list(_siso_crossings(A, B[:, j:j + 1], C[j:j + 1], D[j:j + 1, j:j + 1], scan))
         freqs = np.unique(np.r_[extra, scan])
         stack = np.array([fr(x) for x in freqs])
-        res = mussv(stack, b)
+        res = mussv(stack, b, lower=False)       # the upper bound is all that is used
         vals = [(float(u), np.zeros(len(b))) for u in np.atleast_1d(res.upper)]
     i = int(np.argmax([v[0] for v in vals]))
     mu_val, dvec = float(vals[i][0]), np.asarray(vals[i][1], float)
@@ -916,7 +916,7 @@ def real_stability_margin(M11, blk, omega=None, *, sweep=True, rtol=2e-3,
         if method == "mussv" and np.isfinite(sweep_margin):
             # the bound must hold where the sweep's pole crosses, too: evaluate it there
             wx = _crossing_frequency(A, B, C, D, sizes, sweep_delta)
-            ux = float(np.atleast_1d(mussv(fr(wx)[None], b).upper)[0])
+            ux = float(np.atleast_1d(mussv(fr(wx)[None], b, lower=False).upper)[0])
             if ux > mu_val:
                 mu_val, freq, margin = ux, wx, 1 / ux
                 extra.append(wx)
@@ -1057,10 +1057,10 @@ def real_mu(design, result, omega=None, *, check="raise", rtol=2e-3) -> RealMuRe
     if np.any(CL.D):
         He = np.concatenate([He, CL.D[None].astype(complex)])
         extra = np.r_[extra, np.inf]
-    ue_r = np.atleast_1d(mussv(He, br).upper)
-    ue_c = np.atleast_1d(mussv(He, bc).upper)
+    ue_r = np.atleast_1d(mussv(He, br, lower=False).upper)
+    ue_c = np.atleast_1d(mussv(He, bc, lower=False).upper)
     H11 = np.concatenate([H[:, :nz, :nw], He[:, :nz, :nw]])
-    sc = float(np.max(mussv(H11, bc[:-1]).upper))
+    sc = float(np.max(mussv(H11, bc[:-1], lower=False).upper))
     allr = np.r_[mr.upper, ue_r]
     allw = np.r_[w, extra]
     j = int(np.argmax(allr))
