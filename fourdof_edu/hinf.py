@@ -832,20 +832,21 @@ def _pointwise_parrott(Pl: _Plant, npoints=40):
     B = np.hstack([Pl.B1, Pl.B2])
     C = np.vstack([Pl.C1, Pl.C2])
     D = np.block([[Pl.D11, Pl.D12], [Pl.D21, Pl.D22]])
-    response = ExactResponse(*balance_states((Pl.A, B, C, D)))(omega)
-    best = 0.0
+    G = ExactResponse(*balance_states((Pl.A, B, C, D)))(omega)
     # a grid point on a pole (response inf) gives no bound: skipped
-    for G in response[np.all(np.isfinite(response), axis=(1, 2))]:
-        G11, G12, G21 = G[:p1, :m1], G[:p1, m1:], G[p1:, :m1]
-        U, s, _ = np.linalg.svd(G12)
-        r = int(np.sum(s > _RANK_TOL * max(s[0], 1.0)))
-        _, s2, Vh = np.linalg.svd(G21)
-        r2 = int(np.sum(s2 > _RANK_TOL * max(s2[0], 1.0)))
-        top = U[:, r:].conj().T @ G11
-        left = G11 @ Vh[r2:].conj().T
+    G = G[np.all(np.isfinite(G), axis=(1, 2))]
+    G11, G12, G21 = G[:, :p1, :m1], G[:, :p1, m1:], G[:, p1:, :m1]
+    U, s, _ = np.linalg.svd(G12)                    # all frequencies at once
+    _, s2, Vh = np.linalg.svd(G21)
+    r = np.sum(s > _RANK_TOL * np.maximum(s[:, :1], 1.0), axis=1)
+    r2 = np.sum(s2 > _RANK_TOL * np.maximum(s2[:, :1], 1.0), axis=1)
+    best = 0.0
+    for rank, rank2 in set(zip(r.tolist(), r2.tolist())):   # usually one pair
+        at = (r == rank) & (r2 == rank2)
+        top = U[at][:, :, rank:].conj().transpose(0, 2, 1) @ G11[at]
+        left = G11[at] @ Vh[at][:, rank2:].conj().transpose(0, 2, 1)
         for M in (top, left):
-            if M.size:
-                best = max(best, float(np.linalg.norm(M, 2)))
+            best = max(best, float(np.max(_norms2(M), initial=0.0)))
     return best
 
 
@@ -1815,57 +1816,113 @@ def _refined_sigma_max(sysm, w, steps=3):
     A, B, C, D = sysm
     if not np.isfinite(w) or A.size == 0:
         return float(np.linalg.norm(D, 2)) if D.size else 0.0
-    G = _refined_response(sysm, w, steps)
-    return np.inf if G is None else float(np.linalg.norm(G, 2))
+    return float(_refined_sigma_maxes(sysm, [w], steps)[0])
+
+
+def _refined_sigma_maxes(sysm, ws, steps=3):
+    """``_refined_sigma_max`` at finite frequencies ``ws`` at once (inf
+    where jwI - A is singular)."""
+    G, ok = _refined_responses(sysm, ws, steps)
+    out = np.full(G.shape[0], np.inf)
+    out[ok] = _norms2(G[ok])
+    return out
 
 
 def _fastest(A):
     return float(np.max(np.abs(np.linalg.eigvals(A)))) if np.size(A) else 0.0
 
 
+def _norms2(G):
+    """The spectral norm of each matrix of an (N, p, m) stack (0 if empty):
+    what ``_norm2`` gives for each, by one batched SVD."""
+    if G.shape[0] == 0 or G.shape[1] == 0 or G.shape[2] == 0:
+        return np.zeros(G.shape[0])
+    return np.linalg.svd(G, compute_uv=False)[:, 0]
+
+
+def _solve_each(M, B=None):
+    """``solve(M[k], B[k])`` (``inv(M[k])`` without B) for a stack, and
+    which ``M[k]`` were regular: one batched LAPACK call unless some matrix
+    is singular, then one call each."""
+    op = np.linalg.inv if B is None else np.linalg.solve
+    args = (M,) if B is None else (M, B)
+    ok = np.ones(M.shape[0], dtype=bool)
+    try:
+        return op(*args), ok
+    except np.linalg.LinAlgError:
+        X = np.zeros(M.shape if B is None else B.shape, dtype=np.result_type(*args))
+        for k in range(M.shape[0]):
+            try:
+                X[k] = op(*(a[k] for a in args))
+            except np.linalg.LinAlgError:
+                ok[k] = False
+        return X, ok
+
+
+def _refined_responses(sysm, ws, steps=2):
+    """``C (jwI - A)^-1 B + D`` at each of the frequencies ``ws``, the solve
+    refined in extended precision (as in ``_refined_sigma_max``): an (N, p,
+    m) stack and a mask of the frequencies where ``jwI - A`` is regular
+    (elsewhere the entries are meaningless). All frequencies go through
+    one batched solve per refinement step."""
+    A, B, C, D = (np.asarray(M, float) for M in sysm)
+    ws = np.asarray(ws, dtype=float).reshape(-1)
+    N = ws.size
+    if A.size == 0:
+        return (np.broadcast_to(D.astype(complex), (N,) + D.shape).copy(),
+                np.ones(N, dtype=bool))
+    n = A.shape[0]
+    M = 1j * ws[:, None, None] * np.eye(n) - A
+    Bc = np.broadcast_to(B.astype(complex), (N,) + B.shape)
+    X, ok = _solve_each(M, Bc)
+    M, X = M[ok], X[ok]
+    Ml, Bl = M.astype(np.clongdouble), B.astype(np.clongdouble)
+    for _ in range(steps):
+        R = Bl - Ml @ X.astype(np.clongdouble)
+        X = X + np.linalg.solve(M, R.astype(complex))
+    G = np.zeros((N,) + D.shape, dtype=complex)
+    G[ok] = (C.astype(np.longdouble) @ X.astype(np.clongdouble) + D).astype(complex)
+    return G, ok
+
+
 def _refined_response(sysm, w, steps=2):
     """C (jwI - A)^-1 B + D with the solve refined in extended precision
     (as in ``_refined_sigma_max``); None if jwI - A is singular."""
-    A, B, C, D = (np.asarray(M, float) for M in sysm)
-    if A.size == 0:
-        return D.astype(complex)
-    n = A.shape[0]
-    M = 1j * w * np.eye(n) - A
-    try:
-        X = np.linalg.solve(M, B.astype(complex))
-        Ml, Bl = M.astype(np.clongdouble), B.astype(np.clongdouble)
-        for _ in range(steps):
-            R = Bl - Ml @ X.astype(np.clongdouble)
-            X = X + np.linalg.solve(M, R.astype(complex))
-    except np.linalg.LinAlgError:
-        return None
-    G = C.astype(np.longdouble) @ X.astype(np.clongdouble) + D
-    return G.astype(complex)
+    G, ok = _refined_responses(sysm, [w], steps)
+    return G[0] if ok[0] else None
 
 
-def _loop_response(Pl: _Plant, K, w):
+def _plant_responses(Pl: _Plant, ws):
+    """P(jw) of the partitioned plant at the frequencies ``ws``, refined."""
+    return _refined_responses((Pl.A, np.hstack([Pl.B1, Pl.B2]),
+                               np.vstack([Pl.C1, Pl.C2]),
+                               np.block([[Pl.D11, Pl.D12], [Pl.D21, Pl.D22]])), ws)
+
+
+def _loop_responses(Pl: _Plant, K, ws, plant):
     """F_l(P(jw), K(jw)) = P11 + P12 K (I - P22 K)^-1 P21 from the two
-    frequency responses, without forming the closed-loop state space; None
-    if a response or the loop is singular."""
+    frequency responses at the frequencies ``ws``, without forming the
+    closed-loop state space; ``plant`` is ``_plant_responses(Pl, ws)``.
+
+    Returns ``(F, terms, ok)``: the loops, the size of the terms that cancel
+    in each (its own rounding level: large next to a pole of P on or near
+    the imaginary axis, an integrator) and the mask of the frequencies
+    where both responses and the loop exist and are finite."""
     n, m1, m2, p1, p2 = Pl.sizes
-    Pw = _refined_response((Pl.A, np.hstack([Pl.B1, Pl.B2]),
-                            np.vstack([Pl.C1, Pl.C2]),
-                            np.block([[Pl.D11, Pl.D12], [Pl.D21, Pl.D22]])), w)
-    Kw = _refined_response(K, w)
-    if Pw is None or Kw is None:
-        return None
-    P11, P12, P21, P22 = Pw[:p1, :m1], Pw[:p1, m1:], Pw[p1:, :m1], Pw[p1:, m1:]
-    try:
-        KS = Kw @ np.linalg.inv(np.eye(p2) - P22 @ Kw)
-    except np.linalg.LinAlgError:
-        return None
+    Pw, ok = plant
+    Kw, okK = _refined_responses(K, ws)
+    ok = ok & okK
+    P11, P12, P21, P22 = Pw[:, :p1, :m1], Pw[:, :p1, m1:], Pw[:, p1:, :m1], Pw[:, p1:, m1:]
+    S, okS = _solve_each(np.eye(p2) - P22[ok] @ Kw[ok])
+    KS = np.zeros(Kw.shape, dtype=complex)
+    KS[ok] = Kw[ok] @ S
+    ok[ok] = okS
     F = P11 + P12 @ KS @ P21
-    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(KS))):
-        return None
-    # the size of the terms that cancel in F: its own rounding level (large
-    # next to a pole of P on or near the imaginary axis, an integrator)
-    terms = _norm2(P11) + _norm2(P12) * _norm2(KS) * _norm2(P21)
-    return F, terms
+    ok &= np.all(np.isfinite(F), axis=(1, 2)) & np.all(np.isfinite(KS), axis=(1, 2))
+    terms = np.zeros(ws.size)
+    terms[ok] = (_norms2(P11[ok]) + _norms2(P12[ok]) * _norms2(KS[ok])
+                 * _norms2(P21[ok]))
+    return F, terms, ok
 
 
 def _check_frequencies(K, CLm, peak):
@@ -1901,46 +1958,47 @@ def _loop_agreement(Pl: _Plant, K, CLm, peak, norm):
     K to double precision alone changes the loop by about eps times that,
     which no norm computation can see. (Near the optimum the central
     controller has a pole that runs off to 1e9: the loop then depends on
-    the last digits of K.)
+    the last digits of K.) Every response is evaluated at all check
+    frequencies at once; P's once for K and its perturbations.
     """
     rng = np.random.default_rng(_FRAGILITY_SEED)
     Kp = [[np.asarray(M, float) * (1 + _FRAGILITY_DELTA
                                    * rng.choice([-1.0, 1.0], size=np.shape(M)))
            for M in K] for _ in range(_FRAGILITY_DRAWS)]
-    disagree, frag, where = 0.0, 0.0, 0.0
-    points = []
-    for w in _check_frequencies(K, CLm, peak):
-        out = _loop_response(Pl, K, w)
-        G = _refined_response(CLm, w)
-        if out is None or G is None or not np.all(np.isfinite(G)):
-            continue     # a pole of P or K at jw (an integrator at w = 0)
-        points.append((w, out, G))
-    if not points:
+    ws = np.array(_check_frequencies(K, CLm, peak))
+    plant = _plant_responses(Pl, ws)
+    F, terms, ok = _loop_responses(Pl, K, ws, plant)
+    G, okG = _refined_responses(CLm, ws)
+    # a pole of P or K at jw (an integrator at w = 0): that point is skipped
+    points = np.flatnonzero(ok & okG & np.all(np.isfinite(G), axis=(1, 2)))
+    if not points.size:
         return np.inf, np.inf, np.nan
     # Relative to the norm, unless the loop is (nearly) zero: where the
     # optimum is 0 (square D12 and D21: K cancels P11 exactly) the norm is
     # rounding, 1e-15, and "relative to it" would call every controller
     # fragile. Below _ZERO_LOOP_REL of the terms that cancel, the loop is
     # measured against those terms instead.
-    scale = max(norm, _ZERO_LOOP_REL * max(out[1] for _, out, _ in points),
+    scale = max(norm, _ZERO_LOOP_REL * float(terms[points].max()),
                 np.finfo(float).tiny)
-    checked = 0
-    for w, out, G in points:
-        F, terms = out
-        # only what exceeds the formula's own rounding counts
-        noise = _FORMULA_NOISE * _EPS * terms
-        d = max(_norm2(F - G) - noise, 0.0) / scale
-        if d > disagree:
-            disagree, where = d, w
-        for Ki in Kp:
-            outi = _loop_response(Pl, Ki, w)
-            if outi is None:
-                return disagree, np.inf, w
-            moved = max(_norm2(outi[0] - F) - noise, 0.0)
-            frag = max(frag, moved / (_FRAGILITY_DELTA * scale))
-        checked += 1
-    if not checked:
-        return np.inf, np.inf, np.nan
+    # only what exceeds the formula's own rounding counts
+    noise = _FORMULA_NOISE * _EPS * terms[points]
+    apart = np.maximum(_norms2(F[points] - G[points]) - noise, 0.0) / scale
+    moved = []
+    for Ki in Kp:
+        Fi, _, oki = _loop_responses(Pl, Ki, ws, plant)
+        change = np.full(points.size, np.inf)      # inf: that loop failed
+        good = oki[points]
+        change[good] = np.maximum(
+            _norms2(Fi[points[good]] - F[points[good]]) - noise[good], 0.0)
+        moved.append(change / (_FRAGILITY_DELTA * scale))
+    disagree, frag, where = 0.0, 0.0, 0.0
+    for j, k in enumerate(points):
+        if apart[j] > disagree:
+            disagree, where = float(apart[j]), float(ws[k])
+        for change in moved:
+            if not np.isfinite(change[j]):
+                return disagree, np.inf, float(ws[k])
+            frag = max(frag, float(change[j]))
     return disagree, frag, where
 
 
@@ -1951,8 +2009,8 @@ def _refined_peak(sysm, w, norm):
     precision value to 1e-12 the loop is well conditioned and that is it.
     Otherwise the double-precision curve is noisy at the 1e-8 level, and on
     a flat peak its maximum can lie far from the true one: the refined
-    curve is sampled over the band of the poles and its best point refined
-    by golden-section search (in log frequency).
+    curve is sampled over the band of the poles (all points at once) and
+    its best point refined by golden-section search (in log frequency).
     """
     exact = _refined_sigma_max(sysm, w)
     if not np.isfinite(exact) or abs(exact - norm) <= 1e-12 * norm:
@@ -1961,7 +2019,7 @@ def _refined_peak(sysm, w, norm):
     mags = mags[mags > 0]
     lo, hi = (mags.min() / 10, mags.max() * 10) if mags.size else (1e-3, 1e3)
     grid = np.geomspace(lo, hi, _PEAK_GRID)
-    vals = np.array([_refined_sigma_max(sysm, x) for x in grid])
+    vals = _refined_sigma_maxes(sysm, grid)
     best = max(exact, _refined_sigma_max(sysm, 0.0), float(np.max(vals)))
     k = int(np.argmax(vals))
     a, b = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, grid.size - 1)])
