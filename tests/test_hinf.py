@@ -18,7 +18,7 @@ What each group proves:
 * SLICOT's reported gamma is NOT always right: on some plants (more often
   with D11 != 0) it is below the Parrott bound or its own controller exceeds
   it by far; the test counts these cases and prints them.
-* Every SLICOT call runs in a child process with a time limit per plant;
+* Every SLICOT call runs in a child process with a CPU-time limit per plant;
   plants on which SLICOT fails or hangs are counted (and asserted to be a
   small minority) and still get all the checks that do not need SLICOT.
 * h2syn against SLICOT sb10hd (``control.h2syn``): the H2-optimal
@@ -54,7 +54,10 @@ from conftest import random_generalized_plant
 
 N_RANDOM = 104          # random plants compared with sb10ad (26 of each kind)
 N_H2 = 30               # random plants compared with sb10hd
-SLICOT_TIMEOUT = 12.0   # seconds per SLICOT call before it counts as hung
+# CPU seconds per SLICOT call before it counts as hung: the slowest answered
+# calls here take 2.7 s (random plant 7) and 4.9 s (plant 49, gamma ~ 8e3);
+# sb10ad does not return on plant 90 and the two stiff Appendix B variants.
+SLICOT_CPU_LIMIT = 4.0
 TOL = 1e-3
 
 
@@ -124,55 +127,106 @@ SCALED_VARIANTS = {
 
 
 # ---------------------------------------------------------------------------
-# SLICOT in a child process, with a time limit per plant
+# SLICOT in a child process, with a CPU-time limit per call
 # ---------------------------------------------------------------------------
 
+# The child imports numpy and python-control once, then forks one short-lived
+# process per call with a CPU-time alarm (SIGPROF, whose default action ends
+# the process): a call that hangs in SLICOT costs SLICOT_CPU_LIMIT CPU
+# seconds and no new imports, and a loaded machine (which stretches the wall
+# clock, not the CPU time) does not make an ordinary call look hung.
 _WORKER = r"""
-import json, sys, time
-import numpy as np, control
+import json, os, signal, sys, time
+import numpy as np, control, slycot
 data = np.load(sys.argv[1])
-start, mode = int(sys.argv[2]), sys.argv[3]
+start, limit = int(sys.argv[2]), float(sys.argv[3])
+# one small call of each kind first, so that the forked processes below
+# inherit every lazily imported module instead of importing it each time
+_P = control.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [1.0]], [[0.0, 1.0], [1.0, 0.0]])
+control.hinfsyn(_P, 1, 1), control.h2syn(_P, 1, 1), control.linfnorm(_P)
 print(json.dumps({"ready": True, "t": time.time()}), flush=True)
-for i in range(start, int(data["count"])):
+
+
+def solve(i):
     A, B, C, D = (data[f"{k}{i}"] for k in "ABCD")
     nmeas, ncon = int(data[f"nmeas{i}"]), int(data[f"ncon{i}"])
-    try:
-        P = control.ss(A, B, C, D)
-        if mode == "hinf":
-            K, CL, gam, rcond = control.hinfsyn(P, nmeas, ncon)
-            stable = bool(np.max(np.linalg.eigvals(CL.A).real) < 0)
-            norm = float(control.linfnorm(CL, tol=1e-10)[0]) if stable else None
-            out = {"ok": True, "gamma": float(gam), "stable": stable, "norm": norm}
-        else:
-            K = control.h2syn(P, nmeas, ncon)
-            mats = [np.asarray(M, float) for M in (K.A, K.B, K.C, K.D)]
-            out = {"ok": True, "K": [M.ravel().tolist() for M in mats],
-                   "shapes": [M.shape for M in mats]}
-    except Exception as err:
-        out = {"ok": False, "error": f"{type(err).__name__}: {err}"[:300]}
+    mode, gamma = str(data[f"mode{i}"]), float(data[f"gamma{i}"])
+    P = control.ss(A, B, C, D)
+    if mode == "hinf":            # the optimum and its closed loop's norm
+        K, CL, gam, rcond = control.hinfsyn(P, nmeas, ncon)
+        stable = bool(np.max(np.linalg.eigvals(CL.A).real) < 0)
+        norm = float(control.linfnorm(CL, tol=1e-10)[0]) if stable else None
+        return {"gamma": float(gam), "stable": stable, "norm": norm}
+    if mode == "h2":
+        K = control.h2syn(P, nmeas, ncon)
+        mats = [np.asarray(M, float) for M in (K.A, K.B, K.C, K.D)]
+    elif gamma > 0:               # "sb10ad": a suboptimal controller at gamma (job 4)
+        n, m, p = A.shape[0], B.shape[1], C.shape[0]
+        out = slycot.sb10ad(n, m, p, ncon, nmeas, gamma, A, B, C, D, job=4)
+        gamma, mats = float(out[0]), [np.asarray(M, float) for M in out[1:5]]
+    else:                         # "sb10ad": the optimum, with the controller
+        K, CL, gam, rcond = control.hinfsyn(P, nmeas, ncon)
+        gamma, mats = float(gam), [np.asarray(M, float) for M in (K.A, K.B, K.C, K.D)]
+    return {"gamma": gamma, "K": [M.tolist() for M in mats],
+            "shapes": [M.shape for M in mats]}
+
+
+for i in range(start, int(data["count"])):
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        signal.setitimer(signal.ITIMER_PROF, limit)
+        t0 = time.process_time()
+        try:
+            out = {"ok": True, **solve(i)}
+        except Exception as err:
+            out = {"ok": False, "error": f"{type(err).__name__}: {err}"[:300]}
+        out["cpu"] = time.process_time() - t0
+        with os.fdopen(w, "w") as f:
+            f.write(json.dumps(out))
+        os._exit(0)
+    os.close(w)
+    with os.fdopen(r) as f:
+        text = f.read()
+    _, status = os.waitpid(pid, 0)
+    if text:
+        out = json.loads(text)
+    elif os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGPROF:
+        out = {"ok": False, "error": "timeout", "cpu": limit}
+    else:
+        out = {"ok": False, "error": "crashed"}
     out.update(i=i, t=time.time())
     print(json.dumps(out), flush=True)
 """
 
 
 class SlicotRunner:
-    """Runs SLICOT on a list of plants in a child process, in the background.
+    """Runs SLICOT on a list of jobs in a child process, in the background.
 
-    The child handles the plants one after another and prints one JSON line
-    each. A plant that takes longer than ``timeout`` seconds (measured from
-    the child's previous answer) is recorded as hung: the child is killed
-    and a new one continues with the next plant.
+    A job is ``(P, nmeas, ncon)`` or ``(P, nmeas, ncon, gamma)``; ``mode``
+    is ``'hinf'`` (sb10ad's optimum, its closed loop's stability and ab13dd
+    norm), ``'h2'`` (sb10hd's controller) or ``'sb10ad'`` (the controller
+    at ``gamma`` by job 4, or the optimum's controller for ``gamma = 0``).
+    The child handles the jobs one after another and prints one JSON line
+    each, with the call's CPU time (``'cpu'``). A call that needs more than
+    ``cpu_limit`` CPU seconds is recorded as ``'timeout'`` (hung). The wall
+    clock only guards against a child that stops answering altogether
+    (``backstop`` seconds without a line): it is then killed and a new one
+    continues with the next job.
     """
 
-    def __init__(self, plants, mode, timeout=SLICOT_TIMEOUT):
+    def __init__(self, plants, mode, cpu_limit=SLICOT_CPU_LIMIT, backstop=300.0):
         fd, self.path = tempfile.mkstemp(suffix=".npz")
         os.close(fd)
         arrays = {"count": len(plants)}
-        for i, (P, nmeas, ncon) in enumerate(plants):
-            arrays.update({f"A{i}": P.A, f"B{i}": P.B, f"C{i}": P.C,
-                           f"D{i}": P.D, f"nmeas{i}": nmeas, f"ncon{i}": ncon})
+        for i, (P, nmeas, ncon, *gamma) in enumerate(plants):
+            arrays.update({f"A{i}": np.asarray(P.A, float), f"B{i}": np.asarray(P.B, float),
+                           f"C{i}": np.asarray(P.C, float), f"D{i}": np.asarray(P.D, float),
+                           f"nmeas{i}": nmeas, f"ncon{i}": ncon, f"mode{i}": mode,
+                           f"gamma{i}": gamma[0] if gamma else 0.0})
         np.savez(self.path, **arrays)
-        self.count, self.mode, self.timeout = len(plants), mode, timeout
+        self.count, self.cpu_limit, self.timeout = len(plants), cpu_limit, backstop
         self.results, self.proc = {}, None
         self._start(0)
 
@@ -182,7 +236,7 @@ class SlicotRunner:
             return
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", _WORKER, self.path, str(first), self.mode],
+            [sys.executable, "-c", _WORKER, self.path, str(first), str(self.cpu_limit)],
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
         self.waiting_for, self.since = first, time.time()
 
@@ -190,13 +244,13 @@ class SlicotRunner:
         while i not in self.results:
             proc = self.proc
             if proc is None:        # cannot happen: every index gets a result
-                raise RuntimeError(f"SLICOT runner lost plant {i}")
+                raise RuntimeError(f"SLICOT runner lost job {i}")
             left = self.since + self.timeout - time.time()
             ready = select.select([proc.stdout], [], [], max(left, 0.0))[0]
             line = proc.stdout.readline() if ready else ""
             if line:
                 out = json.loads(line)
-                if "ready" in out:  # imports done: the time limit starts now
+                if "ready" in out:  # imports done
                     self.since = out["t"]
                     continue
                 self.results[out["i"]] = out
@@ -205,12 +259,19 @@ class SlicotRunner:
             if ready:               # end of file: the child died
                 proc.wait()
                 self.results[self.waiting_for] = {"ok": False, "error": "crashed"}
-            else:                   # time limit: the child hangs in SLICOT
+            else:                   # no answer at all for `backstop` seconds
                 proc.kill()
                 proc.wait()
                 self.results[self.waiting_for] = {"ok": False, "error": "timeout"}
             self._start(self.waiting_for + 1)
         return self.results[i]
+
+    def all(self):
+        """Every job's result, in order (waits for the last), then close."""
+        try:
+            return [self.get(i) for i in range(self.count)]
+        finally:
+            self.close()
 
     def close(self):
         if self.proc is not None and self.proc.poll() is None:
@@ -235,9 +296,7 @@ def slicot_hinf():
 @pytest.fixture(scope="module")
 def slicot_h2():
     plants = [random_plant(1000 + seed, d11=False) for seed in range(N_H2)]
-    # sb10hd has never been seen to hang; a short limit only measures how
-    # busy the machine is (seeds 0 and 1 "timed out" under a parallel run)
-    runner = SlicotRunner(plants, "h2", timeout=120.0)
+    runner = SlicotRunner(plants, "h2")
     yield runner
     runner.close()
 
@@ -416,12 +475,17 @@ def test_random_plant_summary(slicot_hinf, capsys):
         if agree:
             print(f"  agreeing: gamma_ours / gamma_slicot - 1 in "
                   f"[{min(agree):.2e}, {max(agree):.2e}]")
-    # A call that runs into the time limit is counted apart: on a loaded
-    # machine that is the clock, not SLICOT (a real hang is rare). Of the
-    # plants SLICOT answered, few fail and most agree.
+        cpu = [slicot_hinf.get(seed).get("cpu", 0.0) for seed in range(N_RANDOM)
+               if slicot_hinf.get(seed)["ok"]]
+        print(f"  SLICOT's CPU time per answered call: at most {max(cpu):.2f} s "
+              f"(limit {SLICOT_CPU_LIMIT} s)")
+    # A call that runs into the CPU-time limit is counted apart (the limit
+    # is on CPU time, so a loaded machine does not cause it: these are
+    # SLICOT's own hangs, rare). Of the plants SLICOT answered, few fail and
+    # most agree.
     failed = len(kinds.get("slicot failed", []))
     answered = N_RANDOM - len(kinds.get("slicot hung", []))
-    assert answered >= 0.5 * N_RANDOM
+    assert answered >= 0.9 * N_RANDOM
     assert failed <= 0.1 * answered
     assert len(kinds.get("agree", [])) >= 0.6 * (answered - failed)
 

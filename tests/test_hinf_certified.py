@@ -34,13 +34,6 @@ What each group proves, and against what:
 
 from __future__ import annotations
 
-import json
-import os
-import select
-import subprocess
-import sys
-import tempfile
-import time
 import warnings
 
 import numpy as np
@@ -49,13 +42,13 @@ import scipy.linalg
 import control
 
 import fourdof_edu as fd
-from fourdof_edu.hinf import hinfsyn, h2syn, HinfResult
+from fourdof_edu.hinf import hinfsyn, h2syn
 from fourdof_edu.norms import ImaginaryAxisPoleWarning, hinfnorm, hinfnorm_info, h2norm
 
 from conftest import random_generalized_plant
+from test_hinf import SlicotRunner
 
 TOL = 1e-3                 # hinfsyn's default relative bracket
-SB10AD_TIMEOUT = 10.0      # seconds per SLICOT call before it counts as hung
 
 
 # ---------------------------------------------------------------------------
@@ -191,6 +184,12 @@ def scipy_optimum(P, nmeas, ncon, hi, rtol=1e-7):
         grow += 1
         assert grow < 30, "scipy finds no feasible gamma"
     lo = max(parrott_d11(P, nmeas, ncon), hi * 1e-6)
+    # hi is usually a near-optimal gamma: a level 1 % below it that scipy
+    # shows infeasible starts the bisection there (some 10 fewer steps to
+    # the same rtol); otherwise it starts from the wide bracket
+    probe = hi / 1.01
+    if probe > lo and not scipy_feasible(P, nmeas, ncon, probe):
+        lo = probe
     while hi > lo * (1 + rtol):
         g = np.sqrt(lo * hi)
         if scipy_feasible(P, nmeas, ncon, g):
@@ -259,78 +258,14 @@ def check_controller(P, res, nmeas, ncon):
 
 
 # ---------------------------------------------------------------------------
-# SLICOT sb10ad in a child process (it can hang), with a time limit per call
+# SLICOT sb10ad in a child process (it can hang), with a CPU-time limit per call
 # ---------------------------------------------------------------------------
 
-_CHILD = r"""
-import json, sys
-import numpy as np, control, slycot
-data = np.load(sys.argv[1], allow_pickle=False)
-print(json.dumps({"ready": True}), flush=True)
-for i in range(int(sys.argv[2]), int(data["count"])):
-    A, B, C, D = (data[f"{k}{i}"] for k in "ABCD")
-    nmeas, ncon, gamma = int(data[f"nmeas{i}"]), int(data[f"ncon{i}"]), float(data[f"gamma{i}"])
-    try:
-        if gamma > 0:     # a suboptimal controller at this gamma (job 4)
-            n, m, p = A.shape[0], B.shape[1], C.shape[0]
-            out = slycot.sb10ad(n, m, p, ncon, nmeas, gamma, A, B, C, D, job=4)
-            gam, K = out[0], out[1:5]
-        else:             # the optimum (python-control's call)
-            Ks, CL, gam, rcond = control.hinfsyn(control.ss(A, B, C, D), nmeas, ncon)
-            K = (Ks.A, Ks.B, Ks.C, Ks.D)
-        res = {"ok": True, "gamma": float(gam),
-               "K": [np.asarray(M, float).tolist() for M in K]}
-    except Exception as err:
-        res = {"ok": False, "error": f"{type(err).__name__}: {err}"[:200]}
-    res["i"] = i
-    print(json.dumps(res), flush=True)
-"""
-
-
-def sb10ad(jobs, timeout=SB10AD_TIMEOUT):
-    """Run SLICOT on [(P, nmeas, ncon, gamma or 0)], one child process for
-    all; a call that takes longer than ``timeout`` is recorded as hung, the
-    child is killed and a new one goes on with the next job."""
-    fd_, path = tempfile.mkstemp(suffix=".npz")
-    os.close(fd_)
-    arrays = {"count": len(jobs)}
-    for i, (P, nmeas, ncon, gamma) in enumerate(jobs):
-        arrays.update({f"A{i}": np.asarray(P.A, float), f"B{i}": np.asarray(P.B, float),
-                       f"C{i}": np.asarray(P.C, float), f"D{i}": np.asarray(P.D, float),
-                       f"nmeas{i}": nmeas, f"ncon{i}": ncon, f"gamma{i}": gamma})
-    np.savez(path, **arrays)
-    results, start = {}, 0
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    try:
-        while start < len(jobs):
-            child = subprocess.Popen([sys.executable, "-c", _CHILD, path, str(start)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                     text=True, env=env)
-            waiting, since, ready = start, time.time(), False
-            while waiting < len(jobs):
-                # the imports of the child get a minute; each call `timeout`
-                limit = since + (timeout if ready else 60.0) - time.time()
-                if not select.select([child.stdout], [], [], max(limit, 0.0))[0]:
-                    child.kill()
-                    results[waiting] = {"ok": False, "error": "timeout"}
-                    break
-                line = child.stdout.readline()
-                if not line:
-                    results[waiting] = {"ok": False, "error": "crashed"}
-                    break
-                out = json.loads(line)
-                since = time.time()
-                if out.get("ready"):
-                    ready = True
-                    continue
-                results[out["i"]] = out
-                waiting = out["i"] + 1
-            child.kill()
-            child.wait()
-            start = waiting + 1 if waiting < len(jobs) else waiting
-    finally:
-        os.unlink(path)
-    return [results[i] for i in range(len(jobs))]
+def sb10ad(jobs):
+    """SLICOT on [(P, nmeas, ncon, gamma or 0)]: the controller at gamma
+    (job 4), or the optimum's for 0; one child process for all, a call over
+    the CPU-time limit recorded as hung (test_hinf.SlicotRunner)."""
+    return SlicotRunner(jobs, "sb10ad").all()
 
 
 def slicot_controller(out):

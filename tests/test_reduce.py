@@ -481,35 +481,27 @@ def test_dense_stiff_system_agrees_with_slicot_to_its_own_sensitivity():
 
 @pytest.mark.parametrize("case", RANDOM_CASES[1:9],
                          ids=lambda c: f"n{c['n']}-{c['p']}x{c['m']}")
-def test_error_bound_holds(case):
-    """||G - G_r||_inf <= 2 sum(discarded), with the norm from SLICOT ab13dd.
+def test_error_bound_holds_and_reduction_error_matches_slicot_ab13dd(case):
+    """For every order: ||G - G_r||_inf <= 2 sum(discarded), with the norm
+    from SLICOT ab13dd; and reduction_error (fourdof_edu.norms.hinfnorm on
+    the stable parts) agrees with that ab13dd norm of the full difference.
 
-    The slack is 1e-8 relative plus the absolute accuracy of any Hankel
-    singular value or norm, 10 n eps sigma_1 (the bound is attained for
-    r = n - 1, see below, so rounding decides which side it falls on)."""
+    (One test for both: each needs the same reductions and the same ab13dd
+    norms, which are most of the time.) The bound's slack is 1e-8 relative
+    plus the absolute accuracy of any Hankel singular value or norm,
+    10 n eps sigma_1 (the bound is attained for r = n - 1, see below, so
+    rounding decides which side it falls on)."""
     G = random_stable(**case)
     n = case["n"]
     for r in range(n):
         res = balred_info(G, r)
-        err = float(control.linfnorm(G - res.system)[0])
-        assert err <= res.error_bound * (1 + 1e-8) + 10 * n * EPS * res.hsv[0]
         assert res.error_bound == pytest.approx(2 * res.hsv[r:].sum(), rel=1e-14)
         np.testing.assert_array_equal(res.discarded, res.hsv[r:])
-
-
-@pytest.mark.parametrize("case", RANDOM_CASES[1:9],
-                         ids=lambda c: f"n{c['n']}-{c['p']}x{c['m']}")
-def test_reduction_error_matches_slicot_ab13dd(case):
-    """reduction_error (fourdof_edu.norms.hinfnorm on the stable parts)
-    against ab13dd on the full difference, for every order."""
-    G = random_stable(**case)
-    n = case["n"]
-    for r in range(n):
-        res = balred_info(G, r)
         # ab13dd at its default tol=1e-10 was seen 2e-8 below the norm (n40,
         # r = 34: 6.691266795e-4 against 6.691266942e-4 at tol=1e-13, the
         # value sigma_max reaches on a dense grid), so ask it for more
         err = float(control.linfnorm(G - res.system, tol=1e-13)[0])
+        assert err <= res.error_bound * (1 + 1e-8) + 10 * n * EPS * res.hsv[0]
         ours = reduction_error(G, res)
         if ours > err * (1 + 1e-8):
             # ab13dd below ours: seen with numpy 2.0.0, scipy 1.13.0 and
