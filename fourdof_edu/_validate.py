@@ -617,6 +617,25 @@ def largest_singular_values(G) -> np.ndarray:
     _, p, m = G.shape
     if p == 1 or m == 1:
         return np.sqrt((G.real ** 2 + G.imag ** 2).sum(axis=(1, 2)))
+    if p == m == 2:
+        # closed form: the larger eigenvalue of the 2 x 2 Gram matrix
+        # [[g11, g12], [conj(g12), g22]] is (g11 + g22 + hypot(g11 - g22,
+        # 2 |g12|)) / 2, a sum of nonnegative terms (no cancellation, unlike
+        # the form with det G, which loses half the digits when the two
+        # singular values are close); many times faster than eigvalsh on a
+        # large stack. Each matrix is scaled by its largest entry first, so
+        # that the squares neither overflow nor underflow; an infinite
+        # entry (a pole on the axis) gives inf.
+        big = np.abs(G).max(axis=(1, 2))
+        scale = np.where((big > 0) & np.isfinite(big), big, 1.0)
+        with np.errstate(invalid="ignore"):
+            H = G / scale[:, None, None]
+            a, b, c, d = H[:, 0, 0], H[:, 0, 1], H[:, 1, 0], H[:, 1, 1]
+            g11 = a.real ** 2 + a.imag ** 2 + c.real ** 2 + c.imag ** 2
+            g22 = b.real ** 2 + b.imag ** 2 + d.real ** 2 + d.imag ** 2
+            g12 = np.abs(a.conj() * b + c.conj() * d)
+            out = scale * np.sqrt((g11 + g22 + np.hypot(g11 - g22, 2 * g12)) / 2)
+        return np.where(np.isinf(big), np.inf, out)
     Gh = G.conj().transpose(0, 2, 1)
     gram = Gh @ G if m <= p else G @ Gh
     return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0))

@@ -259,6 +259,33 @@ def test_unstable_of_is_the_rule_of_unstable_poles():
     assert v.unstable_of([]).size == 0
 
 
+def test_largest_singular_values_against_svd():
+    """The 2 x 2 closed form and the Gram path against LAPACK's SVD: close
+    singular values (where a form through det G would lose half the
+    digits), extreme scales, zero, and inf at a pole."""
+    rng = np.random.default_rng(3)
+    Q = np.linalg.qr(rng.standard_normal((500, 2, 2)) + 1j * rng.standard_normal((500, 2, 2)))[0]
+    W = np.linalg.qr(rng.standard_normal((500, 2, 2)))[0]
+    S = np.zeros((500, 2, 2))
+    S[:, 0, 0], S[:, 1, 1] = 1.0, 1.0 - 10.0 ** rng.uniform(-16, -2, 500)
+    stacks = [Q @ S @ W, rng.standard_normal((300, 2, 2)),
+              rng.standard_normal((300, 2, 2)) + 1j * rng.standard_normal((300, 2, 2)),
+              rng.standard_normal((50, 3, 2)) + 1j * rng.standard_normal((50, 3, 2)),
+              rng.standard_normal((50, 1, 4))]
+    extreme = rng.standard_normal((6, 2, 2)) + 0j
+    extreme[:2] *= 1e-150
+    extreme[2:4] *= 1e150
+    extreme[4] = 0.0
+    stacks.append(extreme)
+    for G in stacks:
+        ref = np.linalg.svd(G, compute_uv=False)[:, 0]
+        np.testing.assert_allclose(v.largest_singular_values(G), ref, rtol=4 * np.finfo(float).eps,
+                                   atol=0)
+    G = np.array([[[np.inf, 0], [0, 1]], [[1, 2], [3, 4]]], dtype=complex)
+    out = v.largest_singular_values(G)
+    assert out[0] == np.inf and out[1] == pytest.approx(np.linalg.norm(G[1], 2), rel=1e-15)
+
+
 def test_labels_and_stability():
     assert v.indexed_labels("r", 1) == ["r"]
     assert v.indexed_labels("n", 2) == ["n[0]", "n[1]"]
