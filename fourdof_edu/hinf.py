@@ -1885,13 +1885,6 @@ def _refined_responses(sysm, ws, steps=2):
     return G, ok
 
 
-def _refined_response(sysm, w, steps=2):
-    """C (jwI - A)^-1 B + D with the solve refined in extended precision
-    (as in ``_refined_sigma_max``); None if jwI - A is singular."""
-    G, ok = _refined_responses(sysm, [w], steps)
-    return G[0] if ok[0] else None
-
-
 def _plant_responses(Pl: _Plant, ws):
     """P(jw) of the partitioned plant at the frequencies ``ws``, refined."""
     return _refined_responses((Pl.A, np.hstack([Pl.B1, Pl.B2]),
