@@ -680,6 +680,33 @@ def _about(x):
     return f"only about {float(f'{x:.0e}'):g} (relative)"
 
 
+def _size_mismatch(final, size):
+    """Say how the final value ``final`` of a signal misses ``size``.
+
+    The magnitudes are compared as a ratio ``|final| / |size|`` (a relative
+    difference of a sign-flipped value would read "200 % smaller") and the
+    sign is reported on its own.
+    """
+    flipped = final * size < 0
+    if size == 0:
+        return "your fault should end at zero, but it does not"
+    q = abs(final) / abs(size)
+    if abs(q - 1) <= 1e-9:
+        how = "with the right size but the opposite sign"
+    elif q >= 1.5:
+        how = f"about {float(f'{q:.2g}'):g} times as large as the test asks"
+    elif q > 1:
+        how = f"{_about(q - 1)} larger than the test asks"
+    elif q >= 0.5:
+        how = f"{_about(1 - q)} smaller than the test asks"
+    else:
+        how = (f"at only about 1/{float(f'{1 / q:.2g}'):g} of the size the test asks"
+               if q > 0 else "at zero, not at the size the test asks")
+    if flipped and abs(q - 1) > 1e-9:
+        how += " (and with the opposite sign)"
+    return f"your fault ends {how}"
+
+
 def _not_attempted(what):
     """The feedback for an answer that is still the placeholder ``None``."""
     return Feedback(False, f"not attempted yet: replace None by {what} and run the "
@@ -2027,11 +2054,7 @@ def check_fault_scenario(scenario, *, location: str, channel: int, time: float,
                                          "reference before it" if onset < time else
                                          "part of the run is wasted") + ")")
             if abs(final - size) > 1e-9 * max(abs(size), 1.0):
-                rel = (final - size) / size if size else final
-                problems.append(
-                    f"your fault ends {_about(rel)} "
-                    f"{'larger' if abs(final) > abs(size) else 'smaller'} than the test "
-                    "asks" + (" (and with the opposite sign)" if final * size < 0 else ""))
+                problems.append(_size_mismatch(final, size))
             if abrupt:
                 # time from the onset until 90 % of the final value
                 reach = np.flatnonzero(np.abs(sig) >= 0.9 * abs(final)) if final else []

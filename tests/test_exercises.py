@@ -764,6 +764,25 @@ def test_scenario_checker_names_each_mistake(label, answer, cause):
     assert not fb.passed and cause in fb.message, (label, fb.message)
 
 
+@pytest.mark.parametrize("final", [-1.5, -1.0, 4.5, 3.0, 0.1])
+def test_scenario_checker_says_the_size_as_a_ratio_of_magnitudes_and_the_sign_apart(final):
+    # the truth, computed here: q = |final| / |size| and the sign of final * size
+    size = TASK8["size"]
+    q, flipped = abs(final) / abs(size), final * size < 0
+    msg = check_fault_scenario(scenario8(Fault("actuator", 0, step(5, final))), **TASK8).message
+    assert ("opposite sign" in msg) == flipped, msg
+    if np.isclose(q, 1):
+        assert "right size" in msg and "smaller" not in msg and "larger" not in msg, msg
+    elif q >= 1.5:
+        assert f"about {q:g} times as large" in msg, msg
+    elif q >= 0.5:
+        pct = int(float(f"{100 * (1 - q):.1g}"))
+        assert f"about {pct} % smaller" in msg, msg
+    else:
+        assert f"1/{1 / q:.2g}" in msg, msg
+    assert "200 %" not in msg and "100 %" not in msg, msg
+
+
 def test_scenario_checker_advice_for_a_sensor_fault_is_about_where_it_acts():
     fb = check_fault_scenario(scenario8(Fault("sensor", 0, step(5, 1.5))), **TASK8)
     assert "plant input" in fb.message
