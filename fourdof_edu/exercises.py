@@ -70,7 +70,7 @@ __all__ = ["Feedback", "check_alarm_isolation", "check_residual_generator",
            "check_low_frequency_tracking", "check_tradeoff_choice",
            "check_reduced_controller", "check_sampling_period",
            "check_fault_scenario", "check_largest", "check_mu_prediction",
-           "check_attempt"]
+           "check_attempt", "run_answer"]
 
 
 @dataclass(frozen=True)
@@ -2327,3 +2327,52 @@ def check_attempt(answer, judge, *, what: str = "your answer") -> Feedback:
     ok, msg = _verdict(judge(answer))
     return Feedback(ok, msg or ("the requirement holds." if ok else
                                 "the requirement does not hold."))
+
+
+def run_answer(answer, run, *, what: str = "your answer"):
+    """Run the experiment of an answer for the check cells, keeping why it failed.
+
+    An exercise builds and simulates the student's answer in an ungraded
+    cell; if that raises, every later check cell would only see a
+    ``NameError`` (or a traceback with the grader's paths). This returns the
+    result, or ``None`` with the reason in plain words, so each check cell
+    can start with ``assert result is not None, why_not`` and report the real
+    cause.
+
+    Parameters
+    ----------
+    answer : object or None
+        The student's answer (``None``: not attempted, ``run`` is not called).
+    run : callable
+        ``run()`` builds and runs the experiment of the answer.
+    what : str, optional
+        What the answer is, for the message ("your W_d").
+
+    Returns
+    -------
+    value : object or None
+        ``run()``, or ``None`` if the answer is missing or ``run()`` raised.
+    why_not : str or None
+        ``None`` on success, else what went wrong and what to do.
+
+    Examples
+    --------
+    >>> run_answer(None, lambda: 1)
+    (None, 'not attempted yet: replace None by your answer and run the cells again.')
+    >>> value, why = run_answer(-1.0, lambda: 1 / 0, what="your weight")
+    >>> value is None, why
+    (True, 'your weight could not be used: ZeroDivisionError: division by zero. Fix it and run the cells from your answer on again.')
+    """
+    if not callable(run):
+        raise TypeError(f"Parameter run should be a function without arguments, but got "
+                        f"{describe(run)}.")
+    if answer is None:
+        return None, "not attempted yet: replace None by your answer and run the cells again."
+    try:
+        return run(), None
+    # any error of the student's answer is reported, as text only (no traceback:
+    # its file paths are the grader's, not the student's)
+    except Exception as exc:       # noqa: BLE001
+        reason = str(exc).strip().rstrip(".") or "no message"
+        return None, (f"{what} could not be used: {type(exc).__name__}: {reason}. "
+                      "Fix it and run the cells from your answer on again.")

@@ -937,3 +937,117 @@ def test_chapter_links_to_its_neighbours_and_its_exercise(name):
                 f"{name}: no link to its exercise {own[0].name}"
         else:
             assert "exercises/README.md" in targets, f"{name}: no link to the exercises"
+
+
+# ----------------------------------------------------------------------------
+# the exercise notebooks' graded cells (run here cell by cell, without nbgrader)
+# ----------------------------------------------------------------------------
+
+import ast
+
+EXERCISES = COURSE / "exercises"
+
+
+def exercise_cells(prefix):
+    """grade_id (or cell id) -> source of the exercise notebook ``prefix``_*."""
+    path = next(EXERCISES.glob(f"{prefix}_*_exercise.ipynb"))
+    cells = json.loads(path.read_text())["cells"]
+    return {(c["metadata"].get("nbgrader", {}).get("grade_id") or c.get("id")): "".join(c["source"])
+            for c in cells if c["cell_type"] == "code"}
+
+
+def run_cell(src, ns):
+    """Run one cell; the AssertionError message (what nbgrader's feedback shows) or None."""
+    try:
+        exec(compile(src, "<cell>", "exec"), ns)
+    except AssertionError as exc:
+        return str(exc)
+    return None
+
+
+def hidden_asserts():
+    for path in sorted(EXERCISES.glob("*_exercise.ipynb")):
+        for c in json.loads(path.read_text())["cells"]:
+            src = "".join(c["source"])
+            m = re.search(r"### BEGIN HIDDEN TESTS\n(.*?)### END HIDDEN TESTS", src, re.S)
+            if m:
+                for node in ast.walk(ast.parse(m.group(1))):
+                    if isinstance(node, ast.Assert):
+                        yield f"{path.name[:2]} {c['metadata']['nbgrader']['grade_id']}", node
+
+
+def test_every_hidden_assert_says_what_is_wrong_and_what_to_try():
+    found = 0
+    for where, node in hidden_asserts():
+        found += 1
+        assert node.msg is not None, f"{where}: a hidden assert without a message ({ast.unparse(node)})"
+        text = "".join(v.value for v in ast.walk(node.msg)
+                       if isinstance(v, ast.Constant) and isinstance(v.value, str))
+        # "what is wrong: what to try" (or "...; ..."): two parts, the second an instruction
+        parts = re.split(r": |; ", text, maxsplit=1)
+        assert len(parts) == 2 and len(parts[1].split()) >= 4, f"{where}: says only what is wrong: {text!r}"
+    assert found >= 15
+
+
+@pytest.mark.parametrize("prefix, graded", [
+    ("01", ["ex01-test-decoupled_and_fast", "ex01-test-isolated", "ex01-test-simulation"]),
+    ("02", ["ex02-test-c_parameter", "ex02-test-table1"]),
+])
+def test_a_blank_answer_is_reported_as_not_attempted_by_every_graded_cell(prefix, graded):
+    cells = exercise_cells(prefix)
+    ns = {}
+    for gid, src in cells.items():
+        if "### BEGIN SOLUTION" in src:
+            src = src.split("### BEGIN SOLUTION")[0]          # the placeholder the student gets
+        msg = run_cell(src, ns)                               # any other error fails the test
+        if gid in graded:
+            assert msg is not None and msg.startswith("not attempted yet"), (gid, msg)
+            graded.remove(gid)
+    assert not graded
+
+
+def test_ex09_an_unusable_weight_is_reported_by_the_graded_cells_not_a_name_error():
+    cells = exercise_cells("09")
+    ns = {}
+    run_cell(cells["ex09-03"], ns)
+    ns["answer"] = fd.nd2sys([1], [1, -1])                   # unstable: the design refuses it
+    with pytest.raises(Exception) as direct:                  # what the library says, independently
+        designs.build("pendulum-nd", Wd=ns["answer"])
+    assert run_cell(cells["ex09-08"], ns) is None             # the ungraded cell does not raise
+    for gid in ("ex09-test-tracking", "ex09-test-steady_state"):
+        msg = run_cell(cells[gid], ns)
+        assert msg is not None and msg.startswith("your W_d could not be used"), (gid, msg)
+        assert str(direct.value).strip().rstrip(".") in msg and "what to" not in msg
+        assert "Traceback" not in msg and "File \"" not in msg
+
+
+SCENARIOS8_NOT_ASKED = {   # each passes the run's own checks (reviewer's run08.py), none is the task
+    "a tiny fault": scenario8(Fault("actuator", 0, step(5, 0.1))),
+    "the thesis ramp": designs.build("pendulum-input").scenario(),
+    "a fault at 20 s": scenario8(Fault("actuator", 0, step(20, 1.5))),
+    "no reference step": scenario8(reference=()),
+}
+
+
+@pytest.mark.parametrize("label", sorted(SCENARIOS8_NOT_ASKED))
+def test_ex08_the_run_earns_its_points_only_for_the_asked_scenario(label):
+    cells = exercise_cells("08")
+    answer = SCENARIOS8_NOT_ASKED[label]
+    assert not check_fault_scenario(answer, **TASK8).passed          # not the task, independently
+    ns = {"answer": answer, "sim": types.SimpleNamespace(), "why_not": None}
+    exec("from fourdof_edu.exercises import check_fault_scenario", ns)
+    msg = run_cell(cells["ex08-test-run"], ns)
+    assert msg is not None and "Check 1" in msg, msg
+
+
+def test_ex07_no_reference_alarm_earns_the_point_only_with_the_asked_isolation():
+    cells = exercise_cells("07")
+    # like the starting design W_n = 0.2: quiet at the reference step (t = 10 s), but the fault
+    # at 200 s moves both alarms (alarm 2 at 60 % of alarm 1: not isolated)
+    sim = run(bump(200), lambda t: 0.6 * bump(200)(t))
+    assert not check_alarm_isolation(sim, alarm=0, window=(100, 300)).passed
+    assert check_no_reference_alarm(sim, 0.5, reference_time=10, window=50).passed
+    ns = {"sim": sim, "why_not": None, "answer": types.SimpleNamespace(threshold=lambda s: 0.5)}
+    exec("from fourdof_edu.exercises import check_alarm_isolation, check_no_reference_alarm", ns)
+    msg = run_cell(cells["ex07-test-reference"], ns)
+    assert msg is not None and "isolates the fault" in msg, msg
