@@ -8,7 +8,10 @@ Issue 16's rule for the course, made checkable:
   comments and ``assert`` statements are not counted: the asserts are the
   prose-number rule's checks (``tests/test_prose_numbers.py``) and belong
   beside the call they check. Drawing and bookkeeping that need more go into
-  the library (``fourdof_edu.plotting``, ``fourdof_edu.course_helpers``).
+  the library (``fourdof_edu.plotting``, ``fourdof_edu.course_helpers``);
+* a code cell has at most :data:`MAX_ASSERTS` assert statements, so the
+  line limit cannot be met by turning code into asserts: the checks of a
+  paragraph stand in the cell just before it, paragraph by paragraph.
 
 The exercises are not checked: a student's answer cell may be long.
 """
@@ -27,6 +30,8 @@ CHAPTERS = sorted(COURSE.glob("*.ipynb"))
 MAX_CELLS = 50
 #: A cell a student reads at a glance: one call and what it prints or draws.
 MAX_CODE_LINES = 15
+#: The checks before one paragraph (the prose-number rule), not a page of them.
+MAX_ASSERTS = 8
 
 
 def code_lines(source: str) -> int:
@@ -47,6 +52,14 @@ def code_lines(source: str) -> int:
                 counted.update(range(node.lineno, node.end_lineno + 1))
     return sum(1 for k in counted
                if lines[k - 1].strip() and not lines[k - 1].lstrip().startswith("#"))
+
+
+def assert_count(source: str) -> int:
+    """Top-level assert statements of a cell (0 if it does not parse)."""
+    try:
+        return sum(isinstance(node, ast.Assert) for node in ast.parse(source).body)
+    except SyntaxError:
+        return 0
 
 
 def long_cells(notebook: dict) -> list[tuple[int, int]]:
@@ -71,6 +84,20 @@ def test_code_cells_are_short(path):
         f"{path.name}: code cells over {MAX_CODE_LINES} lines of code "
         f"(cell index, lines): {bad}; move drawing and bookkeeping into "
         f"fourdof_edu.plotting or fourdof_edu.course_helpers, or split the cell")
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=lambda p: p.stem)
+def test_a_cell_checks_one_paragraph_not_a_page(path):
+    cells = json.loads(path.read_text())["cells"]
+    bad = [(i, n) for i, c in enumerate(cells) if c["cell_type"] == "code"
+           and (n := assert_count("".join(c["source"]))) > MAX_ASSERTS]
+    assert not bad, (
+        f"{path.name}: code cells with more than {MAX_ASSERTS} asserts (cell index, "
+        f"asserts): {bad}; put each paragraph's checks in the cell just before it")
+
+
+def test_asserts_are_counted():
+    assert assert_count("assert a\nx = 1\nassert b, 'why'\n") == 2
 
 
 def test_the_counter_ignores_blanks_comments_and_asserts():
