@@ -1344,9 +1344,9 @@ def check_mu_bounds(M, blk, lower, upper, *, rtol: float = 1e-3) -> Feedback:
         loose.append(
             f"your lower bound is valid but {_about(1 - lower / ref.lower)} too low: a "
             "structured perturbation of smaller size exists. rho(Q M) over the phases "
-            "of Q has local maxima: a local optimiser from a single start stops at the "
-            "nearest one. Start from a grid of phases (or several starts) and refine "
-            "the best")
+            "of Q has local maxima: if you used a local optimiser from a single start, "
+            "it stopped at the nearest one; a hand-picked Q is rarely the best either. "
+            "Search from a grid of phases (or several starts) and refine the best")
     if loose:
         return Feedback(False, "; ".join(loose) + f" (required accuracy {rtol:.1%}).")
     gap = "no gap" if ref.upper - ref.lower <= 1e-6 * ref.upper else \
@@ -1719,6 +1719,7 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
                     f"you changed {name}, but the exercise asks you to keep it: the "
                     "point is to get this control performance and a good diagnosis at "
                     "the same time. Change the other weights."))
+    kept = set(keep or ())
     if res is None:
         try:
             res = d.synthesize("hinf")
@@ -1738,11 +1739,15 @@ def check_tradeoff_choice(design, *, keep=None, max_delay: float = 1.0,
         k = c.channel + 1
         if c.reference_alarms:
             e = c.reference_alarms[0]
+            # the advice must be one the task allows: with W_c kept, only W_d can move
+            fix = ("the exercise keeps W_c, so move W_d to lower frequencies (thesis "
+                   "6.2.2), where the reference response of the model error is small"
+                   if "Wc" in kept else "make W_c smaller or slower, or move W_d to "
+                   "lower frequencies (thesis 6.2.2)")
             problems.append(
                 f"alarm {k} fires at t = {e.start:.4g} s on the reference change (peak "
                 f"{e.peak:.3g}, threshold {c.threshold:.3g}): the control is emphasised "
-                "too much for this diagnosis (thesis 6.4, Figure 35); make W_c smaller "
-                "or slower, or move W_d to lower frequencies (thesis 6.2.2)")
+                f"too much for this diagnosis (thesis 6.4, Figure 35); {fix}")
         if c.fault is None:
             continue
         if c.judged and c.detected and not c.tracking:

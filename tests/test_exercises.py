@@ -509,6 +509,16 @@ def test_mu_checker_asks_for_tight_bounds():
     assert not inverted.passed and "above your upper bound" in inverted.message
 
 
+def test_mu_checker_does_not_claim_an_optimiser_was_used():
+    # a hand-picked (no optimiser) lower bound: rho(M), Q = I, which is valid and below mu
+    M = _mu_seed25()
+    rho = max(abs(np.linalg.eigvals(M)))
+    fb = check_mu_bounds(M, [[1, 1]] * 3, rho, rho * 10)
+    assert not fb.passed and "too low" in fb.message, fb.message
+    assert "a local optimiser from a single start stops" not in fb.message
+    assert "if you used a local optimiser" in fb.message, fb.message
+
+
 def test_mu_checker_validates_its_arguments():
     with pytest.raises(ValueError, match="Parameter M has shape"):
         check_mu_bounds(np.ones((2, 2, 2)), BLK6, 1, 2)
@@ -664,6 +674,20 @@ def test_tradeoff_checker_refuses_to_give_up_the_control_weight():
     ow = designs.build("pendulum-overweighted")
     fb = check_tradeoff_choice(designs.build("pendulum-input"), keep={"Wc": ow.weights["Wc"]})
     assert not fb.passed and "you changed Wc" in fb.message
+
+
+def test_tradeoff_checker_advice_respects_the_weight_the_task_keeps():
+    # exercise 10 unchanged: the advice must not be "change W_c" when keep= forbids it
+    ow = designs.build("pendulum-overweighted")
+    fb = check_tradeoff_choice(ow, keep={"Wc": ow.weights["Wc"]}, max_delay=1.5)
+    assert not fb.passed and "on the reference change" in fb.message
+    assert "W_c smaller" not in fb.message and "keeps W_c" in fb.message, fb.message
+    # and that advice is one the checker accepts: the same W_c with the thesis' slower W_d
+    # (6.2.2, pendulum-input-low) is not refused for changing W_c
+    low = designs.build("pendulum-overweighted",
+                        Wd=designs.build("pendulum-input-low").weights["Wd"])
+    assert "you changed" not in check_tradeoff_choice(low, keep={"Wc": ow.weights["Wc"]},
+                                                      max_delay=1.5).message
 
 
 def test_tradeoff_checker_validates_its_arguments():
