@@ -49,7 +49,8 @@ __all__ = ["as_statespace", "as_real_vector", "as_float", "as_positive_float",
            "STAB_TOL", "unstable_poles", "unstable_of", "freqresp", "ExactResponse",
            "largest_singular_values", "balance_states", "lower_lft",
            "check_well_posed", "WellPosednessError", "WELL_POSED_TOL",
-           "check_partition", "check_frequencies", "check_blk", "Block"]
+           "check_partition", "check_frequencies", "check_blk", "Block",
+           "check_choice", "format_poles", "check_stable_weight"]
 
 #: A pole ``p`` of a continuous-time system is stable when
 #: ``Re(p) < -STAB_TOL * max(1, |p|)``, of a discrete-time one when
@@ -313,6 +314,44 @@ def as_matrix(value, name: str, *, allow_complex: bool = True,
     return arr
 
 
+def check_choice(value, name: str, choices, what: str = ""):
+    """Return ``value`` if it is one of the option strings ``choices``.
+
+    The one wording for an unknown option (``method=``, ``kind=``, ...):
+    ``ValueError`` "Parameter method is 'x' but should be one of 'bs',
+    'sqrt' (WHAT)." and, for a non-string, ``TypeError`` "Parameter method
+    should be one of 'bs', 'sqrt' (WHAT), but got int 3.". ``what`` (may be
+    empty) says what the option chooses.
+    """
+    choices = tuple(choices)
+    listed = ", ".join(repr(c) for c in choices)
+    want = f"one of {listed}" if len(choices) > 1 else listed
+    tail = f" ({what})" if what else ""
+    if not isinstance(value, str):
+        raise TypeError(f"Parameter {name} should be {want}{tail}, but got "
+                        f"{describe(value)}.")
+    if value not in choices:
+        raise ValueError(f"Parameter {name} is {value!r} but should be "
+                         f"{want}{tail}.")
+    return value
+
+
+def format_poles(poles, digits: int = 6) -> str:
+    """Poles as text for a message: real ones as ``-1.5``, complex ``-1.5+2j``.
+
+    The one pole formatter of every "has unstable poles ..." message;
+    ``digits`` significant digits, entries joined by ", ".
+    """
+    out = []
+    for p in np.atleast_1d(np.asarray(poles, dtype=complex)).ravel():
+        re, im = float(p.real), float(p.imag)
+        if im == 0:
+            out.append(f"{re:.{digits}g}")
+        else:
+            out.append(f"{re:.{digits}g}{im:+.{digits}g}j")
+    return ", ".join(out)
+
+
 # ----------------------------------------------------------------------------
 # counts and labels
 # ----------------------------------------------------------------------------
@@ -564,6 +603,23 @@ def unstable_poles(sys, dt=None) -> np.ndarray:
     if A.size == 0:
         return np.zeros(0, dtype=complex)
     return unstable_of(np.linalg.eigvals(A), discrete=discrete)
+
+
+def check_stable_weight(W, what: str) -> None:
+    """Refuse a weight with a pole that is not stable (:func:`unstable_poles`).
+
+    The one sentence for an unstable weight (``designs`` and
+    ``uncertainty``): "{what} has unstable poles at 1, 0.5+2j: a weight must
+    be stable (thesis 4.2.2), or the H-infinity problem has no stabilising
+    solution. Move the poles into the left half plane." ``what`` is the
+    subject, e.g. ``"Parameter weight"`` or ``"Weight Wu"``.
+    """
+    poles = unstable_poles(W)
+    if poles.size:
+        raise ValueError(
+            f"{what} has unstable poles at {format_poles(poles)}: a weight must "
+            "be stable (thesis 4.2.2), or the H-infinity problem has no "
+            "stabilising solution. Move the poles into the left half plane.")
 
 
 def unstable_of(poles, *, discrete: bool = False) -> np.ndarray:
