@@ -20,13 +20,16 @@ through ``importlib.import_module``/``__import__`` -- is an edge
 * a third-party dependency used outside its home: ipywidgets and IPython
   only in ``widgets`` (the notebook front end), matplotlib from the
   plotting layer up, slycot nowhere (a test oracle),
-* a function-local import without the comment ``# optional dependency:
-  NAME`` (on its line or the line above) naming the package it imports,
+* a function-local import (an import in a class body counts as one)
+  without the comment ``# optional dependency: NAME`` (on its line or the
+  line above) naming the package it imports,
   where NAME really is optional: in one of pyproject's extras (or a
   requirement of one, as IPython of ipywidgets), not a core dependency,
 * an allowance that is no longer used (a ghost): a module in the table that
   is not in the package, an ``ESSENTIAL`` long function that is gone or
-  short, a third-party home that no longer imports the package.
+  short, a third-party home that no longer imports the package, a
+  third-party floor (``THIRD_PARTY_FLOOR``) that no module at or above it
+  uses.
 
 ``test_the_checks_can_fail`` plants each kind of bad edge in a copy of a
 module and shows that the same checker reports it.
@@ -180,8 +183,23 @@ def _edges(source: str, name: str):
     tree = ast.parse(source)
     lines = source.splitlines()
     found = []
-    # names bound to importlib.import_module / the importlib module
+    # names bound to importlib.import_module / the importlib module, found
+    # first (anywhere in the module), so the order of the statements and the
+    # form of the import do not matter: ``import importlib``, ``import
+    # importlib.util`` / ``importlib.metadata`` (both bind ``importlib``),
+    # ``import importlib as il``, ``from importlib import import_module``
     import_module_names, importlib_names = {"__import__"}, set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.asname is None and alias.name.split(".")[0] == "importlib":
+                    importlib_names.add("importlib")
+                elif alias.name == "importlib":
+                    importlib_names.add(alias.asname)
+        elif isinstance(node, ast.ImportFrom) and node.module == "importlib" and not node.level:
+            for alias in node.names:
+                if alias.name == "import_module":
+                    import_module_names.add(alias.asname or alias.name)
 
     def record(line, local, target, imported, external, bound, **extra):
         found.append(dict(importer=name, target=target, name=imported,
@@ -207,8 +225,11 @@ def _edges(source: str, name: str):
 
     def visit(node, local):
         for child in ast.iter_child_nodes(node):
-            inner = local or isinstance(child, (ast.FunctionDef,
-                                                ast.AsyncFunctionDef, ast.Lambda))
+            # a class body is treated like a function body: an import there
+            # is not at the top of the module (``class A: import x`` binds
+            # ``A.x`` and hides the dependency just as a function would)
+            inner = local or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                                ast.Lambda, ast.ClassDef))
             if isinstance(child, (ast.Import, ast.ImportFrom)):
                 for alias in child.names:
                     target, imported, external = _resolve(child, alias)
@@ -221,11 +242,6 @@ def _edges(source: str, name: str):
                     else:
                         bound = alias.asname or alias.name
                         target_bound = target if imported is None else None
-                    if isinstance(child, ast.Import) and alias.name == "importlib":
-                        importlib_names.add(bound)
-                    if (isinstance(child, ast.ImportFrom) and child.module == "importlib"
-                            and alias.name == "import_module"):
-                        import_module_names.add(bound)
                     record(child.lineno, local, target, imported, external, bound,
                            module_bound=target_bound)
             elif isinstance(child, ast.Call):
@@ -397,15 +413,20 @@ def test_every_module_is_in_the_table_and_the_table_has_no_ghosts():
     assert listed <= present, f"the layer table lists modules that do not exist: {listed - present}"
 
 
-def ghost_allowances(sources: dict[str, str], essential: dict[str, str]):
+def ghost_allowances(sources: dict[str, str], essential: dict[str, str],
+                     floor: dict[str, int] | None = None):
     """Allowances that nothing uses any more.
 
     ``sources`` maps module names to their source. A ghost is a module in
     the layer table that is not in ``sources``, an ``essential`` entry
     (``module.function``) that is not a function longer than
-    ``MAX_CODE_LINES`` there, or a module named as the home of a third-party
-    package (``THIRD_PARTY_HOME``) that does not import it.
+    ``MAX_CODE_LINES`` there, a module named as the home of a third-party
+    package (``THIRD_PARTY_HOME``) that does not import it, or a package of
+    ``floor`` (default ``THIRD_PARTY_FLOOR``) that no module of the allowed
+    layers imports (the floor then guards nothing: drop it, or the package
+    moved below it and another check failed first).
     """
+    floor = THIRD_PARTY_FLOOR if floor is None else floor
     out = [f"layer table: {m} does not exist" for m in sorted(set(LAYER_OF) - set(sources))]
     for key in essential:
         module, _, func = key.partition(".")
@@ -419,6 +440,13 @@ def ghost_allowances(sources: dict[str, str], essential: dict[str, str]):
             if package not in used:
                 out.append(f"THIRD_PARTY_HOME: {home} does not import {package}: "
                            "drop it from the allowed homes")
+    for package, lowest in floor.items():
+        users = [m for m, src in sources.items()
+                 if LAYER_OF.get(m, 0) >= lowest
+                 and package in {e["external"] for e in edges(src, m)}]
+        if not users:
+            out.append(f"THIRD_PARTY_FLOOR: no module of layer {lowest} or above "
+                       f"imports {package}: drop the entry")
     return out
 
 
@@ -440,6 +468,17 @@ def test_a_ghost_allowance_is_found():
     sources["widgets"] = "import math\n"
     assert any("widgets does not import ipywidgets" in g
                for g in ghost_allowances(sources, {}))
+    # a floor nothing uses: a package no module imports, and matplotlib once
+    # no module of the plotting layer or above imports it
+    sources = _sources()
+    assert ghost_allowances(sources, {}, {"matplotlib": 6}) == []
+    assert any("imports dask: drop the entry" in g
+               for g in ghost_allowances(sources, {}, {"dask": 3}))
+    for m, src in list(sources.items()):
+        if "matplotlib" in {e["external"] for e in edges(src, m)}:
+            sources[m] = "import math\n"
+    assert any("imports matplotlib: drop the entry" in g
+               for g in ghost_allowances(sources, {}, {"matplotlib": 6}))
 
 
 def test_the_table_matches_the_architecture_document():
@@ -483,6 +522,16 @@ PLANTED = [
     ("norms", "from importlib import import_module\nm = import_module('.designs', "
      "'fourdof_edu')\n", "up a layer"),
     ("norms", "m = __import__('fourdof_edu.widgets')\n", "up a layer"),
+    # importlib bound by a submodule import (``import importlib.metadata``
+    # binds ``importlib``, as in __main__), also when imported after the call
+    ("norms", "import importlib.util\nm = importlib.import_module('fourdof_edu.plants')\n",
+     "up a layer"),
+    ("norms", "import importlib.metadata\nm = importlib.import_module('fourdof_edu.designs')\n",
+     "up a layer"),
+    ("norms", "def f():\n    return importlib.import_module('fourdof_edu.plants')\n"
+     "import importlib.metadata\n", "up a layer"),
+    ("implementation", "import importlib.metadata\nm = importlib.import_module('fourdof_edu.__main__')\n",
+     "imports __main__"),
     ("hinf", "import importlib as il\ndef f(name):\n    return il.import_module(name)\n",
      "dynamic import"),
     ("dk", "import importlib\nw = importlib.import_module('ipywidgets')\n",
@@ -509,6 +558,11 @@ PLANTED = [
      "in none of pyproject.toml's extras"),
     ("plotting", "def f():\n    from fourdof_edu import norms  # optional dependency: norms\n",
      "the package's own modules"),
+    # a class body is like a function body: no hidden imports there
+    ("lti", "class A:\n    import scipy.signal\n", "function-local import"),
+    ("hinf", "class A:\n    from fourdof_edu import norms\n", "the package's own modules"),
+    ("hinf", "class A:\n    def f(self):\n        pass\n    import json\n",
+     "function-local import"),
 ]
 
 
