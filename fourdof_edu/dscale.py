@@ -73,7 +73,8 @@ import scipy.linalg
 import scipy.optimize
 import control
 
-from ._validate import (as_real_vector, check_count, check_frequencies, describe,
+from ._validate import (as_real_vector, check_choice, check_count,
+                        check_frequencies, describe,
                         freqresp)
 from .lti import cascade
 
@@ -232,10 +233,9 @@ def _check_data(omega, magnitude, order, weights, method):
             f"{n} zeros and a gain), so it needs at least {needed} {where}, "
             f"but there are {n_used}. Lower the order or use more "
             "frequencies.")
-    if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(
-            f"Parameter method should be one of {', '.join(map(repr, METHODS))}, "
-            f"but got {describe(method)}.")
+    check_choice(method, "method", METHODS,
+                 "the fit's error measure: least squares or Chebyshev on the "
+                 "log-magnitude")
     return omega, magnitude, n, weights, method
 
 

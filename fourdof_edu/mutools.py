@@ -53,7 +53,7 @@ import control
 import matplotlib.pyplot as plt
 
 from ._validate import (as_statespace, as_real_vector, as_float, as_positive_float,
-                        check_frequencies,
+                        check_choice, check_frequencies,
                         describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
@@ -692,8 +692,11 @@ def vplot(axis_spec, *frds, ax=None):
         axis_spec = "iv,d"
     spec = axis_spec.replace(" ", "").lower()
     if spec not in _VPLOT_SPECS and spec not in _VPLOT_OTHER:
-        known = ", ".join(repr(s) for s in list(_VPLOT_SPECS) + list(_VPLOT_OTHER))
-        raise ValueError(f"vplot: unknown axis_spec {axis_spec!r}; use one of {known}.")
+        # the one wording, naming the spelling the user gave
+        check_choice(axis_spec, "axis_spec",
+                     list(_VPLOT_SPECS) + list(_VPLOT_OTHER),
+                     "the mu-Tools vplot axis layout; spaces and case are "
+                     "ignored")
     data = _vplot_data(frds)
 
     if spec == "bode":

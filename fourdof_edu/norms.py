@@ -43,7 +43,7 @@ from control import StateSpace
 
 from fourdof_edu._validate import (ExactResponse, as_positive_float,
                                    as_statespace, balance_states,
-                                   check_frequencies, describe,
+                                   check_choice, check_frequencies, describe,
                                    largest_singular_values)
 
 __all__ = ["hinfnorm", "hinfnorm_info", "HinfNormInfo", "h2norm", "sigma",
@@ -361,12 +361,10 @@ def _check_tol(tol):
 
 
 def _check_method(method):
-    if not isinstance(method, str) or method not in _METHODS:
-        raise ValueError(
-            f"Parameter method is {describe(method)} but should be 'bs' "
-            "(Bruinsma-Steinbuch, the default) or 'bisection' (the plain "
-            "Hamiltonian bisection of thesis 4.3.1).")
-    return method
+    return check_choice(
+        method, "method", _METHODS,
+        "'bs': Bruinsma-Steinbuch, the default; 'bisection': the plain "
+        "Hamiltonian bisection of thesis 4.3.1")
 
 
 def _crossing_candidates(hamiltonian, gamma):

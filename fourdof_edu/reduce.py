@@ -77,7 +77,7 @@ import scipy.linalg.lapack
 import control
 
 from fourdof_edu._validate import (ExactResponse, as_float, as_statespace,
-                                   balance_states, check_count,
+                                   balance_states, check_choice, check_count,
                                    check_frequencies, describe,
                                    largest_singular_values)
 from fourdof_edu.norms import hinfnorm, sigma
@@ -695,10 +695,8 @@ def _balred(sys, order, method, rtol):
     """The reduction behind :func:`balred` and :func:`balred_info`."""
     ss = as_statespace(sys, "sys")
     order = _check_order(order, ss.nstates)
-    if method not in _METHODS:
-        raise ValueError(
-            f"Parameter method should be one of {_METHODS}, but got "
-            f"{describe(method)}.")
+    check_choice(method, "method", _METHODS,
+                 "square-root balanced truncation, the only method")
     sp = _split(ss, _check_rtol(rtol))
     nu, ns = sp.Au.shape[0], sp.As.shape[0]
     if order < nu:

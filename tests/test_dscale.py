@@ -460,8 +460,8 @@ M = np.ones(12)
     (dict(weights=np.r_[np.ones(11), np.inf]), ValueError,
      "Parameter weights contains NaN or infinite"),
     (dict(method="ls"), ValueError,
-     "Parameter method should be one of 'log-ls', 'log-chebyshev', but got str 'ls'"),
-    (dict(method=None), ValueError, "Parameter method should be one of"),
+     "Parameter method is 'ls' but should be one of 'log-ls', 'log-chebyshev'"),
+    (dict(method=None), TypeError, "Parameter method should be one of .*but got NoneType None"),
 ])
 def test_error_messages(kwargs, exc, match):
     args = dict(omega=W, magnitude=M, order=2)

@@ -322,7 +322,7 @@ def test_vplot_bode_nyquist_styles_and_ax(close_figures):
 
 def test_vplot_errors(close_figures):
     g = frsp(nd2sys(1, [1, 1]), W)
-    with pytest.raises(ValueError, match=r"unknown axis_spec 'liv,xx'"):
+    with pytest.raises(ValueError, match=r"Parameter axis_spec is 'liv,xx' but should be one of"):
         vplot("liv,xx", g)
     with pytest.raises(TypeError, match=r"is a system; .* frsp\(sys, omega\)"):
         vplot("liv,lm", nd2sys(1, [1, 1]))

@@ -517,7 +517,9 @@ def test_bad_tol_is_rejected(tol, err, match):
 
 @pytest.mark.parametrize("method", ["newton", "BS", None, 1])
 def test_bad_method_is_rejected(method):
-    with pytest.raises(ValueError, match="Parameter method .* should be 'bs'"):
+    # check_choice's wording: ValueError for an unknown string, TypeError otherwise
+    exc = ValueError if isinstance(method, str) else TypeError
+    with pytest.raises(exc, match="Parameter method .*should be one of 'bs', 'bisection'"):
         hinfnorm(second_order(0.1), method=method)
 
 

@@ -848,7 +848,7 @@ def test_discrete_time_system_is_rejected():
 
 
 @pytest.mark.parametrize("kwargs, kind, text", [
-    (dict(method="bfsqrt"), ValueError, "Parameter method should be one of"),
+    (dict(method="bfsqrt"), ValueError, "Parameter method is 'bfsqrt' but should be 'sqrt'"),
     (dict(rtol=-1.0), ValueError, "Parameter rtol should be in"),
     (dict(rtol="x"), TypeError, "Parameter rtol should be a real number"),
     (dict(rtol=np.nan), ValueError, "Parameter rtol should be in"),

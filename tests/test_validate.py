@@ -530,6 +530,33 @@ def _one_wording_rows():
                 G, [[-1, 0]], bad), None),
         ])
 
+    # an unknown option string: check_choice's sentence
+    rows["option 'x'"] = (ValueError, r"Parameter (method|axis_spec|check) is 'x' but should "
+                          r"be (one of )?'[^']+'(, '[^']+')* \(.+\)\.", [
+        ("hinfnorm", lambda: f.hinfnorm(G, method="x"), None),
+        ("hinfnorm_info", lambda: norms.hinfnorm_info(G, method="x"), None),
+        ("balred", lambda: f.balred(G, 1, method="x"), None),
+        ("balred_info", lambda: reduce.balred_info(G, 1, method="x"), None),
+        ("fit_dscale", lambda: dscale.fit_dscale(W, np.ones(W.size), 0, method="x"), None),
+        ("fit_dscale_info", lambda: dscale.fit_dscale_info(W, np.ones(W.size), 0,
+                                                           method="x"), None),
+        ("mutools.vplot", lambda: mt.vplot("x", mt.frsp(G, W)), None),
+        ("real_stability_margin", lambda: robustness.real_stability_margin(
+            G, [[-1, 0]], W, check="x"), None),
+    ])
+    rows["option 3"] = (TypeError, r"Parameter (method|check) should be (one of )?'[^']+'"
+                        r"(, '[^']+')* \(.+\), but got int 3\.", [
+        ("hinfnorm", lambda: f.hinfnorm(G, method=3), None),
+        ("hinfnorm_info", lambda: norms.hinfnorm_info(G, method=3), None),
+        ("balred", lambda: f.balred(G, 1, method=3), None),
+        ("balred_info", lambda: reduce.balred_info(G, 1, method=3), None),
+        ("fit_dscale", lambda: dscale.fit_dscale(W, np.ones(W.size), 0, method=3), None),
+        ("fit_dscale_info", lambda: dscale.fit_dscale_info(W, np.ones(W.size), 0,
+                                                           method=3), None),
+        ("real_stability_margin", lambda: robustness.real_stability_margin(
+            G, [[-1, 0]], W, check=3), None),
+    ])
+
     # a block structure that is not one: check_blk's sentence, exactly
     for label, bad in {"blk=True": True, "blk negative": [[-1, 1], [1, 1]],
                        "blk not integer": [[1.5, 1], [1, 1]]}.items():
