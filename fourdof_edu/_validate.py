@@ -50,7 +50,8 @@ __all__ = ["as_statespace", "as_real_vector", "as_float", "as_positive_float",
            "largest_singular_values", "balance_states", "lower_lft",
            "check_well_posed", "WellPosednessError", "WELL_POSED_TOL",
            "check_partition", "check_frequencies", "check_blk", "Block",
-           "check_choice", "format_poles", "check_stable_weight"]
+           "check_choice", "format_poles", "check_stable_weight",
+           "check_ordered"]
 
 #: A pole ``p`` of a continuous-time system is stable when
 #: ``Re(p) < -STAB_TOL * max(1, |p|)``, of a discrete-time one when
@@ -334,6 +335,19 @@ def check_choice(value, name: str, choices, what: str = ""):
         raise ValueError(f"Parameter {name} is {value!r} but should be "
                          f"{want}{tail}.")
     return value
+
+
+def check_ordered(low, high, names=("gmin", "gmax"),
+                  what: str = "the bounds of the gamma search") -> None:
+    """Refuse ``low > high`` (both already checked numbers, or None).
+
+    The one sentence: "Parameters gmin = 2.0 and gmax = 1.0 (WHAT): gmin
+    should not be greater than gmax; swap them." Equal bounds pass.
+    """
+    if low is not None and high is not None and low > high:
+        a, b = names
+        raise ValueError(f"Parameters {a} = {low!r} and {b} = {high!r} ({what}): "
+                         f"{a} should not be greater than {b}; swap them.")
 
 
 def format_poles(poles, digits: int = 6) -> str:

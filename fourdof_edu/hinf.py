@@ -118,7 +118,8 @@ import scipy.linalg
 import control
 
 from ._validate import (ExactResponse, WellPosednessError, as_positive_float,
-                        as_statespace, balance_states, check_partition,
+                        as_statespace, balance_states, check_ordered,
+                        check_partition,
                         describe, indexed_labels, lower_lft, unique_labels,
                         unstable_poles)
 from .norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
@@ -1508,9 +1509,9 @@ def _check_hinfsyn_args(tol, gmin, gmax):
         gmin = as_positive_float(gmin, "gmin")
     if gmax is not None:
         gmax = as_positive_float(gmax, "gmax")
-    if gmin is not None and gmax is not None and not gmin < gmax:
-        raise ValueError(f"Parameters gmin = {gmin!r} and gmax = {gmax!r}: "
-                         "gmin should be below gmax.")
+    # gmin == gmax is allowed: that one gamma is tested (feasible: done at
+    # gmin; infeasible: the gmax error)
+    check_ordered(gmin, gmax)
     return tol, gmin, gmax
 
 

@@ -53,7 +53,7 @@ import control
 import matplotlib.pyplot as plt
 
 from ._validate import (as_statespace, as_real_vector, as_float, as_positive_float,
-                        check_choice, check_frequencies,
+                        check_choice, check_frequencies, check_ordered,
                         describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
@@ -1113,12 +1113,9 @@ def hinfsyn(p, nmeas, ncon, gmin=None, gmax=None, tol=None, ricmethd=None,
         gmin = gmin if gmin > 0 else None
     if gmax is not None:
         gmax = as_positive_float(gmax, "gmax")
-    if gmin is not None and gmax is not None:
-        if gmin > gmax:
-            raise ValueError(f"Parameters gmin = {gmin!r} and gmax = {gmax!r}: "
-                             "gmin is greater than gmax.")
-        if gmin == gmax:
-            gmin = None
+    check_ordered(gmin, gmax)
+    if gmin is not None and gmin == gmax:
+        gmin = None
     rel = _relative_tol(tol, gmax)
     res = _hinf.hinfsyn(p, nmeas, ncon, gmin=gmin, gmax=gmax, tol=rel)
     if verbose:

@@ -609,7 +609,7 @@ def test_hinfsyn_errors():
     gopt = hinfsyn(P, 1, 1)[2]
     with pytest.raises(ValueError, match="gmax"):
         hinfsyn(P, 1, 1, 0.1 * gopt, 0.5 * gopt, 0.01)
-    with pytest.raises(ValueError, match="gmin .* is greater than gmax"):
+    with pytest.raises(ValueError, match="gmin should not be greater than gmax"):
         hinfsyn(P, 1, 1, 10, 1, 0.01)
     with pytest.raises(ValueError, match="Parameter tol .* absolute .* Give gmax"):
         hinfsyn(P, 1, 1, tol=0.01)

@@ -557,6 +557,13 @@ def _one_wording_rows():
             G, [[-1, 0]], W, check=3), None),
     ])
 
+    # gmin above gmax: check_ordered's sentence, exactly
+    kind, text = _helper_message(lambda: v.check_ordered(2.0, 1.0))
+    rows["gmin > gmax"] = (kind, text, [
+        ("hinfsyn", lambda: f.hinfsyn(P, 1, 1, gmin=2.0, gmax=1.0), None),
+        ("mutools.hinfsyn", lambda: mt.hinfsyn(P, 1, 1, 2.0, 1.0, 0.01), None),
+    ])
+
     # a block structure that is not one: check_blk's sentence, exactly
     for label, bad in {"blk=True": True, "blk negative": [[-1, 1], [1, 1]],
                        "blk not integer": [[1.5, 1], [1, 1]]}.items():
