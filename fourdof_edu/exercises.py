@@ -51,7 +51,7 @@ import control
 import numpy as np
 import scipy.optimize
 
-from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
+from fourdof_edu._validate import (as_float, as_matrix, as_positive_float, as_real_vector,
                                    as_statespace, describe, freqresp,
                                    unstable_poles)
 from fourdof_edu.designs import Design, DesignResult
@@ -169,6 +169,12 @@ def _rtol(value, name="rtol"):
     return x
 
 
+# what to do about a NaN answer: it is a symptom of an earlier step, not a value
+_NAN_HINT = (": a NaN comes from an earlier step of your computation (a 0/0, a log of "
+             "a negative number, a failed solve); print its intermediate values to "
+             "find which")
+
+
 def _size(value, name, expected, what):
     """A student's number that sizes something (a bound on mu, a mu peak): finite, >= 0.
 
@@ -176,13 +182,13 @@ def _size(value, name, expected, what):
     quantity (for the ValueError).
     """
     try:
-        x = float(value)
-    except (TypeError, ValueError):
+        x = as_float(value, name)        # refuses True and "0.5" (float() would take them)
+    except TypeError:
         raise TypeError(f"Parameter {name} should be {expected}, but got "
                         f"{describe(value)}.") from None
     if not np.isfinite(x) or x < 0:
         raise ValueError(f"Parameter {name} is {x!r}, but {what} is a finite "
-                         "number >= 0.")
+                         f"number >= 0{_NAN_HINT if np.isnan(x) else ''}.")
     return x
 
 
@@ -505,6 +511,10 @@ def _as_4dof(value, name, sizes=None, G=None):
 def _block_system(blocks, sizes, name):
     """One StateSpace from a 2x2 nested list of systems (rows [a; u], cols [r; x])."""
     n_r, n_y, n_a, n_u = sizes
+    if isinstance(blocks, (list, tuple)) and len(blocks) == 4 \
+            and not any(isinstance(b, (list, tuple)) for b in blocks):
+        raise TypeError(f"Parameter {name} is a flat list of 4: give it as two rows, "
+                        f"[[{name}11, {name}12], [{name}21, {name}22]].")
     if not (isinstance(blocks, (list, tuple)) and len(blocks) == 2
             and all(isinstance(row, (list, tuple)) and len(row) == 2 for row in blocks)):
         raise TypeError(f"Parameter {name} should be a FourDOF, a system or a 2x2 "
@@ -764,15 +774,10 @@ def check_hinf_norm(value, sys, rtol: float = 1e-6) -> Feedback:
     """
     if value is None:
         return _not_attempted("your value of the norm (a number)")
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        try:
-            value = float(np.asarray(value).item())
-        except (TypeError, ValueError):
-            raise TypeError(f"Parameter value should be a real number (the norm), "
-                            f"but got {describe(value)}.") from None
-    value = float(value)
+    value = as_float(value, "value")    # refuses True (a "norm" of 1) and "12.3"
     if np.isnan(value) or value < 0:
-        raise ValueError(f"Parameter value is {value!r}, but a norm is a number >= 0.")
+        raise ValueError(f"Parameter value is {value!r}, but a norm is a number >= 0"
+                         f"{_NAN_HINT if np.isnan(value) else ''}.")
     sys = as_statespace(sys, "sys")
     rtol = _rtol(rtol)
     true, w0 = hinfnorm(sys)
@@ -1030,6 +1035,14 @@ def _crossings(W, num=4001):
     return out
 
 
+def _refuse_coefficient_pair(W):
+    """A MATLAB-style ``(num, den)`` pair is not a system: say how to build one."""
+    if isinstance(W, (tuple, list)) and len(W) == 2 and all(
+            isinstance(p, (list, tuple, np.ndarray)) for p in W):
+        raise TypeError("Parameter W is a pair (num, den) of coefficient lists, as in "
+                        "MATLAB: build the weight with fd.nd2sys(num, den).")
+
+
 def check_weight_design(W, *, dc_gain=None, crossover=None, hf_gain=None,
                         role=None, rtol: float = 0.05) -> Feedback:
     """Does the weight ``W`` meet its specification, in engineering terms?
@@ -1084,6 +1097,7 @@ def check_weight_design(W, *, dc_gain=None, crossover=None, hf_gain=None,
     for name, val in (("dc_gain", dc_gain), ("crossover", crossover), ("hf_gain", hf_gain)):
         if val is not None:
             spec[name] = as_positive_float(val, name, allow_zero=(name != "crossover"))
+    _refuse_coefficient_pair(W)
     try:
         Wss = as_statespace(W, "W")
     except ValueError as err:
@@ -2174,12 +2188,13 @@ def check_largest(value, works, *, step: float, name: str = "value",
                         f"{describe(works)}.")
     step = as_positive_float(step, "step")
     try:
-        x = float(value)
-    except (TypeError, ValueError):
+        x = as_float(value, "value")     # refuses True and "1.5"
+    except TypeError:
         raise TypeError(f"Parameter value should be a number (your {name}), but got "
                         f"{describe(value)}.") from None
     if not np.isfinite(x):
-        raise ValueError(f"Parameter value is {x!r}; give a finite {name}.")
+        raise ValueError(f"Parameter value is {x!r}; give a finite {name}"
+                         f"{_NAN_HINT if np.isnan(x) else ''}.")
     u = f" {unit}" if unit else ""
     ok, msg = _verdict(works(x))
     if not ok:

@@ -197,7 +197,7 @@ def test_c_checker_names_only_the_wrong_block():
 
 
 def test_c_checker_validates_its_arguments():
-    with pytest.raises(ValueError, match="Parameter G must be stable"):
+    with pytest.raises(ValueError, match="Parameter G has unstable poles at 1"):
         check_c_parametrisation(c_blocks(+1), K2, fd.nd2sys([1], [1, -1]))
     with pytest.raises(ValueError, match=r"Parameter C\[0\]\[1\] \(C12\) has 1 outputs and 2"):
         blocks = c_blocks(+1)
@@ -1075,3 +1075,51 @@ def test_ex07_no_reference_alarm_earns_the_point_only_with_the_asked_isolation()
     exec("from fourdof_edu.exercises import check_alarm_isolation, check_no_reference_alarm", ns)
     msg = run_cell(cells["ex07-test-reference"], ns)
     assert msg is not None and "isolates the fault" in msg, msg
+
+
+# ----------------------------------------------------------------------------
+# one rule for every numeric answer: a number, not a bool or a string
+# ----------------------------------------------------------------------------
+
+G_NORM1 = fd.nd2sys([1], [1, 1])     # 1/(s + 1): H-infinity norm 1 at DC, by hand
+
+
+@pytest.mark.parametrize("label, call", [
+    ("hinf str", lambda v: check_hinf_norm(v, G_NORM1)),
+    ("mu lower str", lambda v: check_mu_bounds(M6, BLK6, v, 2.0)),
+    ("mu upper str", lambda v: check_mu_bounds(M6, BLK6, 2.0, v)),
+    ("largest str", lambda v: check_largest(v, lambda x: True, step=0.1)),
+    ("sampling str", lambda v: check_sampling_period(v, 10.0)),
+])
+@pytest.mark.parametrize("value", ["1", True])
+def test_numeric_answers_refuse_strings_and_bools_alike(label, call, value):
+    with pytest.raises(TypeError, match=r"should be a (real )?number") as err:
+        call(value)
+    assert repr(value) in str(err.value) or str(value) in str(err.value), (label, str(err.value))
+
+
+def test_true_is_not_a_norm_of_one():
+    assert abs(fd.hinfnorm(G_NORM1)[0] - 1) < 1e-9          # the norm really is 1
+    assert check_hinf_norm(1.0, G_NORM1).passed
+    with pytest.raises(TypeError, match="bool True"):
+        check_hinf_norm(True, G_NORM1)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: check_hinf_norm(float("nan"), G_NORM1),
+    lambda: check_mu_bounds(M6, BLK6, float("nan"), 2.0),
+    lambda: check_largest(float("nan"), lambda x: True, step=0.1),
+])
+def test_a_nan_answer_says_what_to_do(call):
+    with pytest.raises(ValueError, match="NaN comes from an earlier step") as err:
+        call()
+    assert "print its intermediate values" in str(err.value)
+
+
+def test_a_matlab_style_weight_and_a_flat_c_list_are_named():
+    with pytest.raises(TypeError, match=r"pair \(num, den\).*fd.nd2sys\(num, den\)"):
+        check_weight_design(([1, 0.1], [1, 20]), dc_gain=0.1)
+    # the same numbers as a system are judged, not refused (|W(0)| = 0.1/20, by hand)
+    assert "not attempted" not in check_weight_design(fd.nd2sys([1, 0.1], [1, 20]), dc_gain=0.005).message
+    with pytest.raises(TypeError, match=r"flat list of 4: give it as two rows, \[\[C11, C12\], \[C21, C22\]\]"):
+        check_c_parametrisation([K2.K11, K2.K12, K2.K21, K2.K22], K2, G2)
