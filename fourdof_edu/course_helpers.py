@@ -16,7 +16,9 @@ that lives here so that the notebooks show calls and their explanation:
 * :func:`observer_run`: chapter 01's plant and observer residual
   simulated together;
 * :func:`table1_forms`, :func:`table2_forms`: thesis Tables 1 and 2
-  written out as formulas, evaluated point by point (chapter 02, part 2).
+  written out as formulas, evaluated point by point (chapter 02, part 2);
+* :func:`plot_mu_against_sigma`, :func:`plot_dk_iterations`,
+  :func:`plot_real_mu`: the figures of chapter 06.
 """
 
 from __future__ import annotations
@@ -25,17 +27,21 @@ import functools
 import types
 
 import control
+import matplotlib.pyplot as plt
 import numpy as np
 import scipy.signal
 
 from fourdof_edu.fourdof import FourDOF, c_from_k, closed_loop_maps
 from fourdof_edu.interconnect import sysic
 from fourdof_edu.lti import daug
+from fourdof_edu.norms import sigma
+from fourdof_edu.plotting import plot_mu
 
 __all__ = ["fresp", "assert_close", "static", "four_dof", "closed_loop_poles",
            "same_poles", "random_stable", "article_controller", "without_alarm",
            "inverse_with_lowpass", "imc_control_part", "observer_run",
-           "table1_forms", "table2_forms"]
+           "table1_forms", "table2_forms", "plot_mu_against_sigma",
+           "plot_dk_iterations", "plot_real_mu"]
 
 
 def fresp(sys, s):
@@ -402,3 +408,155 @@ def table2_forms(G, K, Delta, s):
     rows += [("(I+D)^-1G", oi, inv(I + So @ Dj) @ q["T_" + oi]) for oi in ("yn_o", "yn_i", "yr")]
     rows += [("(I+D)^-1G", "ar", q["T_ar"] - q["T_an_o"] @ Dj @ inv(I + So @ Dj) @ q["T_yr"])]
     return rows
+
+
+# --- drawing helpers of chapter 06 (mu and DK-iteration) -------------------
+
+def plot_mu_against_sigma(mu_results, CL, ax=None):
+    """mu bounds beside the largest singular value of the same closed loop.
+
+    The mu bounds are drawn by :func:`fourdof_edu.plotting.plot_mu`; the
+    largest singular value of ``CL`` (the unstructured view, an upper
+    bound on every mu of ``CL``) is added dashed, on the grid of the first
+    result. Chapter 06, section 4.
+
+    Parameters
+    ----------
+    mu_results : MuResult, list or dict {label: MuResult}
+        mu computed over a frequency grid, as for ``plot_mu``.
+    CL : control.StateSpace
+        The closed loop whose mu the results are.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np, control
+    >>> from fourdof_edu.mu import mussv
+    >>> M = control.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [2.0]], np.zeros((2, 2)))
+    >>> res = mussv(M, [[1, 1], [1, 1]], np.logspace(-2, 2, 20))
+    >>> fig = plot_mu_against_sigma({"diagonal": res}, M)
+    >>> fig.axes[0].lines[-1].get_label()
+    'largest singular value (unstructured)'
+    """
+    fig = plot_mu(mu_results, ax=ax)
+    ax = fig.axes[0] if ax is None else ax
+    first = (list(mu_results.values())[0] if isinstance(mu_results, dict)
+             else mu_results[0] if isinstance(mu_results, (list, tuple)) else mu_results)
+    omega = np.asarray(first.omega, float)
+    ax.semilogx(omega, sigma(CL, omega)[:, 0], "k--", lw=1.2,
+                label="largest singular value (unstructured)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_dk_iterations(result, axes=None):
+    """A DK-iteration at a glance: mu per iteration and the first D-scale fits.
+
+    Left: the mu upper bound of every iteration (``result.history``) with
+    the line mu = 1. Right: the optimal D-scale magnitudes of the first
+    iteration (dots) and their fitted transfer functions (lines), one
+    colour per scale. Chapter 06, section 5.
+
+    Parameters
+    ----------
+    result : fourdof_edu.dk.DKResult
+        Its ``mu.omega`` is the grid of every ``history[k].mu_upper``.
+    axes : pair of matplotlib Axes, optional
+        Where to draw; a new 1x2 figure is made if omitted.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import types, numpy as np
+    >>> w = np.logspace(-1, 1, 5)
+    >>> fit = types.SimpleNamespace(omega=w, magnitude=w, fitted_magnitude=w, order=1)
+    >>> it = types.SimpleNamespace(iteration=1, mu_upper=0 * w + 0.9, dscale_fits=(fit,))
+    >>> res = types.SimpleNamespace(mu=types.SimpleNamespace(omega=w), history=(it,))
+    >>> fig = plot_dk_iterations(res)
+    >>> [len(ax.lines) for ax in fig.axes]     # mu and mu = 1; data and fit
+    [2, 2]
+    """
+    if axes is None:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    else:
+        fig = axes[0].figure
+    omega = np.asarray(result.mu.omega, float)
+    for h in result.history:
+        axes[0].semilogx(omega, h.mu_upper, label=f"iteration {h.iteration}")
+    axes[0].axhline(1, color="k", lw=0.8, label=r"$\mu = 1$")
+    axes[0].set_xlabel(r"$\omega$ [rad/s]")
+    axes[0].set_ylabel(r"$\mu$ upper bound")
+    axes[0].legend()
+    for i, f in enumerate(result.history[0].dscale_fits):
+        axes[1].loglog(f.omega, f.magnitude, "o", ms=3, color=f"C{i}",
+                       label=f"$d_{i + 1}$ data (iteration 1)")
+        axes[1].loglog(f.omega, f.fitted_magnitude, "-", color=f"C{i}",
+                       label=f"$d_{i + 1}$ fit, order {f.order}")
+    axes[1].set_xlabel(r"$\omega$ [rad/s]")
+    axes[1].set_ylabel("D-scale")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_real_mu(complex_mu, real_mu, margin, M, ax=None):
+    """Complex mu, real mu on a grid, and real mu where it really lives.
+
+    A scalar real parameter's mu is nonzero only where ``M(j w)`` is real:
+    at ``w = 0`` and at the crossings that
+    :func:`fourdof_edu.robustness.real_stability_margin` finds. The grid
+    curves come from ``mussv``; the crossings are drawn as red squares at
+    ``|Re M(j w)|`` and the value at ``w = 0`` as a triangle at the left
+    edge of the grid (a log axis has no 0). Chapter 06, section 6.
+
+    Parameters
+    ----------
+    complex_mu, real_mu : MuResult
+        mu of ``M`` with a complex and with a real scalar block, on one grid.
+    margin : RealStabilityMargin
+        Its ``frequencies`` (0 included) are the candidate frequencies.
+    M : control.StateSpace
+        The scalar loop, as a SISO system.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import types, numpy as np, control
+    >>> M = control.ss(control.tf([-2], [1, 3, 3, 3]))
+    >>> w = np.logspace(-1, 1, 5)
+    >>> mu = types.SimpleNamespace(omega=w, upper=np.abs(M(1j * w)).ravel())
+    >>> rs = types.SimpleNamespace(frequencies=np.array([0.0, np.sqrt(3)]))
+    >>> fig = plot_real_mu(mu, mu, rs, M)
+    >>> len(fig.axes[0].lines)
+    4
+    """
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+    else:
+        fig = ax.figure
+    w = np.asarray(complex_mu.omega, float)
+    cross = np.asarray(margin.frequencies, float)
+    cross = cross[cross > 0]
+    at = lambda x: complex(np.squeeze(M(x)))
+    ax.semilogx(w, complex_mu.upper, label="complex: $|M(j\\omega)|$")
+    ax.semilogx(w, real_mu.upper, "o-", ms=3, label="real, upper bound on the grid")
+    ax.semilogx(cross, [abs(at(1j * c).real) for c in cross], "rs",
+                label="real, at the crossings")
+    ax.semilogx([w[0]], [abs(at(0).real)], "r<", ms=9,
+                label=r"real at $\omega = 0$ (drawn at the left edge)")
+    ax.set_xlabel(r"$\omega$ [rad/s]")
+    ax.set_ylabel(r"$\mu$")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
