@@ -30,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 import control
 
-from ._validate import as_statespace, check_blk, check_count, describe, freqresp
+from ._validate import (as_matrix, as_statespace, check_blk, check_count, describe,
+                        freqresp)
 from .dk import check_orders
 from .dscale import fit_dscale_info
 from .lti import daug
@@ -111,7 +112,7 @@ def _varying(matin, name):
         raise ValueError(f"Parameter {name} has shape {arr.shape} but a "
                          "CONSTANT matrix must be 2-D; for a frequency grid "
                          "pass a FrequencyResponseData (frsp).")
-    return arr[None], None, False
+    return as_matrix(arr, name)[None], None, False     # NaN/inf: as_matrix's sentence
 
 
 def _out(stack, omega, varying):

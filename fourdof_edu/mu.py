@@ -119,7 +119,8 @@ import scipy.linalg.lapack
 import scipy.optimize
 import control
 
-from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
+from fourdof_edu._validate import (ExactResponse, as_matrix, as_real_vector,
+                                   as_statespace,
                                    balance_states, check_blk, check_frequencies,
                                    describe, freqresp)
 
@@ -515,8 +516,9 @@ def _hermitian_basis(r):
 # Input
 
 
-def _as_stack(M, omega):
-    """Return ``(stack (N, n, m) complex, omega or None, single)``."""
+def _as_stack(M, omega, name="M"):
+    """Return ``(stack (N, n, m) complex, omega or None, single)``; ``name``
+    is the argument's name in messages."""
     if isinstance(M, control.FrequencyResponseData):
         if omega is not None:
             w = as_real_vector(omega, "omega")
@@ -528,24 +530,27 @@ def _as_stack(M, omega):
                     f"({M.omega.size} of them); leave omega=None.")
         data = np.asarray(M.frdata if hasattr(M, "frdata") else M.fresp)
         stack = np.moveaxis(data, -1, 0).astype(complex)
-        _check_finite(stack, "M", M.omega)
+        _check_finite(stack, name, M.omega)
         return stack, np.array(M.omega, dtype=float), False
     if isinstance(M, (control.StateSpace, control.TransferFunction)):
         if omega is None:
             raise ValueError(
-                f"Parameter omega is required when M is an LTI system (got "
+                f"Parameter omega is required when {name} is an LTI system (got "
                 f"{describe(M)}): pass the frequencies in rad/s, e.g. "
                 "omega=np.logspace(-2, 2, 61).")
         if isinstance(M, control.StateSpace):
-            M = as_statespace(M, "M", allow_discrete=True)   # finite A, B, C, D
+            # finite A, B, C, D; continuous time (sigma's and the norms' sentence)
+            M = as_statespace(M, name)
         elif not all(np.all(np.isfinite(np.asarray(p, dtype=float)))
                      for rows in (M.num, M.den) for row in rows for p in row):
             raise ValueError(
-                "Parameter M has NaN or infinite coefficients in its "
+                f"Parameter {name} has NaN or infinite coefficients in its "
                 "transfer function; check how it was built.")
+        else:
+            as_statespace(M, name)      # the same continuous-time check
         w = check_frequencies(omega)
-        stack = freqresp(M, w, "M")
-        _check_finite(stack, "M", w)
+        stack = freqresp(M, w, name)
+        _check_finite(stack, name, w, evaluated=True)
         return stack, w, False
     try:
         arr = np.asarray(M)
@@ -562,6 +567,8 @@ def _as_stack(M, omega):
             f"Parameter M has shape {arr.shape} but should be a matrix (n, m) "
             "or a stack of matrices (N, n, m).")
     single = arr.ndim == 2
+    if single:
+        as_matrix(arr, name)        # the package's sentence for NaN / inf
     stack = arr.astype(complex)[None] if single else arr.astype(complex)
     if stack.shape[0] == 0:
         raise ValueError("Parameter M is an empty stack (N = 0 matrices).")
@@ -573,7 +580,7 @@ def _as_stack(M, omega):
                 f"Parameter omega has {w.size} entries but M is a stack of "
                 f"{stack.shape[0]} matrices; give one frequency per matrix or "
                 "omega=None.")
-    _check_finite(stack, "M", w)
+    _check_finite(stack, name, w)
     return stack, w, single
 
 
@@ -584,21 +591,25 @@ def _response_function(sys):
     infinite entries (reported by the caller)."""
     if isinstance(sys, control.TransferFunction):
         return lambda omega: freqresp(sys, omega, "sys")
-    ss = as_statespace(sys, "sys", allow_discrete=True)
-    dt = 0 if ss.isctime(strict=False) else ss.dt
-    return ExactResponse(*balance_states(ss), dt=dt)
+    ss = as_statespace(sys, "sys")
+    return ExactResponse(*balance_states(ss))
 
 
-def _check_finite(stack, name, omega):
+def _check_finite(stack, name, omega, evaluated=False):
+    """as_matrix's sentence for a NaN / inf entry, saying where in the stack;
+    the pole hint only when a system was evaluated (``evaluated``)."""
     bad = ~np.all(np.isfinite(stack), axis=(1, 2))
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
         where = (f"at omega = {float(omega[k])!r} rad/s (index {k})"
                  if omega is not None else f"in matrix {k} of the stack")
-        raise ValueError(
-            f"Parameter {name} has NaN or infinite entries {where}; a pole on "
-            "the imaginary axis gives an infinite frequency response: move "
-            "the frequency or the pole.")
+        try:
+            as_matrix(stack[k], name)
+        except ValueError as err:
+            text = str(err)[:-1]            # "Parameter M contains NaN or infinite entries"
+        hint = (": a pole on the imaginary axis gives an infinite frequency "
+                "response; move the frequency or the pole" if evaluated else "")
+        raise ValueError(f"{text} {where}{hint}.")
 
 
 # --------------------------------------------------------------------------
@@ -2086,9 +2097,10 @@ def mussv(M, blk, omega=None, *, lower=True) -> MuResult:
     Parameters
     ----------
     M : array_like (n, m) or (N, n, m), control.StateSpace, control.TransferFunction or control.FrequencyResponseData
-        The matrix, a stack of matrices, or a system evaluated at
-        ``s = j*omega`` (a FrequencyResponseData is used at its own
-        frequencies). ``n = sum c`` and ``m = sum r`` over the blocks.
+        The matrix, a stack of matrices, or a continuous-time system
+        evaluated at ``s = j*omega`` (a FrequencyResponseData is used at its
+        own frequencies; a discrete-time system is refused with the sentence
+        of :func:`sigma` and the norms: pass its response as a stack). ``n = sum c`` and ``m = sum r`` over the blocks.
     blk : array_like (nblocks, 2) of int
         Block structure in mu-Tools form: ``[r, c]`` full complex r-by-c,
         ``[k, 0]`` repeated complex scalar, ``[-k, 0]`` repeated real scalar
@@ -2606,10 +2618,6 @@ def _pole_frequencies(sys, lo, hi):
     else:
         A = np.asarray(sys.A, dtype=float)
         poles = np.linalg.eigvals(A) if A.size else np.zeros(0, complex)
-    if sys.isdtime(strict=True):
-        dt = 1.0 if sys.dt is True else float(sys.dt)
-        nz = poles[poles != 0]
-        poles = np.log(nz.astype(complex)) / dt       # s = log(z) / dt
     out = []
     for p in poles:
         mag = abs(p)
@@ -2748,7 +2756,7 @@ def _check_mu_peak_args(sys, blk, omega, result):
             "Parameter result should be the MuResult of mussv(sys, blk, "
             f"omega) for these {w.size} frequencies, but got "
             f"{describe(result)}.")
-    _as_stack(sys, w[:1])                        # validates sys (finite, ...)
+    _as_stack(sys, w[:1], "sys")                 # validates sys (finite, ...)
     check_blk(blk, freqresp(sys, w[:1], "sys").shape[1:])
     if result is None:
         result = mussv(sys, blk, w)

@@ -52,7 +52,7 @@ import scipy.linalg
 import control
 import matplotlib.pyplot as plt
 
-from ._validate import (as_statespace, as_real_vector, as_float, as_positive_float,
+from ._validate import (as_matrix, as_statespace, as_real_vector, as_float, as_positive_float,
                         check_choice, check_frequencies, check_ordered,
                         describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
@@ -184,20 +184,6 @@ def _scaled(item, c):
 # building systems
 # ----------------------------------------------------------------------------
 
-def _matrix(x, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"Parameter {name} should be a real matrix, but got "
-                        f"{describe(x)}.") from None
-    if arr.ndim > 2:
-        raise ValueError(f"Parameter {name} has shape {arr.shape} but should "
-                         "be a matrix (2-D).")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"Parameter {name} contains NaN or infinite entries.")
-    return arr
-
-
 def pck(A, B, C, D=None) -> control.StateSpace:
     """State-space system from its matrices (mu-Tools ``pck``).
 
@@ -229,15 +215,22 @@ def pck(A, B, C, D=None) -> control.StateSpace:
     >>> round(float(G(0).real), 12)
     1.5
     """
-    A, B, C = _matrix(A, "A"), _matrix(B, "B"), _matrix(C, "C")
+    # a 1-D B, C or D is read below by what fits A (as_matrix makes it a row)
+    flat = {k: np.ndim(x) < 2 for k, x in (("B", B), ("C", C), ("D", D))}
+    A = as_matrix(A, "A", allow_complex=False)
+    B = as_matrix(B, "B", allow_complex=False)
+    C = as_matrix(C, "C", allow_complex=False)
+    if B.shape[0] == 1 and flat["B"]:
+        B = B.ravel()
+    if C.shape[0] == 1 and flat["C"]:
+        C = C.ravel()
     if A.size == 0:
         if D is None:
             raise ValueError(
                 "Parameter D is needed when A is empty: a system without "
                 "states is the constant D.")
-        return as_statespace(_matrix(D, "D"), "D")
-    A = np.atleast_2d(A)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        return as_statespace(as_matrix(D, "D", allow_complex=False), "D")
+    if A.shape[0] != A.shape[1]:
         raise ValueError(f"Parameter A has shape {A.shape} but should be square (n, n).")
     n = A.shape[0]
     # 1-D B and C: read them the only way that fits A (B a column when n > 1,
@@ -255,8 +248,8 @@ def pck(A, B, C, D=None) -> control.StateSpace:
             f"Parameter C has shape {C.shape} but should be (p, {n}): one "
             f"column per state, since A is {n}x{n}.")
     p, m = C.shape[0], B.shape[1]
-    D = np.zeros((p, m)) if D is None else _matrix(D, "D")
-    if D.ndim < 2 and D.size == p * m:
+    D = np.zeros((p, m)) if D is None else as_matrix(D, "D", allow_complex=False)
+    if flat["D"] and D.size == p * m:
         D = D.reshape(p, m)
     if D.shape != (p, m):
         raise ValueError(

@@ -25,14 +25,11 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from conftest import random_stable_ss
+from conftest import crandn, random_stable_ss
 
 import fourdof_edu.mu as mu_module
+from fourdof_edu._validate import freqresp
 from fourdof_edu.mu import MuResult, mussv
-
-
-def crandn(rng, *shape):
-    return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
 
 
 def blk_sizes(blk):
@@ -626,14 +623,9 @@ def test_diagonal_scale_derivatives(blk):
 def seeded_frequency_response(n, nfreq, seed, states=8):
     """The frequency responses of benchmarks/mu.py: a seeded random stable
     system with n inputs and outputs on omega = logspace(-2, 2, nfreq)."""
-    rng = np.random.default_rng(seed)
-    A = rng.standard_normal((states, states))
-    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(states)
-    B = rng.standard_normal((states, n))
-    C = rng.standard_normal((n, states))
-    D = 0.3 * rng.standard_normal((n, n))
-    s = 1j * np.logspace(-2, 2, nfreq)
-    return C @ np.linalg.solve(s[:, None, None] * np.eye(states) - A, B) + D
+    # the same draws as benchmarks/mu.py's inline generator (A, B, C, 0.3 D)
+    sys_ = random_stable_ss(seed, states, n, n, d_scale=0.3)
+    return freqresp(sys_, np.logspace(-2, 2, nfreq))
 
 
 def ab13md_on_stack(tmp_path, stack, blk):

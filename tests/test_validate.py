@@ -557,6 +557,41 @@ def _one_wording_rows():
             G, [[-1, 0]], W, check=3), None),
     ])
 
+    # NaN in a constant matrix: as_matrix's sentence, exactly (no pole hint:
+    # no system was evaluated)
+    nan2 = np.array([[np.nan, 0.0], [0.0, 1.0]])
+    rows["NaN constant"] = (ValueError, r"Parameter (M|matin|P|Delta|M11|A) contains NaN or "
+                            r"infinite entries\.", [
+        ("mussv", lambda: f.mussv(nan2, BLK), None),
+        ("mutools.mu", lambda: mt.mu(nan2, BLK), None),
+        ("direct_search_mu", lambda: robustness.direct_search_mu(nan2, [[-1, 0], [1, 1]]),
+         None),
+        ("real_stability_margin", lambda: robustness.real_stability_margin(
+            nan2, [[-1, 0], [-1, 0]]), None),
+        ("lft", lambda: lft(nan2, 0.5), None),
+        ("lft Delta", lambda: lft(control.ss(-1, [[1, 1]], [[1], [1]], 0),
+                                  np.array([[np.nan]])), None),
+        ("mutools.pck", lambda: mt.pck(nan2, [[1], [1]], [[1, 1]]), None),
+        ("as_statespace", lambda: v.as_statespace(nan2, "M"), None),
+    ])
+
+    # a discrete-time system where a continuous one is expected: as_statespace's
+    Gd = control.ss(-0.5, 1.0, 1.0, 0.0, 0.1)
+    rows["discrete-time"] = (ValueError, r"Parameter (sys|M|M11|G|P) is a discrete-time "
+                             r"system \(dt=0\.1\) but a continuous-time system is expected "
+                             r"here; .+", [
+        ("mussv", lambda: f.mussv(Gd, [[1, 1]], W), None),
+        ("mu_peak", lambda: mu.mu_peak(Gd, [[1, 1]], W), None),
+        ("sigma", lambda: f.sigma(Gd, W), None),
+        ("hinfnorm", lambda: f.hinfnorm(Gd), None),
+        ("hinfnorm_info", lambda: norms.hinfnorm_info(Gd), None),
+        ("h2norm", lambda: f.h2norm(Gd), None),
+        ("mutools.frsp", lambda: mt.frsp(Gd, W), None),
+        ("balred", lambda: f.balred(Gd, 1), None),
+        ("real_stability_margin", lambda: robustness.real_stability_margin(
+            Gd, [[-1, 0]], W), None),
+    ])
+
     # gmin above gmax: check_ordered's sentence, exactly
     kind, text = _helper_message(lambda: v.check_ordered(2.0, 1.0))
     rows["gmin > gmax"] = (kind, text, [
