@@ -7,6 +7,10 @@
 * :func:`random_generalized_plant` (fixture ``random_generalized``): THE
   seeded random generalized plant for ``hinfsyn``/``dkiter`` tests
   (z, y from w, u with D12 and D21 drawn so A1 to A4 hold generically).
+* :func:`random_modal_stable_ss`: THE seeded random stable system with
+  placed modes (resonances over decades, damping down to ``min_damping``;
+  built from :func:`modal_a` and :func:`mix`), for peak searches and model
+  reduction. :func:`crandn`: a complex Gaussian array.
 * fixture ``slycot``: the SLICOT oracle module, imported lazily with
   :func:`pytest.importorskip`. A test module never imports slycot at top
   level: it takes this fixture (or passes it on to its helpers), so that
@@ -20,8 +24,9 @@
 
 The markers ``slow`` and ``slycot`` are registered in ``pyproject.toml``.
 A test that takes the ``slycot`` fixture (directly or through another
-fixture), or whose source calls the oracle (``slycot.ab13dd``,
-``method="slycot"``, ``control.linfnorm``, ``control.hinfsyn``, a
+fixture), or whose source calls the oracle (``slycot.ab13dd``, a bare
+``ab13dd(``/``sb10ad(`` of a module passed in, ``method="slycot"``,
+``control.linfnorm``, ``control.hinfsyn``, a
 ``_slicot...`` helper) gets the ``slycot`` marker
 automatically (:func:`pytest_collection_modifyitems`), so ``-m "not
 slycot"`` runs the suite on a machine without the oracle.
@@ -84,6 +89,92 @@ def random_stable():
     return random_stable_ss
 
 
+def crandn(rng, *shape):
+    """A complex Gaussian array: ``standard_normal(shape) + 1j standard_normal(shape)``
+    (the real part drawn first)."""
+    return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+
+
+def modal_a(rng, n, lo=-1.0, hi=2.0, *, min_damping=1e-2, complex_above=0.0,
+            complex_fraction=0.5):
+    """A block-diagonal stable ``A`` of real poles and complex pairs.
+
+    Per mode, in this order: the natural frequency ``w0 = 10**uniform(lo,
+    hi)``; (if another state is left and ``w0 > complex_above``) one uniform
+    number, a complex pair when it is below ``complex_fraction``; for a pair
+    its damping ``z = 10**uniform(log10(min_damping), 0)``, poles
+    ``-z w0 +- j w0 sqrt(1 - z^2)``; else the real pole ``-w0``.
+    """
+    A = np.zeros((n, n))
+    i = 0
+    while i < n:
+        w0 = 10 ** rng.uniform(lo, hi)
+        if i + 1 < n and w0 > complex_above and rng.random() < complex_fraction:
+            z = 10 ** rng.uniform(np.log10(min_damping), 0)
+            re, im = -z * w0, w0 * np.sqrt(1 - z * z)
+            A[i:i + 2, i:i + 2] = [[re, im], [-im, re]]
+            i += 2
+        else:
+            A[i, i] = -w0
+            i += 1
+    return A
+
+
+def mix(rng, A):
+    """``T^-1 A T`` for a similarity ``T`` that is orthogonal (QR of a Gaussian
+    matrix) plus a mild non-normal part, so ``A`` is not block diagonal."""
+    n = A.shape[0]
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    T = Q @ (np.eye(n) + 0.3 * rng.standard_normal((n, n)) / np.sqrt(n))
+    return np.linalg.solve(T, A @ T)
+
+
+def random_modal_stable_ss(seed, n, p, m, *, lo=-1.0, hi=2.0, min_damping=1e-2,
+                           complex_fraction=0.5, complex_above=0.0,
+                           d_scale=1.0) -> control.StateSpace:
+    """A seeded random stable system with a known spread of modes.
+
+    Unlike :func:`random_stable_ss` (a Gaussian ``A`` shifted left), the
+    poles are placed: natural frequencies log-uniform over ``[10^lo,
+    10^hi]`` rad/s, lightly damped pairs down to ``min_damping``
+    (:func:`modal_a`), mixed by :func:`mix`. This is what peak searches and
+    model reduction need: resonances over decades.
+
+    Parameters
+    ----------
+    seed : int or numpy.random.Generator
+        A seed (``default_rng(seed)``) or the generator itself (named
+        ``seed`` so that the tests' case dicts ``dict(seed=..., n=..., p=...,
+        m=...)`` can be passed as keywords). The draws are, in this order:
+        the modes (:func:`modal_a`), the similarity (:func:`mix`), ``B`` (n x
+        m), ``C`` (p x n), ``D`` (p x m, always drawn, times ``d_scale``).
+    n, p, m : int
+        States, outputs, inputs.
+    lo, hi, min_damping, complex_fraction, complex_above : float, optional
+        The modes (:func:`modal_a`).
+    d_scale : float, optional
+        Scale of the feedthrough (0 gives D = 0).
+    """
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    A = mix(rng, modal_a(rng, n, lo, hi, min_damping=min_damping,
+                         complex_above=complex_above, complex_fraction=complex_fraction))
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n))
+    D = d_scale * rng.standard_normal((p, m))
+    return control.ss(A, B, C, D)
+
+
+def shifted_a(rng, n, rightmost):
+    """A Gaussian ``n x n`` matrix shifted by a multiple of the identity so
+    that its rightmost eigenvalue has real part ``rightmost`` (a float), or
+    one drawn uniformly from the pair ``rightmost = (low, high)`` (drawn
+    after ``A``). Stable or unstable, as the interval says."""
+    A = rng.standard_normal((n, n))
+    top = rng.uniform(*rightmost) if np.ndim(rightmost) else rightmost
+    A -= (np.max(np.linalg.eigvals(A).real) - top) * np.eye(n)
+    return A
+
+
 def random_generalized_plant(rng, n, m1, m2, p1, p2, *, rightmost=(-1.0, 1.0),
                              a_shift=None, d12_offset=0.0, d21_offset=0.0,
                              d11_scale=0.0, d22_scale=0.0) -> control.StateSpace:
@@ -127,12 +218,10 @@ def random_generalized_plant(rng, n, m1, m2, p1, p2, *, rightmost=(-1.0, 1.0),
     """
     if not isinstance(rng, np.random.Generator):
         rng = np.random.default_rng(rng)
-    A = rng.standard_normal((n, n))
     if a_shift is not None:
-        A = A / np.sqrt(n) - a_shift * np.eye(n)
+        A = rng.standard_normal((n, n)) / np.sqrt(n) - a_shift * np.eye(n)
     else:
-        top = rng.uniform(*rightmost) if np.ndim(rightmost) else rightmost
-        A -= (np.max(np.linalg.eigvals(A).real) - top) * np.eye(n)
+        A = shifted_a(rng, n, rightmost)
     B = rng.standard_normal((n, m1 + m2))
     C = rng.standard_normal((p1 + p2, n))
     D = np.zeros((p1 + p2, m1 + m2))
@@ -180,7 +269,7 @@ def run_without_slycot(code: str, timeout: float = 300) -> str:
 #: What a test that really calls the oracle contains: a slycot routine, a
 #: python-control method that runs SLICOT, or one of the tests' SLICOT helpers.
 _ORACLE = re.compile(r"slycot\.\w|method=[\"']slycot|linfnorm|control\.hinfsyn|"
-                     r"_slicot|slicot_", re.IGNORECASE)
+                     r"_slicot|slicot_|\bab13dd\(|\bsb10ad\(", re.IGNORECASE)
 
 
 def pytest_configure(config):

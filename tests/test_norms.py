@@ -26,6 +26,8 @@ import scipy.stats
 import control
 from hypothesis import given, settings, strategies as st
 
+from conftest import random_modal_stable_ss
+
 from fourdof_edu import norms
 from fourdof_edu.norms import (HinfNormInfo, ImaginaryAxisPoleWarning,
                                h2norm, hamiltonian, hinfnorm, hinfnorm_info,
@@ -37,33 +39,12 @@ from fourdof_edu.norms import (HinfNormInfo, ImaginaryAxisPoleWarning,
 # test systems and an independent evaluation of their responses
 # ---------------------------------------------------------------------------
 
-def random_stable(seed, n, p, m, *, d_zero=False, min_damping=1e-3):
-    """A seeded random stable system with a known spread of modes.
-
-    Modes: real poles and complex pairs, natural frequencies over three
-    decades, damping log-uniform in [min_damping, 1], mixed by an orthogonal
-    and a mildly non-normal similarity so that A is not block diagonal.
-    """
-    rng = np.random.default_rng(seed)
-    A = np.zeros((n, n))
-    i = 0
-    while i < n:
-        if i + 1 < n and rng.random() < 0.7:
-            w0 = 10 ** rng.uniform(-1, 2)
-            z = 10 ** rng.uniform(np.log10(min_damping), 0)
-            re, im = -z * w0, w0 * np.sqrt(1 - z * z)
-            A[i:i + 2, i:i + 2] = [[re, im], [-im, re]]
-            i += 2
-        else:
-            A[i, i] = -10 ** rng.uniform(-1, 2)
-            i += 1
-    Q = scipy.stats.ortho_group.rvs(n, random_state=rng) if n > 1 else np.eye(1)
-    T = Q @ (np.eye(n) + 0.3 * rng.standard_normal((n, n)) / np.sqrt(n))
-    A = np.linalg.solve(T, A @ T)
-    B = rng.standard_normal((n, m))
-    C = rng.standard_normal((p, n))
-    D = np.zeros((p, m)) if d_zero else rng.standard_normal((p, m))
-    return control.ss(A, B, C, D)
+def modal_system(seed, n, p, m, *, d_zero=False, min_damping=1e-3):
+    """conftest.random_modal_stable_ss with this file's spread of modes:
+    70 % of the modes complex pairs, damping log-uniform down to 1e-3,
+    natural frequencies over three decades; D = 0 with ``d_zero``."""
+    return random_modal_stable_ss(seed, n, p, m, min_damping=min_damping,
+                                  complex_fraction=0.7, d_scale=0.0 if d_zero else 1.0)
 
 
 def response(sys, w):
@@ -120,7 +101,7 @@ CASES = _cases()
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: f"n{c['n']}-{c['p']}x{c['m']}-s{c['seed'] % 1000}")
 def test_hinfnorm_matches_slicot_ab13dd(case):
-    G = random_stable(**case)
+    G = modal_system(**case)
     ref, _ = control.linfnorm(G, tol=1e-12)
     value, peak = hinfnorm(G)
     assert abs(value - ref) <= 1e-8 * ref
@@ -138,7 +119,7 @@ def test_slicot_comparison_covers_the_requested_range():
 
 @pytest.mark.parametrize("case", CASES[::10], ids=lambda c: f"n{c['n']}-s{c['seed'] % 1000}")
 def test_hinfnorm_against_dense_grid(case):
-    G = random_stable(**case)
+    G = modal_system(**case)
     value, peak = hinfnorm(G)
     g = grid_max(G)
     # no grid point may exceed the norm ...
@@ -254,7 +235,7 @@ def test_defective_a_matrix_uses_exact_evaluation():
 
 @pytest.mark.parametrize("seed", range(12))
 def test_bisection_agrees_with_bruinsma_steinbuch(seed):
-    G = random_stable(seed, n=3 + 3 * seed, p=2, m=3, d_zero=seed % 2 == 0)
+    G = modal_system(seed, n=3 + 3 * seed, p=2, m=3, d_zero=seed % 2 == 0)
     bs = hinfnorm_info(G)
     bi = hinfnorm_info(G, method="bisection")
     assert bi.value == pytest.approx(bs.value, rel=3e-10)
@@ -284,7 +265,7 @@ def test_info_is_a_frozen_dataclass():
 
 @pytest.mark.parametrize("tol", [1e-2, 1e-4, 1e-6, 1e-8])
 def test_tolerance_is_relative_accuracy(tol):
-    G = random_stable(5, 20, 3, 2)
+    G = modal_system(5, 20, 3, 2)
     ref, _ = control.linfnorm(G, tol=1e-12)
     # slack 1e-10: G(jw) itself carries rounding errors of that order here
     for method in ("bs", "bisection"):
@@ -345,7 +326,7 @@ def test_zero_system():
 # ---------------------------------------------------------------------------
 
 systems = st.builds(
-    lambda seed, n, shape, d_zero: random_stable(seed, n, *shape, d_zero=d_zero),
+    lambda seed, n, shape, d_zero: modal_system(seed, n, *shape, d_zero=d_zero),
     st.integers(0, 10 ** 6), st.integers(1, 12),
     st.sampled_from([(1, 1), (2, 2), (2, 3)]), st.booleans())
 
@@ -359,8 +340,8 @@ def test_scaling(G, a):
 @settings(derandomize=True, max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10 ** 6), n1=st.integers(1, 10), n2=st.integers(1, 10))
 def test_submultiplicative_and_triangle(seed, n1, n2):
-    G1 = random_stable(seed, n1, 2, 2)
-    G2 = random_stable(seed + 1, n2, 2, 2)
+    G1 = modal_system(seed, n1, 2, 2)
+    G2 = modal_system(seed + 1, n2, 2, 2)
     g1, g2 = hinfnorm(G1)[0], hinfnorm(G2)[0]
     assert hinfnorm(G1 * G2)[0] <= g1 * g2 * (1 + 1e-9)
     assert hinfnorm(G1 + G2)[0] <= (g1 + g2) * (1 + 1e-9)
@@ -377,7 +358,7 @@ def test_norm_bounds_every_frequency(G, w):
 # ---------------------------------------------------------------------------
 
 def test_hamiltonian_is_the_thesis_matrix_for_d_zero():
-    G = random_stable(1, 5, 2, 3, d_zero=True)
+    G = modal_system(1, 5, 2, 3, d_zero=True)
     gamma = 2.5
     expected = np.block([[G.A, G.B @ G.B.T / gamma],
                          [-G.C.T @ G.C / gamma, -G.A.T]])
@@ -386,7 +367,7 @@ def test_hamiltonian_is_the_thesis_matrix_for_d_zero():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_hamiltonian_eigenvalues_cross_the_axis_at_the_norm(seed):
-    G = random_stable(seed, 4 + 2 * seed, 3, 2, d_zero=seed % 2 == 1)
+    G = modal_system(seed, 4 + 2 * seed, 3, 2, d_zero=seed % 2 == 1)
     value, _ = control.linfnorm(G, tol=1e-12)
     J = np.block([[np.zeros((G.nstates,) * 2), np.eye(G.nstates)],
                   [-np.eye(G.nstates), np.zeros((G.nstates,) * 2)]])
@@ -418,14 +399,14 @@ def test_hamiltonian_needs_gamma_above_sigma_max_of_d():
 
 @pytest.mark.parametrize("seed", range(8))
 def test_h2norm_matches_slicot_ab13bd(seed):
-    G = random_stable(seed, 2 + 5 * seed, 1 + seed % 3, 1 + seed % 2, d_zero=True)
+    G = modal_system(seed, 2 + 5 * seed, 1 + seed % 3, 1 + seed % 2, d_zero=True)
     ref = control.norm(G, 2, method="slycot")
     assert h2norm(G) == pytest.approx(ref, rel=1e-9)
 
 
 def test_h2norm_parseval_by_frequency_integration():
     # ||G||_2^2 = (1/pi) int_0^inf ||G(jw)||_F^2 dw, for a MIMO system
-    G = random_stable(42, 6, 2, 2, d_zero=True, min_damping=0.05)
+    G = modal_system(42, 6, 2, 2, d_zero=True, min_damping=0.05)
     poles = np.abs(G.poles())
 
     def integrand(w):
@@ -457,7 +438,7 @@ def test_h2norm_closed_forms_and_infinite_cases():
 
 @pytest.mark.parametrize("n, p, m", [(3, 2, 2), (10, 1, 3), (30, 4, 3), (60, 3, 5)])
 def test_sigma_matches_svd_of_direct_evaluation(n, p, m):
-    G = random_stable(n, n, p, m)
+    G = modal_system(n, n, p, m)
     omega = np.concatenate(([0.0], np.logspace(-2, 3, 300)))
     sv = sigma(G, omega)
     assert sv.shape == (omega.size, min(p, m))
@@ -546,7 +527,7 @@ def test_bad_omega_is_rejected():
 def test_plot_sigma_draws_the_singular_values():
     import matplotlib.pyplot as plt
     from fourdof_edu.plotting import plot_sigma
-    G = random_stable(4, 6, 3, 2)
+    G = modal_system(4, 6, 3, 2)
     omega = np.logspace(-1, 2, 50)
     fig, ax = plt.subplots()
     try:
@@ -577,7 +558,7 @@ def test_plot_weights_and_hamiltonian_eigenvalues():
         np.testing.assert_allclose(ax.lines[0].get_ydata(), 10 / np.abs(1e4j * w + 1),
                                    rtol=1e-10)
         with pytest.raises(ValueError, match="not diagonal"):
-            plot_weights(random_stable(1, 3, 2, 2))
+            plot_weights(modal_system(1, 3, 2, 2))
         G = second_order(0.4, 1.5)
         fig = plot_hamiltonian_eigenvalues(G, [2.0, 1.0])
         offsets = fig.axes[0].collections[1].get_offsets()
@@ -596,12 +577,8 @@ def test_a_flat_peak_next_to_the_climbs_point_is_not_skipped():
     maximum; the level test once trusted the climb's point, which sat a hair
     below the level next to an ill-conditioned crossing, to vouch for its
     whole interval, and returned a norm 2.3e-6 too low."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).parent))
-    from test_reduce import random_stable
     from fourdof_edu import reduce as R
-    G = random_stable(108, 40, 2, 3)
+    G = random_modal_stable_ss(108, 40, 2, 3)     # test_reduce's draws, bit for bit
     a = R._split(G, R.DEFAULT_RTOL)
     b = R._split(R.balred(G, 32), R.DEFAULT_RTOL)
     diff = R._difference(a.As, a.Bs, a.Cs, a.D, b.As, b.Bs, b.Cs, b.D)

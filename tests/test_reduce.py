@@ -39,6 +39,8 @@ import pytest
 import scipy.linalg
 import control
 
+from conftest import mix, modal_a, random_modal_stable_ss
+
 from fourdof_edu.norms import hinfnorm
 from fourdof_edu.reduce import (ReductionResult, ReductionWarning, balred,
                                 balred_info,
@@ -51,39 +53,6 @@ EPS = np.finfo(float).eps
 # ---------------------------------------------------------------------------
 # test systems, direct evaluation and the SLICOT references
 # ---------------------------------------------------------------------------
-
-def modes(rng, n, lo, hi, min_damping=1e-2, complex_above=0.0):
-    """Block-diagonal A of real poles and complex pairs, |p| in [10^lo, 10^hi]."""
-    A = np.zeros((n, n))
-    i = 0
-    while i < n:
-        w0 = 10 ** rng.uniform(lo, hi)
-        if i + 1 < n and w0 > complex_above and rng.random() < 0.5:
-            z = 10 ** rng.uniform(np.log10(min_damping), 0)
-            re, im = -z * w0, w0 * np.sqrt(1 - z * z)
-            A[i:i + 2, i:i + 2] = [[re, im], [-im, re]]
-            i += 2
-        else:
-            A[i, i] = -w0
-            i += 1
-    return A
-
-
-def mix(rng, A):
-    """A similarity that is orthogonal plus a mild non-normal part."""
-    n = A.shape[0]
-    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    T = Q @ (np.eye(n) + 0.3 * rng.standard_normal((n, n)) / np.sqrt(n))
-    return np.linalg.solve(T, A @ T)
-
-
-def random_stable(seed, n, p, m, lo=-1.0, hi=2.0):
-    """Seeded random stable system, poles over [10^lo, 10^hi] rad/s, D != 0."""
-    rng = np.random.default_rng(seed)
-    A = mix(rng, modes(rng, n, lo, hi))
-    return control.ss(A, rng.standard_normal((n, m)),
-                      rng.standard_normal((p, n)), rng.standard_normal((p, m)))
-
 
 def stiff_cascade(seed, n=30, m=3, p=2):
     """30 states, poles from 1e-6 to 1e5 rad/s, in the graded structure of
@@ -224,7 +193,7 @@ RANDOM_CASES = [dict(seed=100 + k, n=n, p=p, m=m)
 @pytest.mark.parametrize("case", RANDOM_CASES,
                          ids=lambda c: f"n{c['n']}-{c['p']}x{c['m']}")
 def test_hsv_match_slicot_ab09ad(case):
-    G = random_stable(**case)
+    G = random_modal_stable_ss(**case)
     hsv = hankel_singular_values(G)
     spread = assert_hsv_close(hsv, G, slicot_hsv)
     # ab09ad with its own equilibration gives the same values
@@ -240,7 +209,7 @@ def test_hsv_match_slicot_ab09ad(case):
 
 def test_hsv_slicot_comparison_reaches_small_values():
     """The comparison above covers values down to well below 1e-8 sigma_1."""
-    smallest = min((lambda h: h[-1] / h[0])(slicot_hsv(random_stable(**c)))
+    smallest = min((lambda h: h[-1] / h[0])(slicot_hsv(random_modal_stable_ss(**c)))
                    for c in RANDOM_CASES if c["n"] >= 30)
     assert smallest < 1e-9
 
@@ -250,7 +219,7 @@ def test_hsv_are_the_square_roots_of_the_eigenvalues_of_PQ(seed):
     """Textbook definition, with Gramians from scipy (large values only:
     forming P and Q explicitly loses the small ones)."""
     import scipy.linalg
-    G = random_stable(seed, 8, 2, 3)
+    G = random_modal_stable_ss(seed, 8, 2, 3)
     P = scipy.linalg.solve_continuous_lyapunov(G.A, -G.B @ G.B.T)
     Q = scipy.linalg.solve_continuous_lyapunov(G.A.T, -G.C.T @ G.C)
     ref = np.sort(np.sqrt(np.abs(np.linalg.eigvals(P @ Q))))[::-1]
@@ -272,7 +241,7 @@ def test_hsv_textbook_values():
 
 
 def test_hsv_are_invariant_under_similarity_and_ignore_d():
-    G = random_stable(7, 9, 2, 2)
+    G = random_modal_stable_ss(7, 9, 2, 2)
     rng = np.random.default_rng(0)
     T = rng.standard_normal((9, 9)) + 3 * np.eye(9)
     G2 = control.ss(np.linalg.solve(T, G.A @ T), np.linalg.solve(T, G.B),
@@ -300,7 +269,7 @@ def test_hsv_empty_for_unstable_only_and_static_systems():
 
 
 def test_hsv_of_uncontrollable_mode_is_zero():
-    G = random_stable(5, 6, 2, 2)
+    G = random_modal_stable_ss(5, 6, 2, 2)
     A = np.block([[G.A, np.zeros((6, 1))], [np.zeros((1, 6)), -3.0]])
     B = np.vstack([G.B, np.zeros((1, 2))])             # mode -3 not driven
     C = np.hstack([G.C, np.ones((2, 1))])
@@ -317,7 +286,7 @@ def test_hsv_of_uncontrollable_mode_is_zero():
 def integrator_and_unstable(seed, n_stable=8):
     """Stable modes, an integrator and a pole at +1, mixed by a similarity."""
     rng = np.random.default_rng(seed)
-    A0 = modes(rng, n_stable, -1, 2)
+    A0 = modal_a(rng, n_stable, -1, 2)
     A0 = np.block([[A0, np.zeros((n_stable, 2))],
                    [np.zeros((2, n_stable)), np.diag([0.0, 1.0])]])
     n = n_stable + 2
@@ -357,7 +326,7 @@ def test_integrator_chain_is_kept_whole(chain):
     for seed in range(6):
         rng = np.random.default_rng(seed)
         A0 = np.zeros((n, n))
-        A0[:6, :6] = modes(rng, 6, -1, 1)
+        A0[:6, :6] = modal_a(rng, 6, -1, 1)
         for k in range(6, n - 1):
             A0[k, k + 1] = 1.0                      # a Jordan block at 0
         T = rng.standard_normal((n, n)) + 2 * np.eye(n)
@@ -397,7 +366,7 @@ def test_near_zero_pole_counts_as_integrating():
 
 
 def test_split_of_stable_and_of_unstable_systems():
-    G = random_stable(2, 5, 2, 2)
+    G = random_modal_stable_ss(2, 5, 2, 2)
     Gs, Gu = stable_unstable_split(G)
     assert (Gs.nstates, Gu.nstates) == (5, 0)
     Gs, Gu = stable_unstable_split(control.tf([1], [1, -1, 2]))
@@ -423,7 +392,7 @@ def test_reduced_response_matches_slicot_ab09ad(case):
     """Two balanced truncations of one system are one system: the kept
     subspace is determined to about eps cond / relative gap; measured
     differences are below 1e-12 ||G||, the tolerance is 1e-10 ||G||."""
-    G = random_stable(**case)
+    G = random_modal_stable_ss(**case)
     w = np.logspace(-3, 4, 1500)
     scale = np.abs(response(G, w)).max()
     hsv = hankel_singular_values(G)
@@ -466,7 +435,7 @@ def test_dense_stiff_system_agrees_with_slicot_to_its_own_sensitivity():
     in SLICOT as in ours. We must agree with SLICOT to within 10 times the
     spread of SLICOT's own answers over such perturbations."""
     rng = np.random.default_rng(5)
-    A = mix(rng, modes(rng, 30, -6, 5, complex_above=1e-3))
+    A = mix(rng, modal_a(rng, 30, -6, 5, complex_above=1e-3))
     G = control.ss(A, rng.standard_normal((30, 2)), rng.standard_normal((3, 30)),
                    0.0)
     spread = assert_hsv_close(hankel_singular_values(G), G,
@@ -491,7 +460,7 @@ def test_error_bound_holds_and_reduction_error_matches_slicot_ab13dd(case):
     plus the absolute accuracy of any Hankel singular value or norm,
     10 n eps sigma_1 (the bound is attained for r = n - 1, see below, so
     rounding decides which side it falls on)."""
-    G = random_stable(**case)
+    G = random_modal_stable_ss(**case)
     n = case["n"]
     for r in range(n):
         res = balred_info(G, r)
@@ -522,7 +491,7 @@ def test_error_bound_holds_and_reduction_error_matches_slicot_ab13dd(case):
 def test_error_bound_is_attained_when_one_state_is_removed(seed, n):
     """A known property of continuous-time balanced truncation: removing a
     single state (sigma_n simple) gives ||G - G_{n-1}||_inf = 2 sigma_n."""
-    G = random_stable(seed, n, 2, 2)
+    G = random_modal_stable_ss(seed, n, 2, 2)
     res = balred_info(G, n - 1)
     err = float(control.linfnorm(G - res.system)[0])
     assert err == pytest.approx(2 * res.hsv[-1], rel=1e-8,
@@ -533,7 +502,7 @@ def test_error_bound_is_attained_when_one_state_is_removed(seed, n):
                          ids=lambda c: f"n{c['n']}-{c['p']}x{c['m']}")
 def test_full_order_gives_an_equivalent_balanced_system(case):
     import scipy.linalg
-    G = random_stable(**case)
+    G = random_modal_stable_ss(**case)
     n = case["n"]
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReductionWarning)    # G is minimal
@@ -557,7 +526,7 @@ def test_truncating_a_balanced_system_keeps_its_leading_states(seed):
     """SLICOT's balanced realisation (ab09ad, nr = n): truncating it is
     taking the leading r states, and its Hankel singular values are the
     diagonal of its Gramians."""
-    G = random_stable(seed, 10, 2, 2)
+    G = random_modal_stable_ss(seed, 10, 2, 2)
     Gb = slicot_balred(G, 10)
     np.testing.assert_allclose(hankel_singular_values(Gb),
                                hankel_singular_values(G), rtol=1e-9)
@@ -570,7 +539,7 @@ def test_truncating_a_balanced_system_keeps_its_leading_states(seed):
 
 
 def test_non_minimal_system_gives_its_minimal_order_with_a_warning():
-    G = random_stable(5, 6, 2, 2)
+    G = random_modal_stable_ss(5, 6, 2, 2)
     A = np.block([[G.A, np.zeros((6, 1))], [np.zeros((1, 6)), -3.0]])
     B = np.vstack([G.B, np.zeros((1, 2))])             # mode -3 not driven
     C = np.hstack([G.C, np.ones((2, 1))])
@@ -584,7 +553,7 @@ def test_non_minimal_system_gives_its_minimal_order_with_a_warning():
 
 
 def test_reduced_system_is_stable_and_order_zero_is_the_feedthrough():
-    G = random_stable(9, 12, 2, 3)
+    G = random_modal_stable_ss(9, 12, 2, 3)
     for r in range(13):
         assert np.all(balred_info(G, r).system.poles().real < 0)
     res = balred_info(G, 0)
@@ -738,7 +707,7 @@ def test_dk_controller_reduction(dk_controller):
 # ---------------------------------------------------------------------------
 
 def test_reduction_error_on_a_grid_is_a_lower_bound_close_to_the_norm():
-    G = random_stable(11, 10, 2, 2)
+    G = random_modal_stable_ss(11, 10, 2, 2)
     res = balred_info(G, 4)
     norm = reduction_error(G, res)
     # the grid holds the peak frequency found by ab13dd
@@ -784,7 +753,7 @@ def test_reduction_error_of_different_unstable_parts_is_infinite():
 
 
 def test_reduction_error_of_identical_systems_is_zero():
-    G = random_stable(12, 5, 1, 1)
+    G = random_modal_stable_ss(12, 5, 1, 1)
     assert reduction_error(G, G) <= 1e-12 * control.linfnorm(G)[0]
 
 
@@ -793,7 +762,7 @@ def test_reduction_error_of_identical_systems_is_zero():
 # ---------------------------------------------------------------------------
 
 def test_result_is_a_frozen_dataclass():
-    res = balred_info(random_stable(1, 4, 1, 1), 2)
+    res = balred_info(random_modal_stable_ss(1, 4, 1, 1), 2)
     assert isinstance(res, ReductionResult)
     assert isinstance(res.system, control.StateSpace)
     with pytest.raises(AttributeError):
@@ -818,11 +787,11 @@ def test_transfer_function_input():
 ])
 def test_bad_order_is_rejected(order, kind, text):
     with pytest.raises(kind, match=text):
-        balred_info(random_stable(1, 4, 1, 1), order)
+        balred_info(random_modal_stable_ss(1, 4, 1, 1), order)
 
 
 def test_numpy_integer_order_is_accepted():
-    assert balred_info(random_stable(1, 4, 1, 1), np.int64(2)).order == 2
+    assert balred_info(random_modal_stable_ss(1, 4, 1, 1), np.int64(2)).order == 2
 
 
 def test_order_below_the_unstable_part_is_rejected():
@@ -855,13 +824,13 @@ def test_discrete_time_system_is_rejected():
 ])
 def test_bad_keywords_are_rejected(kwargs, kind, text):
     with pytest.raises(kind, match=text):
-        balred_info(random_stable(1, 4, 1, 1), 2, **kwargs)
+        balred_info(random_modal_stable_ss(1, 4, 1, 1), 2, **kwargs)
 
 
 def test_reduction_error_checks_shapes_and_grid():
-    G = random_stable(1, 4, 2, 1)
+    G = random_modal_stable_ss(1, 4, 2, 1)
     with pytest.raises(ValueError, match="Parameter reduced has 1 outputs"):
-        reduction_error(G, random_stable(1, 2, 1, 1))
+        reduction_error(G, random_modal_stable_ss(1, 2, 1, 1))
     with pytest.raises(TypeError, match="Parameter reduced should be"):
         reduction_error(G, "x")
     with pytest.raises(ValueError, match="Parameter omega is empty"):
@@ -873,7 +842,7 @@ def test_reduction_error_checks_shapes_and_grid():
 # ---------------------------------------------------------------------------
 
 def test_balred_returns_the_system_of_balred_info():
-    G = random_stable(3, 8, 2, 2)
+    G = random_modal_stable_ss(3, 8, 2, 2)
     Gr = balred(G, 4)
     assert isinstance(Gr, control.StateSpace)
     info = balred_info(G, 4)
@@ -890,7 +859,7 @@ def test_balred_returns_the_system_of_balred_info():
 
 @pytest.mark.parametrize("func", [balred, balred_info])
 def test_reduction_warning_points_at_the_callers_line(func):
-    G = random_stable(5, 6, 2, 2)
+    G = random_modal_stable_ss(5, 6, 2, 2)
     A = np.block([[G.A, np.zeros((6, 1))], [np.zeros((1, 6)), -3.0]])
     Gn = control.ss(A, np.vstack([G.B, np.zeros((1, 2))]),
                     np.hstack([G.C, np.ones((2, 1))]), G.D)
@@ -900,7 +869,7 @@ def test_reduction_warning_points_at_the_callers_line(func):
 
 
 def test_reduction_result_prints_in_a_few_lines():
-    G = random_stable(4, 30, 2, 2)
+    G = random_modal_stable_ss(4, 30, 2, 2)
     res = balred_info(G, 10)
     text = repr(res)
     assert len(text.splitlines()) <= 6 and len(text) < 700, text
