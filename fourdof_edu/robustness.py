@@ -39,9 +39,9 @@ from scipy.optimize import brentq, minimize_scalar
 from fourdof_edu._validate import (WELL_POSED_TOL, ExactResponse,
                                    WellPosednessError, as_matrix,
                                    as_positive_float, as_statespace,
-                                   check_blk, check_count, check_frequencies,
-                                   check_well_posed,
-                                   describe, freqresp,
+                                   check_blk, check_choice, check_count,
+                                   check_frequencies, check_well_posed,
+                                   describe, format_poles, freqresp,
                                    largest_singular_values, unstable_poles)
 from fourdof_edu.mu import mussv
 
@@ -99,6 +99,26 @@ def _n_real_scalars(blk) -> int:
     return len(blocks) - 1
 
 
+def _check_searchable(blk) -> None:
+    """What :func:`direct_search_mu` needs beyond :func:`_n_real_scalars`: at
+    least one real scalar to search over, and a complex performance block
+    last (its ``sigma_max`` is what the search maximises)."""
+    blocks = check_blk(blk)
+    rows = np.asarray(blk, int).reshape(-1, 2).tolist()
+    if len(blocks) < 2:
+        raise ValueError(
+            "direct_search_mu needs at least one real scalar [-1, 0] before the "
+            f"last (performance) block, but blk = {rows} has a single block and "
+            "so nothing to search; for complex blocks only use "
+            "fourdof_edu.mu.mussv(M, blk), which computes mu without a grid.")
+    if blocks[-1].kind == "real":
+        raise ValueError(
+            "direct_search_mu needs a last full complex (performance) block "
+            f"[r, c], but the last row of blk = {rows} is the real scalar "
+            f"{blocks[-1].text()}; add the performance channel as a full block, "
+            "or use fourdof_edu.mu.mussv(M, blk) for real blocks only.")
+
+
 def direct_search_mu(M, blk, *, points=201, tol=1e-6) -> float:
     """mu of one matrix with real scalars and a full performance block, by brute force.
 
@@ -137,6 +157,7 @@ def direct_search_mu(M, blk, *, points=201, tol=1e-6) -> float:
     points = check_count(points, "points", "grid points per real parameter, "
                          "the vertices -1 and 1 included", low=2)
     tol = as_positive_float(tol, "tol")
+    _check_searchable(blk)
     M11, M12, M21, M22 = M[:k, :k], M[:k, k:], M[k:, :k], M[k:, k:]
     axes = np.meshgrid(*([np.linspace(-1.0, 1.0, points)] * k), indexing="ij")
     D = np.stack([a.ravel() for a in axes], axis=1)          # (P, k) grid of the box
@@ -719,22 +740,20 @@ def _check_margin_args(M11, blk, omega, check, rtol):
     sys = as_statespace(M11, "M11")
     check_blk(blk)
     as_positive_float(rtol, "rtol")
+    # the package's one shape check of M against blk (mussv and mu_peak use it)
+    check_blk(blk, (sys.noutputs, sys.ninputs), what="Parameter M11")
     b = np.asarray(blk, int).reshape(-1, 2)
-    nw = int(sum(abs(r) for r, c in b))
-    nz = int(sum(c if c else abs(r) for r, c in b))
-    if (sys.noutputs, sys.ninputs) != (nz, nw):
-        raise ValueError(f"Parameter M11 has {sys.noutputs} outputs and {sys.ninputs} "
-                         f"inputs but blk describes a ({nz}, {nw}) uncertainty channel; "
-                         "pass the uncertainty channels of the closed loop only.")
-    if check not in ("raise", "flag"):
-        raise ValueError(f"Parameter check should be 'raise' or 'flag', but got {check!r}.")
+    check_choice(check, "check", ("raise", "flag"),
+                 "what a disagreement of the two margins does")
     # no grid (None, or an empty one): only 0, infinity and the roots are evaluated
     w = (np.zeros(0) if omega is None or (isinstance(omega, (list, tuple, np.ndarray))
                                           and np.size(omega) == 0)
          else check_frequencies(omega))
-    if unstable_poles(sys.A).size:
-        raise ValueError("Parameter M11 is not stable: a robust-stability margin is "
-                         "only defined around a stable closed loop.")
+    bad = unstable_poles(sys.A)
+    if bad.size:
+        raise ValueError(f"Parameter M11 has unstable poles at {format_poles(bad)}: a "
+                         "robust-stability margin is only defined around a stable "
+                         "closed loop. Stabilise the nominal loop first.")
     return sys, b, w
 
 

@@ -141,3 +141,45 @@ def test_real_mu_is_checked_by_a_search_over_the_parameter_box(name):
     wc = worst_case_parameters(r.real, r.blk_real)
     gain = np.linalg.norm(f_upper(M, wc / r.real.lower[i]), 2)
     assert gain >= r.real.lower[i] * (1 - 1e-3)
+
+
+def test_direct_search_refuses_a_structure_with_nothing_to_search():
+    # one block only: no real scalar to grid (was numpy's "need at least one
+    # array to stack" from the empty meshgrid)
+    for blk in ([[1, 1]], [[-1, 0]]):
+        with pytest.raises(ValueError, match=r"^direct_search_mu needs at least one real "
+                           r"scalar \[-1, 0\] before the last \(performance\) block, but "
+                           rf"blk = \[\[{blk[0][0]}, {blk[0][1]}\]\] has a single block.*"
+                           r"mussv"):
+            direct_search_mu(np.eye(1), blk)
+    # a real last block is not the performance block the search maximises
+    with pytest.raises(ValueError, match=r"needs a last full complex \(performance\) "
+                       r"block \[r, c\], but the last row of blk = \[\[-1, 0\], \[-1, 0\]\]"):
+        direct_search_mu(np.eye(2), [[-1, 0], [-1, 0]])
+
+
+def test_real_stability_margin_refuses_in_the_package_words():
+    import control
+    from fourdof_edu import _validate
+    from fourdof_edu.robustness import real_stability_margin
+    G = control.ss(-1.0, 1.0, 1.0, 0.0)
+    # a blk that does not fit M11: check_blk's shape sentence, exactly
+    blk = [[-1, 0], [-1, 0]]
+    with pytest.raises(ValueError) as want:
+        _validate.check_blk(blk, (1, 1), what="Parameter M11")
+    with pytest.raises(ValueError) as got:
+        real_stability_margin(G, blk)
+    assert str(got.value) == str(want.value)
+    assert str(got.value).startswith("Parameter M11 is 1-by-1: it has 1 rows but blk needs 2")
+    # an unknown option: check_choice's sentence
+    with pytest.raises(ValueError, match=r"^Parameter check is 'warn' but should be one of "
+                       r"'raise', 'flag' \("):
+        real_stability_margin(G, [[-1, 0]], check="warn")
+    with pytest.raises(TypeError, match=r"^Parameter check should be one of 'raise', "
+                       r"'flag' .*but got bool True"):
+        real_stability_margin(G, [[-1, 0]], check=True)
+    # an unstable M11: its poles, by the one formatter
+    U = control.ss(np.diag([-1.0, 2.5]), np.ones((2, 1)), np.ones((1, 2)), 0.0)
+    with pytest.raises(ValueError, match=r"^Parameter M11 has unstable poles at 2\.5: a "
+                       r"robust-stability margin"):
+        real_stability_margin(U, [[-1, 0]])
