@@ -112,7 +112,8 @@ import control
 from fourdof_edu._validate import (WellPosednessError, as_float,
                                    as_positive_float, as_real_vector,
                                    as_statespace, check_count,
-                                   check_well_posed, describe, unstable_poles)
+                                   check_choice, check_well_posed, describe,
+                                   format_poles, unstable_poles)
 from fourdof_edu.fourdof import FourDOF
 
 __all__ = ["PiecewiseLinear", "step", "ramp", "constant", "Fault", "Noise",
@@ -1373,11 +1374,6 @@ def _check_well_posed_along(loop: _Loop, sc: Scenario):
                 "one of them strictly proper.")
 
 
-def _format_poles(p: np.ndarray) -> str:
-    return ", ".join(f"{z.real:.6g}" if abs(z.imag) <= 1e-12 * max(1, abs(z))
-                     else f"{z.real:.6g}{z.imag:+.6g}j" for z in p)
-
-
 def _warn_if_unstable(plant: _PlantModel, K: _Controller, gi, go, x0):
     """Warn when the loop is unstable with the scenario's gain perturbations.
 
@@ -1419,7 +1415,7 @@ def _warn_if_unstable(plant: _PlantModel, K: _Controller, gi, go, x0):
         warnings.warn(
             f"The closed loop{where} is unstable with this scenario's "
             f"input_gain and output_gain: its unstable {what} are "
-            f"[{_format_poles(bad)}]. The simulation runs anyway; expect "
+            f"[{format_poles(bad)}]. The simulation runs anyway; expect "
             "growing signals (and check the controller if this is not on "
             "purpose).", UnstableLoopWarning, stacklevel=3)
 
@@ -1876,9 +1872,7 @@ def _channel_vector(value, size: int, name: str, what: str) -> np.ndarray:
 
 
 def _choose_method(method, plant, K, ex):
-    if not isinstance(method, str) or method not in _METHODS:
-        raise ValueError(f"Parameter method should be one of {_METHODS}, but "
-                         f"got {describe(method)}.")
+    check_choice(method, "method", _METHODS, "the integrator of the simulation")
     linear = plant.lin is not None
     if K.Ts is None:
         if method == "auto":

@@ -865,6 +865,12 @@ def test_scenario_parts_reject_bad_arguments(make, exc, match):
     (lambda: simulate(G0, K0, good(reference=(lambda t: np.nan + 0 * np.asarray(t),))),
      ValueError, r"scenario.reference\[0\]"),
     (lambda: simulate(G0, K0, good(), method="euler"), ValueError, "method"),
+    # an unknown option: _validate.check_choice's sentence (one wording)
+    (lambda: simulate(G0, K0, good(), method="euler"), ValueError,
+     r"^Parameter method is 'euler' but should be one of 'auto', 'foh', 'etdrk4', "
+     r"'rk4', .*\(the integrator of the simulation\)\.$"),
+    (lambda: simulate(G0, K0, good(), method=3), TypeError,
+     r"^Parameter method should be one of 'auto', .*but got int 3\.$"),
     (lambda: simulate(G0, K0, good(), method="rk4"), ValueError, "method"),
     (lambda: simulate(G0, control.ss([], [], [], np.zeros((3, 3)), 0.1),
                       good(), method="etdrk4"), ValueError, "method"),
