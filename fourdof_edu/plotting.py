@@ -16,7 +16,7 @@ from matplotlib.patches import Circle, FancyBboxPatch
 from matplotlib.ticker import FuncFormatter, NullLocator
 
 from fourdof_edu._validate import (ExactResponse, as_real_vector, as_statespace,
-                                   balance_states, describe)
+                                   balance_states, check_frequencies, describe)
 from fourdof_edu.norms import hamiltonian, sigma
 
 __all__ = ["plot_sigma", "plot_weights", "plot_hamiltonian_eigenvalues",
@@ -114,12 +114,8 @@ def _default_omega(systems, points=500):
 def _omega(omega, systems):
     if omega is None:
         return _default_omega(systems)
-    omega = as_real_vector(omega, "omega", allow_empty=False)
-    if np.any(omega <= 0):
-        raise ValueError(
-            "Parameter omega should hold positive frequencies (rad/s) for a "
-            f"logarithmic axis, but its smallest entry is {omega.min()!r}.")
-    return omega
+    # the package's one frequency check (and its sentences): > 0, for a log axis
+    return check_frequencies(omega, allow_zero=False)
 
 
 def plot_sigma(sys_or_list, omega=None, ax=None, labels=None):

@@ -462,3 +462,19 @@ def test_design_run_legend_outside_and_table_mu_with_one_format():
     # mu with three decimals whatever its value (no "1.3" next to "0.827")
     row = plotting.design_row(design, result, evaluation)
     assert re.fullmatch(r"\d+\.\d{3}", row["mu peak"]), row["mu peak"]
+
+
+@pytest.mark.parametrize("bad", [np.array([-1.0, 1.0, 2.0]), np.array([0.5, np.nan, 2.0]),
+                                 np.array([0.0, 1.0])],
+                         ids=["negative", "nan", "zero"])
+def test_plot_omega_is_refused_in_the_package_words(bad):
+    # a log frequency axis: _validate.check_frequencies(omega, allow_zero=False),
+    # exactly its sentence (was its own "positive frequencies ... smallest
+    # entry is np.float64(-1.0)" and a second NaN sentence)
+    from fourdof_edu._validate import check_frequencies
+    with pytest.raises(ValueError) as want:
+        check_frequencies(bad, allow_zero=False)
+    with pytest.raises(ValueError) as got:
+        plotting.plot_sigma(control.ss(-1.0, 1.0, 1.0, 0.0), omega=bad)
+    plt.close("all")
+    assert str(got.value) == str(want.value)
