@@ -70,7 +70,7 @@ import numpy as np
 
 from fourdof_edu import cache as _cache
 from fourdof_edu._validate import (as_statespace, check_count, describe,
-                                   unstable_poles)
+                                   format_poles, unstable_poles)
 from fourdof_edu.diagnosis import alarm_metrics
 from fourdof_edu.dk import dkiter
 from fourdof_edu.fourdof import FourDOF
@@ -493,9 +493,9 @@ def _check_weight(W: control.StateSpace, name: str):
     poles = unstable_poles(W)           # the package's one stability test
     if poles.size:
         raise ValueError(
-            f"Weight {name} has a pole at {poles[np.argmax(poles.real)]:.3g}: a "
+            f"Weight {name} has unstable poles at {format_poles(poles)}: a "
             "weight must be stable (thesis 4.2.2), or the H-infinity problem "
-            "has no stabilising solution. Move the pole into the left half plane.")
+            "has no stabilising solution. Move the poles into the left half plane.")
 
 
 @dataclass(frozen=True)

@@ -81,8 +81,8 @@ import scipy.signal
 import control
 
 from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
-                                   as_statespace, describe, unstable_of,
-                                   unstable_poles)
+                                   as_statespace, describe, format_poles,
+                                   unstable_of, unstable_poles)
 
 __all__ = ["AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
            "threshold_from_fault_free", "DecisionResult", "decision_logic",
@@ -1054,13 +1054,6 @@ def decision_logic(sim, thresholds, signatures, *, hold=0.0) -> DecisionResult:
 # observer residuals (thesis Figure 4)
 # ----------------------------------------------------------------------------
 
-def _fmt(z: complex) -> str:
-    z = complex(z)
-    if abs(z.imag) <= 1e-12 * max(1.0, abs(z)):
-        return f"{z.real:.6g}"
-    return f"{z.real:.6g}{z.imag:+.6g}j"
-
-
 def _unobservable_modes(A: np.ndarray, C: np.ndarray) -> list:
     """Eigenvalues of A that fail the PBH rank test [lambda I - A; C]."""
     n = A.shape[0]
@@ -1099,21 +1092,20 @@ def _check_poles(poles, n: int, p_out: int) -> np.ndarray:
     if not np.allclose(np.sort_complex(P), np.sort_complex(P.conj()),
                        rtol=1e-10, atol=1e-12):
         raise ValueError(
-            f"Parameter poles {[_fmt(z) for z in P]} is not closed under "
+            f"Parameter poles [{format_poles(P)}] is not closed under "
             "complex conjugation; a real observer gain needs every complex "
             "pole together with its conjugate.")
     bad = list(unstable_of(P))          # the package's one stability rule
     if bad:
         raise ValueError(
-            f"Parameter poles has poles [{', '.join(_fmt(z) for z in bad)}] "
-            "that are not in the open left half plane; the residual's error "
-            "dynamics would not decay (it would drift without any fault). "
-            "Choose poles with negative real parts.")
+            f"Parameter poles has unstable poles at {format_poles(bad)}: the "
+            "residual's error dynamics would not decay (it would drift without "
+            "any fault). Choose poles with negative real parts.")
     for z in P:
         mult = int(np.sum(np.abs(P - z) <= 1e-9 * max(1.0, abs(z))))
         if mult > p_out:
             raise ValueError(
-                f"Parameter poles places {_fmt(z)} {mult} times, but with "
+                f"Parameter poles places {format_poles(z)} {mult} times, but with "
                 f"{p_out} output(s) pole placement can repeat a pole at most "
                 f"{p_out} time(s). Spread the poles slightly.")
     return P
@@ -1206,7 +1198,7 @@ def observer_gain(G, *, poles=None, kalman=None) -> np.ndarray:
     if undetectable:
         raise ValueError(
             f"The plant G is not detectable: its mode at s = "
-            f"{', '.join(_fmt(z) for z in undetectable)} is unobservable from "
+            f"{format_poles(undetectable)} is unobservable from "
             "the outputs y and not stable. No observer can make that residual "
             "converge: the estimation error of this mode grows (or stays) "
             "whatever L is. Measure an output that sees the mode.")
@@ -1220,7 +1212,7 @@ def _placed_gain(A, C, poles, unobs) -> np.ndarray:
     n, p_out = A.shape[0], C.shape[0]
     if unobs:
         raise ValueError(
-            f"The mode of G at s = {', '.join(_fmt(z) for z in unobs)} is "
+            f"The mode of G at s = {format_poles(unobs)} is "
             "unobservable from the outputs y, so pole placement cannot move "
             "it. Use a minimal realisation of G, or kalman=(Qw, Rv) (which "
             "leaves the stable unobservable mode where it is).")
@@ -1229,7 +1221,7 @@ def _placed_gain(A, C, poles, unobs) -> np.ndarray:
         res = scipy.signal.place_poles(A.T, C.T, P)
     except (ValueError, np.linalg.LinAlgError) as err:
         raise ValueError(f"Pole placement failed for poles "
-                         f"{[_fmt(z) for z in P]}: {err}") from None
+                         f"[{format_poles(P)}]: {err}") from None
     return np.asarray(res.gain_matrix, dtype=float).T
 
 
@@ -1258,10 +1250,9 @@ def _kalman_gain(A, C, kalman) -> np.ndarray:
     bad = list(unstable_poles(A - L @ C))
     if bad:
         raise ValueError(
-            f"The Kalman gain leaves A - L C with poles "
-            f"[{', '.join(_fmt(z) for z in bad)}] that are not stable; a mode "
-            "on the imaginary axis gets no noise from Qw. Make Qw positive "
-            "definite.")
+            f"The Kalman gain leaves A - L C with unstable poles at "
+            f"{format_poles(bad)}: a mode on the imaginary axis gets no noise "
+            "from Qw. Make Qw positive definite.")
     return L
 
 

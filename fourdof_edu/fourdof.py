@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 import control
 
-from ._validate import (as_statespace, check_count, freqresp,
+from ._validate import (as_statespace, check_count, format_poles, freqresp,
                         lower_lft, unstable_poles)
 
 __all__ = ["FourDOF", "standard_problem", "c_from_k", "k_from_c",
@@ -206,13 +206,11 @@ def _as_fourdof(K, G: control.StateSpace, name: str) -> FourDOF:
 def _require_stable(G: control.StateSpace, func: str):
     bad = unstable_poles(G)
     if bad.size:
-        text = ", ".join(f"{p.real:.6g}" if abs(p.imag) <= 1e-12 * abs(p)
-                         else f"{p.real:.6g}{p.imag:+.6g}j" for p in bad)
         raise ValueError(
-            f"Parameter G must be stable for {func} (the C-parametrisation of "
-            f"thesis 3.3.1 holds for stable plants only), but it has unstable "
-            f"poles [{text}]. Stabilise the plant "
-            "first or use a coprime-factor (Youla) parametrisation.")
+            f"Parameter G has unstable poles at {format_poles(bad)}: {func} "
+            "needs a stable plant (the C-parametrisation of thesis 3.3.1 holds "
+            "for stable plants only). Stabilise the plant first or use a "
+            "coprime-factor (Youla) parametrisation.")
 
 
 def _loop_through_g(k: FourDOF, G: control.StateSpace, sign: float,

@@ -73,7 +73,8 @@ def test_unknown_design_and_weight_give_clear_errors():
         designs.build("nope")
     with pytest.raises(ValueError, match="no weight Wq"):
         designs.build("article-complete", Wq=1.0)
-    with pytest.raises(ValueError, match="Weight Wn has a pole.*stable"):
+    with pytest.raises(ValueError, match="^Weight Wn has unstable poles at 1: a weight "
+                       "must be stable"):
         designs.build("article-complete", Wn=control.tf([1], [1, -1]))
     with pytest.raises(ValueError, match="Parameter Wc should be a SISO"):
         designs.build("article-complete", Wc=np.eye(2))

@@ -620,8 +620,8 @@ def test_observer_rejects_pole_placement_of_a_stable_unobservable_mode():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(poles=[-1.0]), "poles has 1 entries but the plant has 2 states"),
     (dict(poles=[-1 + 1j, -2]), "not closed under complex conjugation"),
-    (dict(poles=[-1.0, 0.5]), r"poles \[0.5\] that are not in the open left"),
-    (dict(poles=[-1.0, 0.0]), "not in the open left half plane"),
+    (dict(poles=[-1.0, 0.5]), r"^Parameter poles has unstable poles at 0\.5: the residual"),
+    (dict(poles=[-1.0, 0.0]), "^Parameter poles has unstable poles at 0: "),
     (dict(poles=[-1.0, np.nan]), "NaN"),
     (dict(poles=[-1.0, -1.0], ), None),                  # 2 outputs: allowed
     (dict(poles=[-1.0, -2.0], kalman=(np.eye(2), np.eye(2))), "not both"),
@@ -660,7 +660,7 @@ def test_kalman_without_a_stabilising_solution():
 def test_kalman_gain_that_does_not_stabilise_names_the_poles():
     # an undamped oscillator with no process noise: the filter never corrects
     G = control.ss([[0, 1.0], [-1.0, 0]], [[0], [1.0]], [[1.0, 0]], 0)
-    with pytest.raises(ValueError, match=r"leaves A - L C with poles \[0\+1j, 0-1j\]"):
+    with pytest.raises(ValueError, match=r"leaves A - L C with unstable poles at 0\+1j, 0-1j: "):
         observer_gain(G, kalman=(np.zeros((2, 2)), [[1.0]]))
 
 
@@ -674,7 +674,7 @@ def test_solver_failures_are_reported(monkeypatch):
     with pytest.raises(ValueError, match="Riccati equation has no stabilising solution"):
         observer_gain(G, kalman=(np.eye(2), np.eye(2)))
     monkeypatch.setattr(scipy.signal, "place_poles", fail)
-    with pytest.raises(ValueError, match=r"Pole placement failed for poles \['-1', '-2'\]"):
+    with pytest.raises(ValueError, match=r"Pole placement failed for poles \[-1, -2\]: "):
         observer_gain(G, poles=[-1, -2])
 
 

@@ -391,14 +391,19 @@ def test_unstable_plant_errors_name_the_poles():
     G = control.ss(np.diag([-1.0, 2.0]), np.ones((2, 1)), np.ones((1, 2)), 0)
     K = FourDOF(np.zeros((2, 2)), 1, 1, 1, 1)
     for func in (c_from_k, k_from_c):
-        with pytest.raises(ValueError, match=rf"G must be stable for "
-                           rf"{func.__name__}.*unstable poles \[2\]"):
+        with pytest.raises(ValueError, match=rf"^Parameter G has unstable poles at 2: "
+                           rf"{func.__name__} needs a stable plant"):
             func(K, G)
-    with pytest.raises(ValueError, match=r"unstable poles \[0\]"):
+    with pytest.raises(ValueError, match=r"unstable poles at 0: "):
         c_from_k(K, control.ss(0.0, 1.0, 1.0, 0.0))    # an integrator
     osc = control.ss([[-1e-3, 1.0], [-1.0, 0.5]], [[0.0], [1.0]], [[1.0, 0.0]], 0)
-    with pytest.raises(ValueError, match=r"unstable poles \[0\.2495\d*[+-]0\.96"):
+    # the package's one pole formatter (_validate.format_poles), both poles
+    lam = np.linalg.eigvals(osc.A)
+    with pytest.raises(ValueError, match=r"unstable poles at 0\.2495\d*[+-]0\.96\d*j, "
+                       r"0\.2495\d*[+-]0\.96\d*j: ") as err:
         k_from_c(K, osc)
+    for p in lam:
+        assert f"{p.real:.6g}{p.imag:+.6g}j" in str(err.value)
 
 
 def test_size_mismatch_errors():
