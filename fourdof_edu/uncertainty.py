@@ -38,7 +38,8 @@ import numpy as np
 import control
 
 from ._validate import (WellPosednessError, as_matrix, as_statespace,
-                        check_count, check_well_posed, describe,
+                        check_count, check_stable_weight, check_well_posed,
+                        describe,
                         indexed_labels, lower_lft, unique_labels)
 from .lti import daug
 
@@ -247,6 +248,8 @@ def _weight(weight, size: int, what: str) -> control.StateSpace:
         raise TypeError(f"Parameter weight should be a number, a matrix or a system, "
                         f"but got {describe(weight)}.")
     W = as_statespace(weight, "weight")
+    # the one stability test and sentence (designs' weights say the same)
+    check_stable_weight(W, "Parameter weight")
     if (W.ninputs, W.noutputs) == (1, 1) and size > 1:
         W = daug(*[W] * size)
     if (W.ninputs, W.noutputs) != (size, size):
@@ -291,7 +294,8 @@ def input_multiplicative(G, weight) -> control.StateSpace:
         The nominal plant, ``p`` outputs and ``m`` inputs.
     weight : float, array_like or system
         ``W``: a scalar or SISO system (the same weight on every input), or an
-        ``m``-by-``m`` matrix or system.
+        ``m``-by-``m`` matrix or system. It must be stable
+        (:func:`~fourdof_edu._validate.unstable_poles`), as a design's weights.
 
     Returns
     -------
@@ -346,7 +350,8 @@ def output_multiplicative(G, weight) -> control.StateSpace:
         The nominal plant, ``p`` outputs and ``m`` inputs.
     weight : float, array_like or system
         ``W``: a scalar or SISO system (the same on every output), or a
-        ``p``-by-``p`` matrix or system.
+        ``p``-by-``p`` matrix or system. It must be stable, as a design's
+        weights.
 
     Returns
     -------
@@ -389,7 +394,8 @@ def additive(G, weight) -> control.StateSpace:
     G : StateSpace or TransferFunction
         The nominal plant, ``p`` outputs and ``m`` inputs.
     weight : float, array_like or system
-        ``W``: a scalar or SISO system (on every input), or ``m``-by-``m``.
+        ``W``: a scalar or SISO system (on every input), or ``m``-by-``m``;
+        stable, as a design's weights.
 
     Returns
     -------

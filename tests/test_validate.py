@@ -592,6 +592,16 @@ def _one_wording_rows():
             Gd, [[-1, 0]], W), None),
     ])
 
+    # an unstable weight: check_stable_weight's sentence, exactly (designs'
+    # weights say the same with "Weight NAME")
+    unstable = control.ss(1.0, 1.0, 1.0, 0.0)
+    kind, text = _helper_message(lambda: v.check_stable_weight(unstable, "Parameter weight"))
+    rows["unstable weight"] = (kind, text, [
+        ("input_multiplicative", lambda: f.input_multiplicative(G, unstable), None),
+        ("output_multiplicative", lambda: f.output_multiplicative(G, unstable), None),
+        ("additive", lambda: f.additive(G, unstable), None),
+    ])
+
     # gmin above gmax: check_ordered's sentence, exactly
     kind, text = _helper_message(lambda: v.check_ordered(2.0, 1.0))
     rows["gmin > gmax"] = (kind, text, [
