@@ -78,7 +78,7 @@ import control
 
 from fourdof_edu._validate import (ExactResponse, as_float, as_statespace,
                                    balance_states, check_choice, check_count,
-                                   check_frequencies, describe,
+                                   check_frequencies, describe, format_poles,
                                    largest_singular_values)
 from fourdof_edu.norms import hinfnorm, sigma
 
@@ -701,9 +701,9 @@ def _balred(sys, order, method, rtol):
     nu, ns = sp.Au.shape[0], sp.As.shape[0]
     if order < nu:
         raise ValueError(
-            f"Parameter order is {order} but the controller has {nu} unstable "
-            "or integrating poles that truncation must keep; ask for order "
-            f">= {nu}.")
+            f"Parameter order is {order} but sys has {nu} unstable or "
+            f"integrating poles (at {format_poles(np.linalg.eigvals(sp.Au))}) "
+            f"that truncation must keep; ask for order >= {nu}.")
     r = order - nu
     if ns:
         hsv, Lc, Lo, U, Vt = _hsv_and_svd(sp)

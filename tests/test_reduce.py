@@ -361,7 +361,7 @@ def test_near_zero_pole_counts_as_integrating():
     Gs0, Gu0 = stable_unstable_split(G, rtol=0.0)
     assert Gu0.nstates == 0 and Gs0.nstates == 6
     assert balred_info(G, 3).n_unstable == 1
-    with pytest.raises(ValueError, match="1 unstable or integrating poles"):
+    with pytest.raises(ValueError, match="Parameter order is 0 but sys has 1 unstable or integrating poles"):
         balred_info(G, 0)
 
 
