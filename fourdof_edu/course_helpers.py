@@ -18,7 +18,12 @@ that lives here so that the notebooks show calls and their explanation:
 * :func:`table1_forms`, :func:`table2_forms`: thesis Tables 1 and 2
   written out as formulas, evaluated point by point (chapter 02, part 2);
 * :func:`plot_mu_against_sigma`, :func:`plot_dk_iterations`,
-  :func:`plot_real_mu`: the figures of chapter 06.
+  :func:`plot_real_mu`: the figures of chapter 06;
+* :func:`signal_groups`, :func:`variant_row`, :func:`variant_table`,
+  :func:`fault_to_alarm_gains`, :func:`plot_fault_to_alarm`: the
+  bookkeeping and figures of chapter 07;
+* :func:`true_runs`, :func:`hold_decisions`, :func:`alarm_run_like`: the
+  decision-logic bookkeeping of chapter 08b.
 """
 
 from __future__ import annotations
@@ -41,7 +46,9 @@ __all__ = ["fresp", "assert_close", "static", "four_dof", "closed_loop_poles",
            "same_poles", "random_stable", "article_controller", "without_alarm",
            "inverse_with_lowpass", "imc_control_part", "observer_run",
            "table1_forms", "table2_forms", "plot_mu_against_sigma",
-           "plot_dk_iterations", "plot_real_mu"]
+           "plot_dk_iterations", "plot_real_mu", "signal_groups", "variant_row",
+           "variant_table", "fault_to_alarm_gains", "plot_fault_to_alarm",
+           "true_runs", "hold_decisions", "alarm_run_like"]
 
 
 def fresp(sys, s):
@@ -560,3 +567,280 @@ def plot_real_mu(complex_mu, real_mu, margin, M, ax=None):
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# --- bookkeeping and drawing of chapter 07 (the article example) -----------
+
+def signal_groups(var):
+    """Column (or row) indices of each signal group of a ``sysic`` variable list.
+
+    Chapter 07 picks the closed loop's columns by name instead of by number.
+
+    Parameters
+    ----------
+    var : str
+        A ``sysic`` ``inputvar`` such as ``"[pertin{2}; f{2}; n{2}]"``; a
+        name without ``{k}`` counts once.
+
+    Returns
+    -------
+    dict
+        ``{name: [indices]}`` in the order of ``var``.
+
+    Examples
+    --------
+    >>> signal_groups("[pertin{2}; f{2}; n{2}; r{2}; a{2}; u{2}]")["n"]
+    [4, 5]
+    >>> signal_groups("[w; u{2}]")
+    {'w': [0], 'u': [1, 2]}
+    """
+    if not (isinstance(var, str) and var.strip().startswith("[") and var.strip().endswith("]")):
+        raise ValueError(f"Parameter var should be a sysic variable list like '[w{{2}}; u]', "
+                         f"got {var!r}.")
+    groups, start = {}, 0
+    for item in var.strip()[1:-1].split(";"):
+        name, _, count = item.strip().partition("{")
+        n = int(count.rstrip("}")) if count else 1
+        groups[name.strip()] = list(range(start, start + n))
+        start += n
+    return groups
+
+
+def variant_row(design, result, evaluation, isolated, fault_start=100.0):
+    """The numbers by which chapter 07 judges one weight variant of a design.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its name is not used; kept so that a row says what it is of).
+    result : DesignResult
+        Its synthesis (``mu_peak``).
+    evaluation : Evaluation
+        Its simulation: ``sim`` (``t``, ``a``, ``y``), ``metrics`` and ``ideal``.
+    isolated : bool
+        Whether alarm 1 isolates the fault (chapter 07 passes
+        ``check_alarm_isolation(sim, alarm=0, window=(100, 300)).passed``).
+    fault_start : float, optional
+        When the fault starts (s); output 2 is judged over the 20 s before it.
+
+    Returns
+    -------
+    dict
+        ``design``, ``res``, ``mu``; ``ratio`` (alarm 2's peak / alarm 1's
+        peak during the fault); ``isolated``; ``ref_alarms`` (alarm episodes
+        on the reference, all alarms); ``alarm_error`` (alarm 1's relative
+        L2 error against its ideal alarm during the fault); ``y2_gap``
+        (output 2's largest distance to its reference, -1, before the fault).
+
+    Examples
+    --------
+    >>> import types, numpy as np
+    >>> t = np.linspace(0, 200, 201)
+    >>> a = np.column_stack([np.where(t >= 100, 1.0, 0.0), np.where(t >= 100, 0.05, 0.0)])
+    >>> sim = types.SimpleNamespace(t=t, a=a, y=np.column_stack([0 * t, 0 * t - 0.9]))
+    >>> ev = types.SimpleNamespace(sim=sim, ideal=a, metrics=types.SimpleNamespace(
+    ...     channels=[types.SimpleNamespace(reference_alarms=[])] * 2))
+    >>> row = variant_row(None, types.SimpleNamespace(mu_peak=1.1), ev, isolated=True)
+    >>> [round(float(row[k]), 3) for k in ("ratio", "ref_alarms", "alarm_error", "y2_gap")]
+    [0.05, 0.0, 0.0, 0.1]
+    """
+    t, a = evaluation.sim.t, evaluation.sim.a
+    fault = t >= fault_start
+    peak = np.abs(a[fault]).max(axis=0)
+    ideal = evaluation.ideal[fault, 0]
+    before = (t >= fault_start - 20) & (t < fault_start)
+    return dict(design=design, res=result, mu=result.mu_peak, ratio=peak[1] / peak[0],
+                isolated=bool(isolated),
+                ref_alarms=sum(len(c.reference_alarms) for c in evaluation.metrics.channels),
+                alarm_error=np.linalg.norm(a[fault, 0] - ideal) / np.linalg.norm(ideal),
+                y2_gap=np.abs(evaluation.sim.y[before, 1] + 1).max())
+
+
+def variant_table(rows):
+    """A Markdown table of :func:`variant_row` results, one line per variant.
+
+    Parameters
+    ----------
+    rows : dict {label: row}
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> row = dict(mu=1.1, ratio=0.05, isolated=True, ref_alarms=0, alarm_error=0.04, y2_gap=0.1)
+    >>> print(variant_table({"file": row}).splitlines()[-1])
+    | file | 1.100 | 0.050 | yes | 0 | 0.04 | 0.10 |
+    """
+    lines = [f"| {k} | {v['mu']:.3f} | {v['ratio']:.3f} | {'yes' if v['isolated'] else 'no'} | "
+             f"{v['ref_alarms']} | {v['alarm_error']:.2f} | {v['y2_gap']:.2f} |"
+             for k, v in rows.items()]
+    return ("| weights | mu | alarm 2 / alarm 1 in the fault | isolated | alarms on the reference "
+            "| alarm 1's relative error | output 2's distance to its reference before the fault |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(lines))
+
+
+def fault_to_alarm_gains(G, K, omega):
+    """``|T_af_i(j w)|``: the gain from each actuator fault to each alarm.
+
+    Parameters
+    ----------
+    G : control.StateSpace
+    K : FourDOF
+    omega : array_like
+        Frequencies (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (alarms, actuators, len(omega)): entry ``[k, j]`` is alarm k's
+        gain from a fault on actuator j (thesis Table 1).
+
+    Examples
+    --------
+    >>> from fourdof_edu.plants import tyler_morari
+    >>> G = tyler_morari()
+    >>> fault_to_alarm_gains(G, article_controller(G), [0.1, 1.0]).shape
+    (2, 2, 2)
+    """
+    omega = np.asarray(omega, float)
+    return np.abs(closed_loop_maps(G, K)["T_af_i"](1j * omega))
+
+
+def plot_fault_to_alarm(gains, omega, styles=("--", "-", ":", "-."), ax=None):
+    """Actuator 1 to alarm 1 (black) and to alarm 2 (red), one line style per controller.
+
+    Parameters
+    ----------
+    gains : dict {label: array}
+        :func:`fault_to_alarm_gains` of each controller.
+    omega : array_like
+        Their frequencies (rad/s).
+    styles : sequence of str, optional
+        Line styles, one per controller in the order of ``gains``.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = np.logspace(-1, 1, 4)
+    >>> fig = plot_fault_to_alarm({"a": np.ones((2, 2, 4))}, w)
+    >>> [line.get_label() for line in fig.axes[0].lines]
+    ['a: actuator 1 -> alarm 1', 'a: actuator 1 -> alarm 2']
+    """
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4))
+    else:
+        fig = ax.figure
+    for (label, H), ls in zip(gains.items(), styles):
+        ax.loglog(omega, H[0, 0], "k" + ls, label=f"{label}: actuator 1 -> alarm 1")
+        ax.loglog(omega, H[1, 0], "C3" + ls, label=f"{label}: actuator 1 -> alarm 2")
+    ax.set_xlabel("frequency (rad/s)")
+    ax.set_ylabel("gain")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+# --- decision logic bookkeeping of chapter 08b ------------------------------
+
+def true_runs(mask):
+    """The runs of True in a boolean array, as (first, last) index pairs.
+
+    Chapter 08b lists when a decision stood, e.g. "decided 'sensor 1'
+    from 2.30 s to 3.26 s".
+
+    Parameters
+    ----------
+    mask : array_like of bool, 1-D
+
+    Returns
+    -------
+    list of (int, int)
+        Inclusive index ranges, in order.
+
+    Examples
+    --------
+    >>> [(int(i), int(j)) for i, j in true_runs([0, 1, 1, 0, 1])]
+    [(1, 2), (4, 4)]
+    >>> true_runs([False, False])
+    []
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if mask.ndim != 1:
+        raise ValueError(f"Parameter mask should be a 1-D boolean array, got shape {mask.shape}.")
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return list(zip(edges[0::2], edges[1::2] - 1))
+
+
+def hold_decisions(t, decided, T):
+    """A decision is reported once it has stood for T seconds, until it changes.
+
+    The *hold time* of chapter 08b, written out sample by sample so that a
+    student can follow it (``decision_logic(..., hold=T)`` is the library's).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times (s), increasing.
+    decided : array_like of int
+        The decided fault at each sample, -1 for none.
+    T : float
+        Hold time (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Like ``decided``, with -1 during the first ``T`` seconds of every
+        stretch of one decision.
+
+    Examples
+    --------
+    >>> t = np.arange(6.0)
+    >>> hold_decisions(t, np.array([-1, 0, 0, 0, 1, 1]), 1.5).tolist()
+    [-1, -1, -1, 0, -1, -1]
+    """
+    t, decided = np.asarray(t, float), np.asarray(decided)
+    out = np.full_like(decided, -1)
+    change = np.flatnonzero(np.diff(decided)) + 1
+    for i, j in zip(np.r_[0, change], np.r_[change - 1, len(decided) - 1]):
+        if decided[i] >= 0:
+            idx = np.arange(i, j + 1)
+            out[idx[t[idx] >= t[i] + T]] = decided[i]
+    return out
+
+
+def alarm_run_like(sim, alarms):
+    """A simulation record with ``sim``'s time, reference and faults but other alarms.
+
+    ``alarm_metrics`` scores a run; chapter 08b scores logical alarms (1
+    where a fault is decided) against the same faults as the raw alarms.
+
+    Parameters
+    ----------
+    sim : SimulationResult
+        Supplies ``t``, ``r``, ``f`` and ``fault_locations``.
+    alarms : array_like
+        The alarms, shape (len(sim.t), number of alarms).
+
+    Returns
+    -------
+    types.SimpleNamespace
+
+    Examples
+    --------
+    >>> sim = types.SimpleNamespace(t=np.arange(3.0), r=None, f=None, fault_locations=None)
+    >>> alarm_run_like(sim, np.zeros((3, 2))).a.shape
+    (3, 2)
+    """
+    alarms = np.asarray(alarms, float)
+    if alarms.shape[0] != len(sim.t):
+        raise ValueError(f"Parameter alarms should have one row per sample ({len(sim.t)}), "
+                         f"got shape {alarms.shape}.")
+    return types.SimpleNamespace(t=sim.t, r=sim.r, f=sim.f, a=alarms,
+                                 fault_locations=sim.fault_locations)
