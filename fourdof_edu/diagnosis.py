@@ -81,7 +81,7 @@ import scipy.signal
 import control
 
 from fourdof_edu._validate import (as_matrix, as_positive_float, as_real_vector,
-                                   as_statespace, describe, format_poles,
+                                   as_statespace, check_choice, describe, format_poles,
                                    unstable_of, unstable_poles)
 
 __all__ = ["AlarmEpisode", "ChannelMetrics", "AlarmMetrics", "alarm_metrics",
@@ -1322,9 +1322,7 @@ def _fault_location(fault, G) -> tuple:
             f"Parameter fault should be a pair like ('actuator', 0) or "
             f"('sensor', 1), but got {describe(fault)}.")
     kind, index = fault
-    if kind not in ("actuator", "sensor"):
-        raise ValueError(f"Parameter fault has location {kind!r} but should be "
-                         "'actuator' or 'sensor'.")
+    check_choice(kind, "fault[0]", ("actuator", "sensor"), "where the fault acts")
     size = G.ninputs if kind == "actuator" else G.noutputs
     if isinstance(index, bool) or not isinstance(index, numbers.Integral) \
             or not 0 <= index < size:

@@ -488,14 +488,10 @@ class Fault:
     kind: str = "additive"
 
     def __post_init__(self):
-        if self.location not in _LOCATIONS:
-            raise ValueError(f"Parameter location should be 'actuator' or "
-                             f"'sensor', but got {describe(self.location)}.")
+        check_choice(self.location, "location", _LOCATIONS, "where the fault acts")
         object.__setattr__(self, "channel", _as_index(self.channel, "channel"))
         object.__setattr__(self, "signal", _as_signal(self.signal, "signal"))
-        if self.kind not in _KINDS:
-            raise ValueError(f"Parameter kind should be 'additive' or "
-                             f"'multiplicative', but got {describe(self.kind)}.")
+        check_choice(self.kind, "kind", _KINDS, "how the fault enters its channel")
 
 
 @dataclass(frozen=True)

@@ -693,7 +693,8 @@ def test_residual_response_errors():
                                         np.zeros((2, 3))), ("actuator", 0))
     with pytest.raises(TypeError, match="should be a pair"):
         residual_response(G, R, "actuator 0")
-    with pytest.raises(ValueError, match="'actuator' or 'sensor'"):
+    with pytest.raises(ValueError, match=r"^Parameter fault\[0\] is 'process' but should "
+                       r"be one of 'actuator', 'sensor' \(where the fault acts\)\.$"):
         residual_response(G, R, ("process", 0))
     with pytest.raises(ValueError, match="has 2 sensors"):
         residual_response(G, R, ("sensor", 2))

@@ -807,6 +807,12 @@ def good(**kw):
     (lambda: Scenario(1.0, 0.1, output_gain="x"), TypeError, "output_gain"),
     (lambda: Scenario(1.0, 0.1, x0=[[1.0]]), ValueError, "x0"),
     (lambda: Fault("motor", 0, 1.0), ValueError, "location"),
+    # _validate.check_choice's sentence (one wording for an unknown option)
+    (lambda: Fault("motor", 0, 1.0), ValueError,
+     r"^Parameter location is 'motor' but should be one of 'actuator', 'sensor' "
+     r"\(where the fault acts\)\.$"),
+    (lambda: Fault("actuator", 0, 1.0, kind="times"), ValueError,
+     r"^Parameter kind is 'times' but should be one of 'additive', 'multiplicative'"),
     (lambda: Fault("actuator", -1, 1.0), ValueError, "channel"),
     (lambda: Fault("actuator", 0.5, 1.0), TypeError, "channel"),
     (lambda: Fault("actuator", 0, "ramp"), TypeError, "signal"),
