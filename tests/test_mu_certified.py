@@ -22,6 +22,8 @@ import control
 import scipy.linalg
 import scipy.optimize
 
+from conftest import random_stable_ss
+
 import fourdof_edu.dk as dkmod
 import fourdof_edu.dscale as dscalemod
 from fourdof_edu._validate import lower_lft
@@ -232,11 +234,8 @@ def test_mu_peak_one_full_block_is_the_hinf_norm():
 def test_mu_peak_two_full_blocks_against_dense_grid_and_scipy(seed):
     # two full complex blocks [1 x 1] and [1 x 2]: mu equals its D-scale
     # bound, computed independently by a scalar search over d
-    rng = np.random.default_rng([12, 3, seed])
-    A = rng.standard_normal((4, 4)) - 0.2 * np.eye(4)
-    A -= (max(np.linalg.eigvals(A).real) + 0.05) * np.eye(4)   # stable, lightly damped
-    sys = control.ss(A, rng.standard_normal((4, 2)), rng.standard_normal((3, 4)),
-                     0.1 * rng.standard_normal((3, 2)))
+    # stable, lightly damped (rightmost pole at -0.05)
+    sys = random_stable_ss([12, 3, seed], 4, 3, 2, d_scale=0.1, margin=0.05)
     blk = [[1, 1], [1, 2]]
     w = np.logspace(-2, 2, 25)
     pk = mu_peak(sys, blk, w)

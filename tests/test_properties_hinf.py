@@ -25,6 +25,8 @@ import pytest
 import control
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from conftest import shifted_a
+
 from fourdof_edu.hinf import hinfsyn
 from fourdof_edu.norms import hinfnorm
 from test_hinf_certified import (ab13dd, exact_sigma_max, python_control_loop,
@@ -56,9 +58,10 @@ def random_a(rng, n, kind):
             k += m
         T = rng.standard_normal((n, n)) + 2 * np.eye(n)
         return np.linalg.solve(T, A @ T)
-    A = rng.standard_normal((n, n))
-    target = rng.uniform(0.05, 1.0) if kind == "unstable" else -rng.uniform(0.05, 1.0)
-    return A - (np.max(np.linalg.eigvals(A).real) - target) * np.eye(n)
+    # the unstable draws are today's bit for bit; stable: the rightmost
+    # real part is uniform on (-1, -0.05) as before, drawn as -1 + 0.95 u
+    # instead of -0.05 - 0.95 u
+    return shifted_a(rng, n, (0.05, 1.0) if kind == "unstable" else (-1.0, -0.05))
 
 
 # ---------------------------------------------------------------------------

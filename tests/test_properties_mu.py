@@ -35,6 +35,8 @@ import pytest
 import scipy.optimize
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from conftest import crandn, random_stable_ss
+
 from fourdof_edu.dk import dkiter
 from fourdof_edu.mu import mussv
 
@@ -70,10 +72,6 @@ def sizes(blk):
     rows = sum(abs(r) if c == 0 else c for r, c in blk)
     cols = sum(abs(r) for r, c in blk)
     return rows, cols
-
-
-def crandn(rng, *shape):
-    return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
 
 
 def check_certificates(M, blk, res):
@@ -249,10 +247,10 @@ def dk_problem(seed):
     rng = np.random.default_rng([12, 2026, seed])
     perf_in = 1 + seed % 2
     nw, nz = 1 + perf_in, 2
-    A = rng.standard_normal((2, 2))
-    A -= (max(np.linalg.eigvals(A).real) + rng.uniform(0.05, 1.0)) * np.eye(2)
-    B = rng.standard_normal((2, nw + 1))
-    C = rng.standard_normal((nz + 1, 2))
+    # rightmost pole at -(0.05 + U[0, 1)); its D is drawn and replaced below
+    G = random_stable_ss(rng, 2, nz + 1, nw + 1, margin=0.05, random_margin=True,
+                         d_scale=0.0)
+    A, B, C = G.A, G.B, G.C
     D = np.zeros((nz + 1, nw + 1))
     D[:nz, nw] = rng.standard_normal(nz) + np.sign(rng.standard_normal(nz))  # D12 full rank
     D[nz, :nw] = rng.standard_normal(nw) + 0.5                                 # D21 full rank
