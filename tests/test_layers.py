@@ -815,3 +815,16 @@ def test_a_long_function_is_found():
     body = "".join(f"    x{k} = {k}\n" for k in range(MAX_CODE_LINES + 1))
     assert list(_long_functions(f'def f():\n    """doc"""\n{body}'))
     assert not list(_long_functions(f"def f():\n{body[:-len('    x120 = 120')-1]}"))
+
+
+def test_the_slycot_marker_sees_every_way_of_calling_the_oracle():
+    """conftest marks a test ``slycot`` from its source: a slycot routine
+    through the module, or bare (a helper or module passed in), a
+    python-control method that runs SLICOT, the tests' SLICOT helpers."""
+    from conftest import _ORACLE
+    for src in ("slycot.ab13dd(", "ref = ab13dd(G)", "s.sb10ad(", "sb10ad(n, m, np, ncon)",
+                "method='slycot'", "control.linfnorm(G)", "control.hinfsyn(P, 1, 1)",
+                "_slicot_reference(G)"):
+        assert _ORACLE.search(src), src
+    for src in ("hinfnorm(G)", "grid_max(G)  # a dense grid", "ab13dd_like = 1"):
+        assert not _ORACLE.search(src), src

@@ -523,10 +523,13 @@ def test_discrete_time_and_order_of_the_grid():
     sysd = control.c2d(random_stable_ss(rng, 4, 3, 3, d_scale=0.2), 0.05)
     omega = np.logspace(-1, 1.5, 12)
     blk = [[1, 1], [1, 1], [1, 1]]
-    res = mussv(sysd, blk, omega)
-    # python-control's own evaluation at z = exp(j omega dt) as the reference
+    # mussv is for continuous-time systems (as sigma and the norms): a
+    # discrete-time one is refused with their sentence
+    with pytest.raises(ValueError, match="M is a discrete-time system"):
+        mussv(sysd, blk, omega)
+    # its response as a stack, from python-control at z = exp(j omega dt)
     ref = np.moveaxis(sysd.frequency_response(omega, squeeze=False).frdata, -1, 0)
-    np.testing.assert_allclose(res.upper, mussv(ref, blk).upper, rtol=1e-9)
+    res = mussv(ref, blk)
     # the warm start runs along the grid; the bounds do not depend on it
     back = mussv(ref[::-1], blk)
     np.testing.assert_allclose(back.upper[::-1], res.upper, rtol=1e-9)
@@ -722,7 +725,7 @@ def test_bad_M_and_omega():
         mussv(sys, [[1, 1]])
     with pytest.raises(ValueError, match="omega is required"):
         mussv(control.tf([1], [1, 1]), [[1, 1]])
-    with pytest.raises(ValueError, match="M has NaN or infinite entries in matrix 1"):
+    with pytest.raises(ValueError, match="M contains NaN or infinite entries in matrix 1"):
         mussv(np.array([np.eye(2), [[np.nan, 0], [0, 1]]]), [[1, 1], [1, 1]])
     integrator = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]])
     with pytest.raises(ValueError, match=r"infinite entries at omega = 0.0 rad/s"):
