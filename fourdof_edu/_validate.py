@@ -607,6 +607,13 @@ def unstable_poles(sys, dt=None) -> np.ndarray:
     (a StateSpace with ``dt > 0``, or a matrix with ``dt`` given and
     nonzero): ``|p| >= 1 - STAB_TOL``. A pole on the boundary counts as
     unstable. An empty array means stable.
+
+    This is the package's test of "safely stable" (a weight, a closed
+    loop, an observer). The norms and the reduction ask another question,
+    whether a value is finite and computable, with a rule relative to
+    ``||A||`` (see :func:`fourdof_edu.norms.hinfnorm`'s Notes): a pole at
+    ``-1e-11`` is unstable here, yet ``1/(s + 1e-11)`` has the finite
+    H-infinity norm ``1e11``.
     """
     if isinstance(sys, control.StateSpace):
         discrete = not sys.isctime(strict=False)

@@ -119,7 +119,7 @@ import control
 
 from ._validate import (ExactResponse, WellPosednessError, as_positive_float,
                         as_statespace, balance_states, check_ordered,
-                        check_partition,
+                        check_partition, check_well_posed,
                         describe, indexed_labels, lower_lft, unique_labels,
                         unstable_poles)
 from .norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
@@ -1321,10 +1321,14 @@ def _to_caller(Kn, Pn: _Normalized):
     Bk, Ck, Dk = Bk @ Pn.Ly, Pn.Ru @ Ck, Pn.Ru @ Dk @ Pn.Ly
     D22 = Pn.D22
     if np.any(D22):
-        M = np.eye(Dk.shape[0]) + Dk @ D22
-        if np.linalg.cond(M) > 1e12:
+        # the package's one well-posedness test (I + Dk D22 = I - (-Dk) D22);
+        # an ill-posed candidate controller is not an error here: the
+        # caller records the gamma level as failed and moves on
+        try:
+            check_well_posed(-Dk, D22, "hinfsyn: I + Dk D22")
+        except WellPosednessError:
             return None
-        Minv = np.linalg.inv(M)
+        Minv = np.linalg.inv(np.eye(Dk.shape[0]) + Dk @ D22)
         Ak = Ak - Bk @ D22 @ Minv @ Ck
         Bk = Bk - Bk @ D22 @ Minv @ Dk
         Ck = Minv @ Ck

@@ -854,6 +854,15 @@ def hinfnorm(sys, tol=1e-10, method="bs"):
       makes the frequency response unbounded: ``(inf, w_pole)`` is returned,
       ``w_pole`` being the pole's frequency, and an
       :class:`ImaginaryAxisPoleWarning` names the pole.
+    * The axis rule here is not the ``STAB_TOL`` margin of
+      :func:`fourdof_edu._validate.unstable_poles`, on purpose: that one
+      answers "is this loop safely stable?", this one "is the norm finite,
+      and what is it?". A
+      strictly stable pole counts as stable here unless it is within the
+      eigenvalue's rounding error (``100 eps ||A||_1``) of the axis, and
+      the norm of a strictly stable system is its true, finite value:
+      ``1/(s + 1e-11)`` has norm ``1e11`` although ``unstable_poles`` calls
+      its pole unstable (tests/test_validate.py checks both).
     * Lightly damped modes (damping down to about 1e-8) converge: the
       iteration starts at the pole frequencies, treats near-imaginary
       eigenvalues of ``H`` as candidates and verifies each by evaluating
@@ -900,7 +909,11 @@ def h2norm(sys):
         The norm; ``inf`` when ``D != 0`` (the integral diverges), when the
         system is unstable, or when a pole is on the imaginary axis (an
         :class:`ImaginaryAxisPoleWarning` then names it). ``0.0`` for
-        ``G = 0``.
+        ``G = 0``. "On the axis" is :func:`hinfnorm`'s rule (within
+        ``100 eps ||A||_1``), not ``unstable_poles``' ``STAB_TOL`` margin:
+        a strictly stable system has its true, finite norm
+        (``1/(s + 1e-11)``: ``sqrt(1 / 2e-11)``; see :func:`hinfnorm`'s
+        Notes).
 
     Examples
     --------

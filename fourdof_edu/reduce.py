@@ -310,6 +310,15 @@ def stable_unstable_split(sys, *, rtol=DEFAULT_RTOL):
       double integrator into ``+-1e-8`` (a triple one into three poles
       ``~1e-5`` around 0); this rule keeps all of them in ``Gu``.
 
+    This split asks whether a mode's Gramian can be computed, a question
+    relative to ``||A||``, like the norms' axis rule (see
+    :func:`fourdof_edu.norms.hinfnorm`'s Notes) and unlike
+    ``_validate.unstable_poles``' absolute ``STAB_TOL`` margin ("is the
+    loop safely stable?"): ``1/(s + 1e-11)`` alone is stable here (its
+    Hankel singular value ``5e10`` is exact, and ``balred(G, 0)`` discards
+    it with the error bound ``1e11``, its H-infinity norm), although
+    ``unstable_poles`` calls its pole unstable.
+
     Parameters
     ----------
     sys : StateSpace, TransferFunction or array_like
@@ -636,7 +645,7 @@ def balred_info(sys, order, *, method="sqrt", rtol=DEFAULT_RTOL):
     >>> balred(K, 0)
     Traceback (most recent call last):
     ...
-    ValueError: Parameter order is 0 but the controller has 1 unstable or integrating poles that truncation must keep; ask for order >= 1.
+    ValueError: Parameter order is 0 but sys has 1 unstable or integrating poles (at 0) that truncation must keep; ask for order >= 1.
     """
     return _balred(sys, order, method, rtol)
 

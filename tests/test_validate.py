@@ -316,6 +316,25 @@ def test_balance_states_keeps_the_response():
 # (a count, a non-system) it is the helper's template as a regular expression.
 # ---------------------------------------------------------------------------
 
+def test_a_pole_at_minus_1e_11_in_each_stability_rule():
+    """Two documented rules: unstable_poles' STAB_TOL margin ("safely
+    stable?") calls the pole unstable; the norms and the reduction ("is the
+    value finite and computable?", relative to ||A||) treat the strictly
+    stable system as stable and give its closed-form values."""
+    from fourdof_edu import norms, reduce
+    a = 1e-11
+    G = control.ss(-a, 1.0, 1.0, 0.0)            # 1/(s + a)
+    np.testing.assert_allclose(v.unstable_poles(G), [-a])
+    norm, peak = norms.hinfnorm(G)
+    assert abs(norm - 1 / a) <= 1e-9 / a and peak == 0.0     # |G(0)| = 1/a
+    assert abs(norms.h2norm(G) - np.sqrt(1 / (2 * a))) <= 1e-9 * np.sqrt(1 / (2 * a))
+    info = reduce.balred_info(G, 0)
+    assert info.n_unstable == 0                  # truncated as a stable mode
+    np.testing.assert_allclose(info.hsv, [1 / (2 * a)], rtol=1e-9)   # b c / (2 a)
+    np.testing.assert_allclose(info.error_bound, 1 / a, rtol=1e-9)  # 2 x sum, = the norm
+    assert reduce.balred(G, 0).nstates == 0
+
+
 def _plants():
     """The small plants of the table: P (3 outputs, 2 inputs) for hinfsyn,
     Pd (3 x 3, blk [[1, 1], [1, 1]]) for DK-iteration, G = 1/(s + 1)."""
