@@ -20,7 +20,7 @@ The autograded notebooks of ``right`` are the source notebooks cell for cell
 (the solutions and the hidden tests back in place), run in nbgrader's own
 kernel: :func:`test_right_submission_is_the_source_and_runs_without_error`
 checks both, so this module is also the run of the source notebooks (nbval
-does not run them a second time: ``course/exercises/conftest.py``).
+does not run them a second time: the ``--ignore-glob`` in pyproject.toml).
 Each notebook costs a fresh kernel, whose imports (control, scipy.signal,
 matplotlib) are most of the time of the light exercises; the designs of
 exercises 07 to 11 go through the design cache (``FOURDOF_EDU_CACHE`` is
@@ -109,9 +109,10 @@ WRONG = {
                          "start = np.zeros(2)")},
         {"bounds", "brute_force"}, "local maxima"),
     "07_article_example_exercise": (
-        # the starting design, noise weight unchanged
+        # the starting design, noise weight unchanged: its quiet reference step is not
+        # the asked improvement either, so check_reference fails too
         {"design": 'answer = designs.build("article-complete", Wn=0.2)'},
-        {"isolation", "maps"}, "the fault is not isolated"),
+        {"isolation", "reference", "maps"}, "the fault is not isolated"),
     "08_pendulum_designs_exercise": (
         # the thesis' slow ramp instead of an abrupt step, and a step size that is
         # not the largest. The run itself passes (the ramp is the easier test: the
@@ -120,7 +121,7 @@ WRONG = {
         {"scenario": _swap("08_pendulum_designs_exercise", "scenario",
                            "step(5, 1.5)", "ramp(5, 15, 1.5)"),
          "largest": "answer_largest = 1.5"},
-        {"scenario", "signals", "largest"}, "that is a ramp"),
+        {"scenario", "run", "signals", "largest"}, "that is a ramp"),
     "09_numerator_denominator_exercise": (
         # the band pass of the 6.2.1 design
         {"Wd": 'answer = designs.build("pendulum-input").weights["Wd"]'},
@@ -394,3 +395,43 @@ def test_feedback_shows_no_hidden_test(course, nb):
         text = html.unescape(re.sub(r"<[^>]+>", "", page.read_text()))
         leaked = [ln for ln in hidden if ln in text]
         assert not leaked, f"{nb}: {student}'s feedback shows hidden-test lines {leaked[:3]}"
+
+
+def _readme_snippet():
+    text = (SOURCE / "README.md").read_text()
+    m = re.search(r"\*\*Scores per exercise\.\*\*.*?```python\n(.*?)```", text, re.S)
+    assert m, "README: no per-exercise score snippet"
+    return m.group(1)
+
+
+def test_a_late_notebook_is_skipped_and_the_readme_says_what_to_do(course, capsys):
+    """The README's account of a late hand-in, and its per-exercise score snippet, run here."""
+    root, scores, _ = course
+    late = next(nb for nb in NOTEBOOKS if nb != BLANK)
+    dest = root / "submitted" / "blank" / ASSIGNMENT / f"{late}.ipynb"
+    # a right answer (the source itself), so that "not graded" (0) differs from "graded" (full)
+    shutil.copy(SOURCE / f"{late}.ipynb", dest)
+    log = nbgrader(root, "autograde", ASSIGNMENT)                 # as after a first grading
+    assert "Skipping existing assignment" in log
+    readme = (SOURCE / "README.md").read_text()
+    assert "Skipping existing assignment" in readme and "--student=alice --force" in readme
+    code = _readme_snippet().replace("sqlite:///build/nbgrader/gradebook.db",
+                                     f"sqlite:///{root / 'gradebook.db'}")
+    path = os.environ["PATH"]
+    os.environ["PATH"] = ENV["PATH"]        # the gradebook checks its schema with alembic
+    try:
+        capsys.readouterr()
+        exec(compile(code, "README snippet", "exec"), {})
+        lines = capsys.readouterr().out.splitlines()
+    finally:
+        os.environ["PATH"] = path
+    # the snippet's per-exercise lines are the gradebook's scores read by the fixture
+    for student in ("right", "wrong"):
+        for nb in NOTEBOOKS:
+            score, max_score, _ = scores[student, nb]
+            assert any(l.startswith(f"{student} {nb} {score:g}/{max_score:g} (") for l in lines), \
+                (student, nb, lines[:3])
+    # the late notebook is not graded: it keeps the 0 of "No submitted file", all cells 0
+    late_line = next(l for l in lines if l.startswith(f"blank {late} "))
+    assert late_line.startswith(f"blank {late} 0/{scores['right', late][1]:g} (")
+    assert any(l.startswith(f"blank {BLANK} 0/") for l in lines)
