@@ -537,7 +537,7 @@ def test_plot_sigma_draws_the_singular_values():
         assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
         with pytest.raises(ValueError, match="labels has 1 entries but there are 2"):
             plot_sigma([G, G], labels=["only one"])
-        with pytest.raises(ValueError, match="positive frequencies"):
+        with pytest.raises(ValueError, match=r"Parameter omega should hold frequencies > 0"):
             plot_sigma(G, omega=[0.0, 1.0])
     finally:
         plt.close("all")
