@@ -119,7 +119,7 @@ import control
 
 from ._validate import (ExactResponse, WellPosednessError, as_positive_float,
                         as_statespace, balance_states, check_ordered,
-                        check_partition, check_well_posed,
+                        check_partition, check_well_posed, format_poles,
                         describe, indexed_labels, lower_lft, unique_labels,
                         unstable_poles)
 from .norms import hinfnorm, h2norm, ImaginaryAxisPoleWarning
@@ -535,12 +535,12 @@ def _near_axis(eigs, scale):
 
 
 def _format_s(lam, on_axis=False):
-    """'s = -0.01' or 's = 0 + 2j'; on_axis drops the rounding-level real part."""
+    """'s = -0.01' or 's = 0+2j' (the package's format_poles, 3 digits);
+    on_axis drops the rounding-level real part."""
     lam = complex(lam)
     re = 0.0 if on_axis else lam.real
-    if abs(lam.imag) <= 1e-9 * max(1.0, abs(lam)):
-        return f"s = {re:.3g}"
-    return f"s = {re:.3g} {'+' if lam.imag >= 0 else '-'} {abs(lam.imag):.3g}j"
+    im = 0.0 if abs(lam.imag) <= 1e-9 * max(1.0, abs(lam)) else lam.imag
+    return f"s = {format_poles(complex(re, im), digits=3)}"
 
 
 def _staircase(A, B, tol):

@@ -54,6 +54,7 @@ import matplotlib.pyplot as plt
 
 from ._validate import (as_matrix, as_statespace, as_real_vector, as_float, as_positive_float,
                         check_choice, check_frequencies, check_ordered,
+                        format_poles,
                         describe, freqresp)
 from .lti import nd2sys, zp2sys, daug, cascade
 from fourdof_edu import hinf as _hinf
@@ -103,7 +104,7 @@ def _freqresp(sys, omega: np.ndarray, name: str) -> np.ndarray:
     if np.any(bad):
         w = float(omega[np.flatnonzero(bad)[0]])
         raise ValueError(
-            f"Parameter {name} has a pole at s = {1j * w} (on the imaginary "
+            f"Parameter {name} has a pole at s = {format_poles(1j * w)} (on the imaginary "
             f"axis): its frequency response is infinite at omega = {w}. "
             "Remove that frequency from omega.")
     return np.moveaxis(G, 0, -1)

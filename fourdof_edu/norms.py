@@ -44,6 +44,7 @@ from control import StateSpace
 from fourdof_edu._validate import (ExactResponse, as_positive_float,
                                    as_statespace, balance_states,
                                    check_choice, check_frequencies, describe,
+                                   format_poles,
                                    largest_singular_values)
 
 __all__ = ["hinfnorm", "hinfnorm_info", "HinfNormInfo", "h2norm", "sigma",
@@ -788,7 +789,7 @@ def _hinfnorm(sys, tol, method, stacklevel):
     if on_axis.any():
         pole = poles[on_axis][np.argmax(poles[on_axis].imag)]
         warnings.warn(
-            f"sys has a pole at s = {pole:.6g}, on the imaginary axis (|Re| <= "
+            f"sys has a pole at s = {format_poles(pole)}, on the imaginary axis (|Re| <= "
             f"{axis_tol:.2g}): its frequency response is unbounded at w = "
             f"{abs(pole.imag):.6g} rad/s, so the H-infinity norm is infinite.",
             ImaginaryAxisPoleWarning, stacklevel=stacklevel)
@@ -931,7 +932,7 @@ def h2norm(sys):
         on_axis = np.abs(poles.real) <= axis_tol
         if np.any(on_axis):
             warnings.warn(
-                f"sys has a pole at s = {poles[on_axis][0]:.6g}, on the "
+                f"sys has a pole at s = {format_poles(poles[on_axis][0])}, on the "
                 f"imaginary axis (|Re| <= {axis_tol:.2g}): the H2 norm is "
                 "infinite.", ImaginaryAxisPoleWarning, stacklevel=2)
             return np.inf

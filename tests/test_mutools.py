@@ -263,7 +263,7 @@ def test_frsp_matches_direct_evaluation_and_keeps_order():
 
 def test_frsp_errors():
     G = nd2sys(1, [1, 0, 1])                                   # poles at +-1j
-    with pytest.raises(ValueError, match=r"pole at s = 1j .* omega = 1.0"):
+    with pytest.raises(ValueError, match=r"pole at s = 0\+1j .* omega = 1.0"):
         frsp(G, [0.5, 1.0])
     with pytest.raises(ValueError, match=r"omega should hold frequencies >= 0"):
         frsp(nd2sys(1, [1, 1]), [-1.0, 1.0])
