@@ -2757,7 +2757,7 @@ def _check_mu_peak_args(sys, blk, omega, result):
             f"omega) for these {w.size} frequencies, but got "
             f"{describe(result)}.")
     _as_stack(sys, w[:1], "sys")                 # validates sys (finite, ...)
-    check_blk(blk, freqresp(sys, w[:1], "sys").shape[1:])
+    check_blk(blk, freqresp(sys, w[:1], "sys").shape[1:], what="Parameter sys")
     if result is None:
         result = mussv(sys, blk, w)
     return st, w, result

@@ -1,6 +1,8 @@
 """Tests of the shared input checks in fourdof_edu._validate."""
 
+import importlib
 import re
+import sys
 
 import numpy as np
 import control
@@ -619,6 +621,39 @@ def _one_wording_rows():
         ("input_multiplicative", lambda: f.input_multiplicative(G, unstable), None),
         ("output_multiplicative", lambda: f.output_multiplicative(G, unstable), None),
         ("additive", lambda: f.additive(G, unstable), None),
+    ])
+
+    # blk that does not fit the matrix: check_blk's shape sentence, naming the argument
+    fit = [[-1, 0], [-1, 0]]
+    G1 = control.ss(-1.0, 1.0, 1.0, 0.0)
+    rows["blk does not fit"] = (ValueError, None, [
+        (case, call, re.escape(_message(lambda: v.check_blk(fit, (1, 1),
+                                                             what=f"Parameter {arg}"))[1]))
+        for case, arg, call in [
+            ("mussv", "M", lambda: f.mussv(np.eye(1), fit)),
+            ("mu_peak", "sys", lambda: mu.mu_peak(G1, fit, W)),
+            ("real_stability_margin", "M11",
+             lambda: robustness.real_stability_margin(G1, fit)),
+        ]])
+
+    # unstable poles where a stable system is needed: "X has unstable poles at
+    # {format_poles(...)}: ..."
+    rows["unstable poles"] = (ValueError, r"(Parameter \w+|Weight \w+) has unstable poles at "
+                              r"(1|2|0\.5): .+", [
+        ("real_stability_margin", lambda: robustness.real_stability_margin(
+            control.ss(2.0, 1.0, 1.0, 0.0), [[-1, 0]]), None),
+        ("designs.build", lambda: importlib.import_module("fourdof_edu.designs").build(
+            "article-complete", Wn=control.tf([1], [1, -1])), None),
+        ("input_multiplicative", lambda: f.input_multiplicative(
+            G, control.ss(1.0, 1.0, 1.0, 0.0)), None),
+    ])
+
+    # simulate's option strings: check_choice's sentence
+    sim = sys.modules["fourdof_edu.simulate"]
+    rows["option (simulate)"] = (ValueError, r"Parameter (location|kind) is '\w+' but should be "
+                                 r"one of '[^']+', '[^']+' \(.+\)\.", [
+        ("Fault location", lambda: sim.Fault("motor", 0, 1.0), None),
+        ("Fault kind", lambda: sim.Fault("actuator", 0, 1.0, kind="times"), None),
     ])
 
     # gmin above gmax: check_ordered's sentence, exactly
