@@ -648,6 +648,15 @@ def _one_wording_rows():
             G, control.ss(1.0, 1.0, 1.0, 0.0)), None),
     ])
 
+    # a zero frequency where a logarithmic axis needs omega > 0: exactly
+    # check_frequencies(..., allow_zero=False)'s sentence
+    kind, text = _helper_message(lambda: v.check_frequencies([0.0, 1.0], allow_zero=False))
+    rows["omega=0 on a log axis"] = (kind, text, [
+        ("plot_sigma", lambda: importlib.import_module("fourdof_edu.plotting").plot_sigma(
+            G, omega=[0.0, 1.0]), None),
+        ("fit_dscale", lambda: dscale.fit_dscale([0.0, 1.0], np.ones(2), 0), None),
+    ])
+
     # simulate's option strings: check_choice's sentence
     sim = sys.modules["fourdof_edu.simulate"]
     rows["option (simulate)"] = (ValueError, r"Parameter (location|kind) is '\w+' but should be "
