@@ -796,8 +796,9 @@ def test_numpy_integer_order_is_accepted():
 
 def test_order_below_the_unstable_part_is_rejected():
     G, _ = integrator_and_unstable(1)
-    with pytest.raises(ValueError, match=r"has 2 unstable or integrating "
-                       r"poles that truncation must keep; ask for order >= 2"):
+    with pytest.raises(ValueError, match=r"^Parameter order is \d+ but sys has 2 unstable or "
+                       r"integrating poles \(at [^)]+\) that truncation must keep; ask for "
+                       r"order >= 2\.$"):
         balred_info(G, 1)
 
 
