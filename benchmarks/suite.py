@@ -90,6 +90,9 @@ def main(argv=None) -> int:
             results.append(re.sub(r"=+", "", tail).strip())
             last = durations(junit)
             print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]}", file=sys.stderr)
+            for line in res.stdout.splitlines():        # what failed, for the record
+                if line.startswith(("FAILED", "ERROR")):
+                    print(f"  {line}", file=sys.stderr)
     load = os.getloadavg()
     print(f"`{cmd}` ({args.runs} runs, fresh design cache each; load average after: "
           f"{load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f})\n")

@@ -39,9 +39,17 @@ import re
 import subprocess
 import sys
 
-import control
-import numpy as np
-import pytest
+# The test command runs one worker per core (pytest-xdist); BLAS threads on
+# top of that would oversubscribe the cores (OpenBLAS's threads spin while
+# they wait). Set before numpy is first imported in this process (pytest's
+# plugins do not import it); the kernels nbval starts inherit it. An explicit
+# setting of the variable is kept.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import control      # noqa: E402  (after the thread settings above)
+import numpy as np  # noqa: E402
+import pytest       # noqa: E402
 
 import ordering     # tests/ordering.py: the longest files first
 

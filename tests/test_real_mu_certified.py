@@ -161,7 +161,7 @@ def test_pole_sweep_ignores_rounding_jitter_of_ill_conditioned_poles():
 
 
 def test_bad_arguments_are_named():
-    with pytest.raises(ValueError, match="Parameter M11 has 1 outputs"):
+    with pytest.raises(ValueError, match=r"Parameter M11 is 1-by-1: it has 1 rows but blk needs 2"):
         real_stability_margin(gain_loop(2), [[-1, 0], [-1, 0]])
     with pytest.raises(ValueError, match="Parameter check"):
         real_stability_margin(gain_loop(2), [[-1, 0]], check="ignore")
