@@ -165,7 +165,7 @@ def test_bad_arguments_are_named():
         real_stability_margin(gain_loop(2), [[-1, 0], [-1, 0]])
     with pytest.raises(ValueError, match="Parameter check"):
         real_stability_margin(gain_loop(2), [[-1, 0]], check="ignore")
-    with pytest.raises(ValueError, match="not stable"):
+    with pytest.raises(ValueError, match="Parameter M11 has unstable poles at 1"):
         real_stability_margin(control.ss(1.0, 1.0, 1.0, 0.0), [[-1, 0]])
     with pytest.raises(ValueError, match="Parameter omega"):
         real_stability_margin(gain_loop(2), [[-1, 0]], [-1.0, 1.0])
