@@ -1,20 +1,28 @@
-"""Time every chapter of the course cold and warm, as the test command runs it.
+"""Time every chapter of the course cold and warm, as the test command and a
+student run it.
 
 Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/course.py [--exercises] [NOTEBOOK ...]
 
-Each notebook runs in its own ``pytest --nbval-lax --nbval-current-env``
-process (kernel start included), one after the other, twice:
+Three passes over the notebooks, one after the other, all with one design
+cache (``FOURDOF_EDU_CACHE`` set to a new, empty folder at the start):
 
-* **cold**: with a fresh, empty design cache (``FOURDOF_EDU_CACHE`` set to a
-  new folder), the chapters in course order, so a chapter may reuse what an
-  earlier one computed, as it does for a student working through the course
-  and in the test command (CI starts from an empty cache too);
-* **warm**: the same again with that cache: a student's second Run All.
+* **cold (nbval)**: each notebook in its own ``pytest --nbval-lax
+  --nbval-current-env`` process (pytest start and kernel start included), the
+  chapters in course order, so a chapter may reuse what an earlier one
+  computed, as it does for a student working through the course and in the
+  test command (CI starts from an empty cache too);
+* **warm (nbval)**: the same again with that cache: a student's second Run All
+  as the test command sees it;
+* **warm Run All**: each notebook executed top to bottom in a fresh kernel by
+  nbclient (the engine behind JupyterLab's "Restart Kernel and Run All" and
+  ``jupyter execute``): kernel start, every cell, kernel shutdown; no pytest,
+  no output comparison. This is what a student waits for.
 
-Issue 17's budgets: no chapter over 30 s warm, the course within 2 minutes.
-The table goes to standard output in Markdown, for benchmarks/RESULTS.md.
+Issue 17's budgets: no chapter over 30 s warm, the whole course within 2
+minutes. The table goes to standard output in Markdown, for
+benchmarks/RESULTS.md.
 """
 import argparse
 import os
@@ -25,9 +33,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+BUDGET_CHAPTER = 30.0       # s, warm (issue 17)
+BUDGET_COURSE = 120.0       # s, warm, the whole course (issue 17)
 
 
-def run(nb: Path, cache: str) -> tuple[float, str]:
+def run_nbval(nb: Path, cache: str) -> tuple[float, str]:
     env = dict(os.environ, FOURDOF_EDU_CACHE=cache)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
@@ -36,6 +46,28 @@ def run(nb: Path, cache: str) -> tuple[float, str]:
     dt = time.perf_counter() - t0
     out = res.stdout.strip().splitlines()
     return dt, (out[-1] if out else res.stderr[-200:]).strip("= ")
+
+
+RUN_ALL = """
+import sys, nbformat
+from nbclient import NotebookClient
+path = sys.argv[1]
+nb = nbformat.read(path, as_version=4)
+NotebookClient(nb, timeout=1800, kernel_name="python3",
+               resources={"metadata": {"path": sys.argv[2]}}).execute()
+"""
+
+
+def run_all(nb: Path, cache: str) -> tuple[float, str]:
+    """Run All in a fresh kernel; the clock includes the nbclient process'
+    start (about 0.3 s: nbformat and nbclient imports), as a student's
+    Run All includes the front end's work."""
+    env = dict(os.environ, FOURDOF_EDU_CACHE=cache)
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", RUN_ALL, str(nb), str(nb.parent)],
+                         cwd=ROOT, capture_output=True, text=True, env=env)
+    dt = time.perf_counter() - t0
+    return dt, "ran" if res.returncode == 0 else "FAILED: " + res.stderr.strip()[-200:]
 
 
 def main(argv=None):
@@ -49,17 +81,25 @@ def main(argv=None):
     if args.exercises:
         books += sorted((ROOT / "course" / "exercises").glob("*.ipynb"))
     with tempfile.TemporaryDirectory(prefix="fourdof-course-cache-") as cache:
-        cold = {nb: run(nb, cache) for nb in books}
-        warm = {nb: run(nb, cache) for nb in books}
-    print("| notebook | cold (s) | warm (s) | result (warm) |")
-    print("|---|---:|---:|---|")
+        cold = {nb: run_nbval(nb, cache) for nb in books}
+        warm = {nb: run_nbval(nb, cache) for nb in books}
+        runall = {nb: run_all(nb, cache) for nb in books}
+    print("| notebook | cold, nbval (s) | warm, nbval (s) | warm, Run All (s) | result (warm nbval) |")
+    print("|---|---:|---:|---:|---|")
     for nb in books:
-        print(f"| `{nb.relative_to(ROOT)}` | {cold[nb][0]:.1f} | {warm[nb][0]:.1f} | {warm[nb][1]} |")
-    tc = sum(v[0] for v in cold.values())
-    tw = sum(v[0] for v in warm.values())
-    print(f"| **all** | **{tc:.1f}** | **{tw:.1f}** | |")
-    slow = [nb.name for nb in books if warm[nb][0] > 30]
-    print(f"\nwarm over 30 s: {', '.join(slow) if slow else 'none'}")
+        ra = f"{runall[nb][0]:.1f}" + ("" if runall[nb][1] == "ran" else " FAILED")
+        print(f"| `{nb.relative_to(ROOT)}` | {cold[nb][0]:.1f} | {warm[nb][0]:.1f} "
+              f"| {ra} | {warm[nb][1]} |")
+    tc, tw, tr = (sum(v[0] for v in d.values()) for d in (cold, warm, runall))
+    print(f"| **all** | **{tc:.1f}** | **{tw:.1f}** | **{tr:.1f}** | |")
+    for nb in books:
+        if runall[nb][1] != "ran":
+            print(f"\nRun All of {nb.name}: {runall[nb][1]}")
+    slow = [nb.name for nb in books
+            if max(warm[nb][0], runall[nb][0]) > BUDGET_CHAPTER]
+    print(f"\nwarm over {BUDGET_CHAPTER:.0f} s: {', '.join(slow) if slow else 'none'}")
+    print(f"the whole course warm: {tr:.1f} s as Run All, {tw:.1f} s under nbval "
+          f"(budget {BUDGET_COURSE:.0f} s)")
 
 
 if __name__ == "__main__":
