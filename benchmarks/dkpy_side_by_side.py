@@ -350,16 +350,19 @@ def table(rows, repeats):
                       "HinfSynSlicot + SSV LMI default solver")
         stable_d, stable_o = cd[2] < 0, co[2] < 0
         if stable_d and stable_o:
-            low = "ours" if co[1] < cd[1] else "dkpy"
+            low = "**ours**" if co[1] < cd[1] else "**dkpy**"
+        elif stable_d or stable_o:
+            # mu certifies robust performance only for a stable loop
+            low = ("**ours** (dkpy's loop unstable)" if stable_o
+                   else "**dkpy** (our loop unstable)")
         else:
-            low = " and ".join(n for n, ok in (("dkpy", stable_d), ("ours", stable_o))
-                               if not ok) + " unstable"
+            low = "neither (both loops unstable)"
         lines.append(
             f"| {r['number']} {r['title']}, {r['problem']} | {run_as} | "
             f"{r['t_dkpy']:.1f} | {r['t_ours']:.2f} | {r['t_dkpy'] / r['t_ours']:.0f}x | "
             f"{d['syntheses']} / {o['syntheses']} | {d['order']} / {o['order']} | "
             f"{d['mu']:.4f} | {cd[0]:.4f} / {co[0]:.4f} | {cd[1]:.4f} / {co[1]:.4f} | "
-            f"{cd[3]:.4f} / {co[3]:.4f} | {cd[2]:.2g} / {co[2]:.2g} | **{low}** |")
+            f"{cd[3]:.4f} / {co[3]:.4f} | {cd[2]:.2g} / {co[2]:.2g} | {low} |")
     lines.append("")
     sizes = ", ".join(f"{r['nfine']} for example {r['number']}" for r in rows)
     lines.append(f"Times: median of {repeats} interleaved runs in one process. "
