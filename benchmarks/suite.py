@@ -9,7 +9,9 @@ after ``<!-- test-command -->``), unchanged, with ``FOURDOF_EDU_CACHE`` set to
 a new empty folder, and a JUnit report added so the time of every file is
 known. It prints, in Markdown for benchmarks/RESULTS.md:
 
-* the wall time of each run, their median, and the tests passed/failed;
+* the wall time of each run, their median, the tests passed/failed, and
+  where the cores' time went during the run (busy, idle, and the steal time
+  the hypervisor gave to other machines, /proc/stat);
 * the slowest files of the last run (sum of their tests' times);
 
 and writes ``tests/durations.json`` (file -> seconds, from the last run),
@@ -65,6 +67,25 @@ def file_of(case: ET.Element) -> str:
     return name
 
 
+def cpu_times() -> list[float]:
+    """The machine's CPU seconds so far (all cores), from /proc/stat's first
+    line: user, nice, system, idle, iowait, irq, softirq, steal (Linux)."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()[1:9]
+    return [int(v) / os.sysconf("SC_CLK_TCK") for v in fields]
+
+
+def cpu_share(before: list[float], after: list[float]) -> str:
+    """Where the cores' time went during a run: busy (user + system), idle,
+    and steal (time the hypervisor gave to other machines: a run with much
+    steal is slow for reasons outside this repository)."""
+    d = [b - a for a, b in zip(before, after)]
+    total = sum(d) or 1.0
+    busy = d[0] + d[1] + d[2] + d[5] + d[6]
+    return (f"busy {100 * busy / total:.0f} %, idle {100 * (d[3] + d[4]) / total:.0f} %, "
+            f"steal {100 * d[7] / total:.0f} %")
+
+
 def durations(junit: Path) -> dict[str, float]:
     per = collections.Counter()
     for case in ET.parse(junit).getroot().iter("testcase"):
@@ -77,29 +98,31 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=3)
     args = ap.parse_args(argv)
     cmd = pytest_part(test_command())
-    walls, results, last = [], [], {}
+    walls, results, shares, last = [], [], [], {}
     for run in range(args.runs):
         with tempfile.TemporaryDirectory(prefix="fourdof-suite-") as tmp:
             junit = Path(tmp) / "junit.xml"
             env = dict(os.environ, FOURDOF_EDU_CACHE=str(Path(tmp) / "cache"))
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), cpu_times()
             res = subprocess.run(f"{cmd} -q --junitxml={junit}", shell=True, cwd=ROOT,
                                  env=env, capture_output=True, text=True)
             walls.append(time.perf_counter() - t0)
+            shares.append(cpu_share(c0, cpu_times()))
             tail = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr[-300:]
             results.append(re.sub(r"=+", "", tail).strip())
             last = durations(junit)
-            print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]}", file=sys.stderr)
+            print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]} ({shares[-1]})",
+                  file=sys.stderr)
             for line in res.stdout.splitlines():        # what failed, for the record
                 if line.startswith(("FAILED", "ERROR")):
                     print(f"  {line}", file=sys.stderr)
     load = os.getloadavg()
     print(f"`{cmd}` ({args.runs} runs, fresh design cache each; load average after: "
           f"{load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f})\n")
-    print("| run | wall (s) | result |\n|---|---:|---|")
-    for k, (w, r) in enumerate(zip(walls, results), 1):
-        print(f"| {k} | {w:.1f} | {r} |")
-    print(f"| **median** | **{statistics.median(walls):.1f}** | |\n")
+    print("| run | wall (s) | result | the cores during the run |\n|---|---:|---|---|")
+    for k, (w, r, c) in enumerate(zip(walls, results, shares), 1):
+        print(f"| {k} | {w:.1f} | {r} | {c} |")
+    print(f"| **median** | **{statistics.median(walls):.1f}** | | |\n")
     total = sum(last.values())
     print(f"Slowest files of the last run (sum of their tests' times; all files: "
           f"{total:.0f} s on {os.cpu_count()} cores):\n")
