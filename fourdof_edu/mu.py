@@ -89,7 +89,9 @@ real scalars ``x`` are fixed and the complex blocks close the loop through
 the remaining matrix ``F(x)`` (an LFT): ``lower(x) = min(1 / max|x_i|,
 rho_c(F(x)))``. It is maximised over ``x`` from the power iteration's real
 scalars (scaled along their direction, then Nelder-Mead), and, when that
-stays below the upper bound, from the corners of the box of real scalars.
+stays below the upper bound, from the corners of the box of real scalars;
+the searches of all matrices of a stack run in lockstep (batched linear
+algebra), each matrix also starting from the previous one's solution.
 For purely real structures a real eigenvalue of ``M diag(x)`` is needed:
 the corners with one scalar free are searched exactly (a polynomial root
 problem; for a rank-one ``M`` the optimum is of that form).
@@ -213,6 +215,29 @@ _LOWER_GAP = 1e-9
 # optimiser leaves the two within about _MU_END of each other, far inside.
 _DOUBLE_TOL = 1e-6
 _SEED = 20240613
+# Mixed real/complex structures (_mixed_lower_batch): lower(x) is searched
+# along directions d as x = d / t over _SCAN_POINTS values of t in
+# _SCAN_RANGE * ||M|| (_FINE_SCAN_POINTS for the corners of the real box),
+# each grid maximum refined to the crossing rho_c(F(d / t)) = t in at most
+# _CROSSING_ITERATIONS regula-falsi steps (it converges superlinearly; 60 is
+# a cap, not a budget). A start within _MIXED_MEETS (relative) of the upper
+# bound is kept as it is: polishing gains at most that, far below the
+# 6 printed digits, and the polish is the expensive step. Otherwise the
+# best start is polished by Nelder-Mead with scipy's method: a first
+# simplex of edge _NM_SIMPLEX * max|x0|, _NM_FEV_PER_DIM * (n + 1) function
+# values, stopped when the simplex is within _NM_XATOL * max|x0| and its
+# values within _NM_FATOL * lower(x0) (the budget usually ends it first);
+# _NM_SIGMA is scipy's shrink factor.
+_MIXED_MEETS = 1e-6
+_SCAN_RANGE = (1e-3, 1e3)
+_SCAN_POINTS = 13
+_FINE_SCAN_POINTS = 49
+_CROSSING_ITERATIONS = 60
+_NM_SIMPLEX = 0.05
+_NM_FEV_PER_DIM = 40
+_NM_XATOL = 1e-11
+_NM_FATOL = 1e-13
+_NM_SIGMA = 0.5
 # Acceptance of a destabilising perturbation (relative to 1 + ||M delta||).
 _SINGULAR_TOL = 1e-8
 _CONSISTENCY_TOL = 1e-8     # lower <= upper * (1 + this)
@@ -1705,8 +1730,10 @@ class _MixedLower:
     ``I - M diag(Delta_r, Delta_c)`` singular, so
     ``lower(x) = min(1 / max|x_i|, rho_c(F(x)))``, where ``rho_c`` is a
     complex lower bound of ``F`` (exact for a single complex block). This
-    class evaluates ``lower(x)`` and improves ``x`` locally (Nelder-Mead),
-    starting from the power iteration's real scalars.
+    class forms ``F(x)``, its complex part and the perturbation of one
+    matrix; ``lower(x)`` itself is evaluated for all matrices at once by
+    :class:`_MixedStack`, which the searches of :func:`_mixed_lower_batch`
+    use.
     """
 
     def __init__(self, Mp, st):
@@ -1751,38 +1778,6 @@ class _MixedLower:
         Q = np.eye(F.shape[0]) if self.single == "complex" else self.Qc
         return rho, Q * (np.conj(lam) / rho ** 2)
 
-    def value(self, x):
-        xmax = np.max(np.abs(x))
-        try:
-            rho, _ = self.complex_part(self.F(x))
-        except np.linalg.LinAlgError:
-            return 0.0
-        return rho if xmax * rho <= 1.0 else 1.0 / xmax
-
-    def values(self, xs):
-        """``lower(x)`` for the rows of ``xs`` at once (batched linear
-        algebra; a singular ``I - Mrr Delta_r`` gives 0)."""
-        rho, ok = self.rhos(xs)
-        xmax = np.max(np.abs(xs), axis=1)
-        out = np.where(xmax * rho <= 1.0, rho, 1.0 / np.maximum(xmax, _TINY))
-        return np.where(ok, out, 0.0)
-
-    def rhos(self, xs):
-        """``rho_c(F(x))`` for the rows of ``xs``, and where it is defined."""
-        dr = xs[:, self.r_of]
-        A = np.eye(self.R.size)[None] - self.Mrr[None] * dr[:, None, :]
-        ok = np.abs(np.linalg.det(A)) > 1e-300
-        A[~ok] = np.eye(self.R.size)
-        F = self.Mcc[None] + (self.Mcr[None] * dr[:, None, :]) @ np.linalg.solve(
-            A, np.broadcast_to(self.Mrc, A.shape[:1] + self.Mrc.shape))
-        if self.single == "full":
-            rho = np.linalg.norm(F, ord=2, axis=(1, 2))
-        elif self.single == "complex":
-            rho = np.abs(np.linalg.eigvals(F)).max(axis=1)
-        else:
-            rho = np.abs(np.linalg.eigvals(F @ self.Qc)).max(axis=1)
-        return rho, ok
-
     def perturbation(self, x):
         """Padded perturbation for ``x``, or None."""
         try:
@@ -1795,18 +1790,6 @@ class _MixedLower:
         Dp[self.R, self.R] = x[self.r_of]
         Dp[np.ix_(self.Cx, self.Cx)] = Dc
         return Dp
-
-    def improve(self, x0):
-        """Nelder-Mead on ``-lower(x)`` from ``x0``; returns the best x."""
-        n = x0.size
-        simplex = [x0] + [x0 + 0.05 * max(np.max(np.abs(x0)), 1e-300)
-                          * np.eye(n)[k] for k in range(n)]
-        res = scipy.optimize.minimize(
-            lambda x: -self.value(x), x0, method="Nelder-Mead",
-            options=dict(initial_simplex=np.array(simplex), maxfev=40 * n + 40,
-                         xatol=1e-11 * max(np.max(np.abs(x0)), 1e-300),
-                         fatol=1e-13 * max(self.value(x0), 1e-300)))
-        return res.x if -res.fun >= self.value(x0) else x0
 
 
 def _real_candidates(ml, directions):
@@ -1872,116 +1855,417 @@ def _real_candidates(ml, directions):
     return out
 
 
-def _mixed_candidate(Mp, Qs, st, upper, x_prev=None):
-    """Lower bound, padded perturbation and real scalars ``x`` for a
-    structure with real blocks.
+def _real_lower(Mp, Qs, st, upper):
+    """Lower bound, padded perturbation and real scalars ``x`` for a purely
+    real structure: the loop needs a real eigenvalue of ``M diag(x)``.
 
-    ``Qs`` are power-iteration results (real scalars ``q``, complex part
-    ``Q_c``). Each direction ``q`` (and ``x_prev``, the previous matrix's
-    solution) is scaled by a search over ``t`` in ``x = q / t`` and polished
-    by Nelder-Mead on ``lower(x)``. If that stays below ``upper``, every sign
-    pattern of the real scalars (the corners of the real box, up to four
-    real blocks) is tried as a direction too.
+    ``Qs`` are power-iteration results; their real scalars are the
+    directions given to :func:`_real_candidates`, which adds the corners of
+    the real box. The largest candidate that is singular to rounding level
+    and not above the certified upper bound (see :func:`_lower_bounds`)
+    is returned.
     """
     ml = _MixedLower(Mp, st)
-    nrb = ml.rblocks.size
     qs = [np.real(np.diag(Q)[st.starts[ml.rblocks]]) for Q in Qs]
-    if ml.Cx.size == 0:
-        # purely real: the loop needs a real eigenvalue of M diag(x)
-        cands = [q / np.max(np.abs(q)) for q in qs if np.max(np.abs(q)) > 0]
-        found = sorted(_real_candidates(ml, cands), key=lambda c: -abs(c[1]))
-        for x, lam in found:
-            # the largest one that is singular to rounding level and not
-            # above the certified upper bound (see _lower_bounds)
-            Dp = np.zeros_like(Mp)
-            Dp[ml.R, ml.R] = (x / lam)[ml.r_of]
-            if (abs(lam) <= upper * (1 + _CONSISTENCY_TOL)
-                    and _singular_enough(Mp, Dp)):
-                return abs(lam), Dp, x / lam
-        return 0.0, None, None
-    ml.Qc = Qs[0][np.ix_(ml.Cx, ml.Cx)]
-    ts = np.geomspace(1e-3, 1e3, 13) * np.linalg.norm(Mp, 2)
+    cands = [q / np.max(np.abs(q)) for q in qs if np.max(np.abs(q)) > 0]
+    found = sorted(_real_candidates(ml, cands), key=lambda c: -abs(c[1]))
+    for x, lam in found:
+        Dp = np.zeros_like(Mp)
+        Dp[ml.R, ml.R] = (x / lam)[ml.r_of]
+        if (abs(lam) <= upper * (1 + _CONSISTENCY_TOL)
+                and _singular_enough(Mp, Dp)):
+            return abs(lam), Dp, x / lam
+    return 0.0, None, None
 
-    def scanned(dirs, ts=ts):
-        """Best scaling ``x = d / t`` of each direction ``d`` (max |d| = 1):
-        a grid of t, then, where ``h(t) = rho_c(F(d / t)) - t`` changes sign
-        around the best grid point, the crossing (where ``lower`` peaks) by
-        the Illinois variant of regula falsi."""
-        out = []
-        for dvec in dirs:
-            vals = ml.values(dvec[None, :] / ts[:, None])
-            k = int(np.argmax(vals))
-            best = (vals[k], dvec / ts[k])
-            lo, hi = ts[max(k - 1, 0)], ts[min(k + 1, ts.size - 1)]
-            (r_lo, r_hi), ok = ml.rhos(np.array([dvec / lo, dvec / hi]))
-            h_lo, h_hi = r_lo - lo, r_hi - hi
-            if np.all(ok) and h_lo > 0 > h_hi:
-                side = 0
-                for _ in range(60):
-                    t = (lo * h_hi - hi * h_lo) / (h_hi - h_lo)
-                    (r_t,), okt = ml.rhos((dvec / t)[None, :])
-                    if not okt[0]:
-                        break
-                    h_t = r_t - t
-                    if h_t > 0:
-                        lo, h_lo = t, h_t
-                        if side == 1:
-                            h_hi *= 0.5
-                        side = 1
-                    else:
-                        hi, h_hi = t, h_t
-                        if side == -1:
-                            h_lo *= 0.5
-                        side = -1
-                    if hi - lo <= 1e-14 * hi or h_t == 0:
-                        break
-                v = ml.value(dvec / lo)
-                if v > best[0]:
-                    best = (v, dvec / lo)
-            out.append(best)
-        return out
 
-    starts = [(ml.value(np.zeros(nrb)), np.zeros(nrb))]
-    if x_prev is not None:
-        starts.append((ml.value(x_prev), x_prev))
-    dirs = [q / np.max(np.abs(q)) for q in qs if np.max(np.abs(q)) > 0]
-    # the saturated pattern of the best direction is often the optimum
-    starts += scanned(dirs + [np.where(dirs[0] >= 0, 1.0, -1.0)] if dirs else [])
-    starts.sort(key=lambda item: -item[0])
-    best = (0.0, None, None)
+class _MixedStack:
+    """``lower(x)`` of :class:`_MixedLower` for many matrices at once.
 
-    def polish(x0):
-        nonlocal best
-        x = ml.improve(x0)
-        Dp = ml.perturbation(x)
-        if Dp is not None:
-            low = 1.0 / _unit_norm(Dp, st)
-            if low > best[0]:
-                best = (low, Dp, x)
+    Row ``p`` of a call evaluates ``x[p]`` on matrix ``idx[p]`` of the
+    stack, so that the searches of all frequencies (the scans of t along a
+    direction and the Nelder-Mead polish) run in lockstep, one batched
+    linear-algebra call per step instead of one small call per point.
+    ``Qc`` (N, nc, nc) is each matrix's complex part of the power iteration's
+    Q (needed only for more than one complex block).
+    """
 
-    if starts[0][0] >= upper * (1 - 1e-6):
-        # the scaled power-iteration result meets the upper bound already
-        x = starts[0][1]
-        Dp = ml.perturbation(x)
-        if Dp is not None:
-            return 1.0 / _unit_norm(Dp, st), Dp, x
-    polish(starts[0][1])
-    if best[0] < upper * (1 - 1e-6) and nrb <= 4:
+    def __init__(self, Mp, st, Qc=None):
+        kinds = st.kinds[st.block_of]
+        self.R = np.flatnonzero(kinds == "real")
+        self.Cx = np.flatnonzero(kinds != "real")
+        rblocks = np.flatnonzero(st.kinds == "real")
+        self.r_of = np.searchsorted(st.starts[rblocks], st.starts[st.block_of[self.R]])
+        R, Cx = self.R, self.Cx
+        self.Mrr = Mp[:, R[:, None], R[None, :]]
+        self.Mrc = Mp[:, R[:, None], Cx[None, :]]
+        self.Mcr = Mp[:, Cx[:, None], R[None, :]]
+        self.Mcc = Mp[:, Cx[:, None], Cx[None, :]]
+        cblocks = [b for b in st.blocks if b.kind != "real"]
+        self.single = cblocks[0].kind if len(cblocks) == 1 else None
+        self.Qc = Qc
+
+    def rhos(self, idx, xs):
+        """``rho_c(F(x))`` for rows ``xs`` on matrices ``idx``, and where it
+        is defined (``I - Mrr Delta_r`` nonsingular)."""
+        dr = xs[:, self.r_of]
+        A = np.eye(self.R.size)[None] - self.Mrr[idx] * dr[:, None, :]
+        ok = np.abs(np.linalg.det(A)) > 1e-300
+        A[~ok] = np.eye(self.R.size)
+        F = self.Mcc[idx] + (self.Mcr[idx] * dr[:, None, :]) @ np.linalg.solve(
+            A, self.Mrc[idx])
+        if self.single == "full":
+            # norm(F, 2) without its wrapper: the same LAPACK call
+            rho = np.linalg.svd(F, compute_uv=False)[:, 0]
+        elif self.single == "complex":
+            rho = np.abs(np.linalg.eigvals(F)).max(axis=1)
+        else:
+            rho = np.abs(np.linalg.eigvals(F @ self.Qc[idx])).max(axis=1)
+        return rho, ok
+
+    def values(self, idx, xs):
+        """``lower(x)`` (0 where ``I - Mrr Delta_r`` is singular)."""
+        rho, ok = self.rhos(idx, xs)
+        xmax = np.max(np.abs(xs), axis=1)
+        out = np.where(xmax * rho <= 1.0, rho, 1.0 / np.maximum(xmax, _TINY))
+        return np.where(ok, out, 0.0)
+
+
+def _scan_batch(ms, idx, dirs, ts):
+    """Best scaling ``x = d / t`` of each direction (rows of ``dirs``, max
+    |d| = 1, on matrices ``idx``) over the grid ``ts`` (rows: one grid per
+    direction), then, where ``h(t) = rho_c(F(d / t)) - t`` changes sign
+    around the best grid point, the crossing (where ``lower`` peaks) by the
+    Illinois variant of regula falsi, all directions in lockstep. Returns
+    ``(values, xs)``."""
+    P, T = ts.shape
+    rows = np.repeat(np.arange(P), T)
+    vals = ms.values(idx[rows], dirs[rows] / ts.reshape(-1)[:, None]).reshape(P, T)
+    k = np.argmax(vals, axis=1)
+    ar = np.arange(P)
+    best_v = vals[ar, k]
+    best_x = dirs / ts[ar, k][:, None]
+    lo = ts[ar, np.maximum(k - 1, 0)]
+    hi = ts[ar, np.minimum(k + 1, T - 1)]
+    r2, ok2 = ms.rhos(np.concatenate([idx, idx]),
+                      np.concatenate([dirs / lo[:, None], dirs / hi[:, None]]))
+    h_lo, h_hi = r2[:P] - lo, r2[P:] - hi
+    act = np.flatnonzero(ok2[:P] & ok2[P:] & (h_lo > 0) & (h_hi < 0))
+    side = np.zeros(P, int)
+    bracketed = act.copy()
+    for _ in range(_CROSSING_ITERATIONS):
+        if act.size == 0:
+            break
+        t = (lo[act] * h_hi[act] - hi[act] * h_lo[act]) / (h_hi[act] - h_lo[act])
+        r_t, okt = ms.rhos(idx[act], dirs[act] / t[:, None])
+        h_t = r_t - t
+        up = okt & (h_t > 0)
+        down = okt & ~(h_t > 0)
+        a_up, a_dn = act[up], act[down]
+        lo[a_up], h_lo[a_up] = t[up], h_t[up]
+        h_hi[a_up[side[a_up] == 1]] *= 0.5
+        side[a_up] = 1
+        hi[a_dn], h_hi[a_dn] = t[down], h_t[down]
+        h_lo[a_dn[side[a_dn] == -1]] *= 0.5
+        side[a_dn] = -1
+        done = ~okt | (hi[act] - lo[act] <= 1e-14 * hi[act]) | (h_t == 0)
+        act = act[~done]
+    if bracketed.size:
+        xb = dirs[bracketed] / lo[bracketed][:, None]
+        v = ms.values(idx[bracketed], xb)
+        better = v > best_v[bracketed]
+        best_v[bracketed[better]] = v[better]
+        best_x[bracketed[better]] = xb[better]
+    return best_v, best_x
+
+
+def _nelder_mead_batch(ms, idx, x0):
+    """Nelder-Mead on ``-lower(x)`` from each row of ``x0`` (on matrices
+    ``idx``), all problems in lockstep: the method, initial simplex, budget
+    and stopping tests of ``scipy.optimize.minimize(method="Nelder-Mead")``
+    as :meth:`_MixedLower.improve` called it, step for step (an
+    evaluation beyond the budget ends the problem's iteration unfinished,
+    as scipy's does). Returns the best x of each row (``x0`` if nothing
+    was better)."""
+    P, n = x0.shape
+    scale = np.maximum(np.max(np.abs(x0), axis=1), 1e-300)
+    sim = np.repeat(x0[:, None, :], n + 1, axis=1)
+    sim[:, 1:, :] += _NM_SIMPLEX * scale[:, None, None] * np.eye(n)[None]
+    fsim = -ms.values(np.repeat(idx, n + 1), sim.reshape(-1, n)).reshape(P, n + 1)
+    f0 = fsim[:, 0].copy()                     # -lower(x0)
+    xatol = _NM_XATOL * scale
+    fatol = _NM_FATOL * np.maximum(-f0, 1e-300)
+    maxfev = _NM_FEV_PER_DIM * n + _NM_FEV_PER_DIM
+    fc = np.full(P, n + 1)
+    ar = np.arange(P)
+
+    def sort(rows):
+        o = np.argsort(fsim[rows], axis=1)
+        sim[rows] = np.take_along_axis(sim[rows], o[:, :, None], axis=1)
+        fsim[rows] = np.take_along_axis(fsim[rows], o, axis=1)
+
+    sort(ar)
+    running = np.ones(P, bool)
+    while True:
+        act = np.flatnonzero(running & (fc < maxfev))
+        if act.size == 0:
+            break
+        conv = ((np.max(np.abs(sim[act, 1:] - sim[act, :1]), axis=(1, 2)) <= xatol[act])
+                & (np.max(np.abs(fsim[act, :1] - fsim[act, 1:]), axis=1) <= fatol[act]))
+        running[act[conv]] = False
+        act = act[~conv]
+        if act.size == 0:
+            break
+        xbar = np.add.reduce(sim[act, :-1], 1) / n
+        worst = sim[act, -1]
+        xr = 2.0 * xbar - worst
+        fxr = -ms.values(idx[act], xr)
+        fc[act] += 1
+        f_first, f_second, f_last = fsim[act, 0], fsim[act, -2], fsim[act, -1]
+        expand = fxr < f_first
+        accept = ~expand & (fxr < f_second)
+        outside = ~expand & ~accept & (fxr < f_last)
+        inside = ~expand & ~accept & ~outside
+        # accepted reflections
+        sim[act[accept], -1], fsim[act[accept], -1] = xr[accept], fxr[accept]
+        # second points: expansion, outside or inside contraction
+        second = expand | outside | inside
+        budget = fc[act] < maxfev
+        do = second & budget                    # the others stop unfinished
+        xs = np.where(expand[:, None], 3.0 * xbar - 2.0 * worst,
+                      np.where(outside[:, None], 1.5 * xbar - 0.5 * worst,
+                               0.5 * xbar + 0.5 * worst))
+        fs = np.full(act.size, np.inf)
+        if np.any(do):
+            fs[do] = -ms.values(idx[act[do]], xs[do])
+            fc[act[do]] += 1
+        e_new = do & expand & (fs < fxr)
+        e_ref = do & expand & ~(fs < fxr)
+        o_ok = do & outside & (fs <= fxr)
+        i_ok = do & inside & (fs < f_last)
+        shrink = do & ((outside & ~o_ok) | (inside & ~i_ok))
+        for mask, pts, vals in ((e_new, xs, fs), (e_ref, xr, fxr), (o_ok, xs, fs),
+                                (i_ok, xs, fs)):
+            sim[act[mask], -1], fsim[act[mask], -1] = pts[mask], vals[mask]
+        srows = act[shrink]
+        stopped = np.zeros(srows.size, bool)
+        for j in range(1, n + 1):
+            go = ~stopped
+            sim[srows[go], j] = sim[srows[go], 0] + _NM_SIGMA * (sim[srows[go], j]
+                                                                 - sim[srows[go], 0])
+            ev = go & (fc[srows] < maxfev)
+            stopped |= go & ~ev                 # scipy stops here, f stale
+            if np.any(ev):
+                fsim[srows[ev], j] = -ms.values(idx[srows[ev]], sim[srows[ev], j])
+                fc[srows[ev]] += 1
+        sort(act)
+    best = np.argmin(fsim, axis=1)
+    fval = fsim[ar, best]
+    x = sim[:, 0]
+    return np.where((-fval >= -f0)[:, None], x, x0)
+
+
+class _MixedSearch:
+    """The searches of :func:`_mixed_lower_batch` (see there) over a stack:
+    the set-up (per-matrix LFT pieces, the directions and their scans, the
+    value at ``x = 0``) in the constructor, one pass over some matrices in
+    :meth:`run`."""
+
+    def __init__(self, Mp, Q, order, st, upper):
+        N = Mp.shape[0]
+        ml0 = _MixedLower(Mp[0], st)
+        self.Mp, self.st, self.upper = Mp, st, upper
+        self.nrb = ml0.rblocks.size
+        rstarts = st.starts[ml0.rblocks]
+        Qc = None
+        if ml0.single is None:
+            Qc = Q[np.arange(N), order[:, 0]][:, ml0.Cx[:, None], ml0.Cx[None, :]]
+        self.ms = _MixedStack(Mp, st, Qc)
+        self.norms = np.linalg.norm(Mp, ord=2, axis=(1, 2))
+        self.todo = [n for n in range(N) if np.any(Mp[n])]       # M = 0: mu = 0
+        # directions: the real scalars of the two best power-iteration
+        # results, and the saturated pattern of the best one (often the
+        # optimum)
+        self.dirs, didx, dvec = {}, [], []
+        self.mls = {}
+        for n in self.todo:
+            qs = [np.real(np.diagonal(Q[n, s])[rstarts]) for s in order[n][:2]]
+            d = [q / np.max(np.abs(q)) for q in qs if np.max(np.abs(q)) > 0]
+            self.dirs[n] = d
+            ds = d + ([np.where(d[0] >= 0, 1.0, -1.0)] if d else [])
+            didx += [n] * len(ds)
+            dvec += ds
+            self.mls[n] = _MixedLower(Mp[n], st)
+            if Qc is not None:
+                self.mls[n].Qc = Qc[n]
+        self.scan = {n: [] for n in self.todo}
+        if didx:
+            didx = np.array(didx)
+            ts = np.geomspace(*_SCAN_RANGE, _SCAN_POINTS)[None, :] * self.norms[didx][:, None]
+            v, x = _scan_batch(self.ms, didx, np.array(dvec), ts)
+            for p, n in enumerate(didx):
+                self.scan[n].append((v[p], x[p]))
+        self.zero = np.zeros(self.nrb)
+        self.v0 = dict(zip(self.todo, self.ms.values(
+            np.array(self.todo, int), np.zeros((len(self.todo), self.nrb)))))
+        self.fine = {}
+
+    def accepted(self, n, res):
+        """Does the result pass the checks of :func:`_lower_bounds`?"""
+        low, Dp, _ = res
+        return (Dp is not None and low > 0 and _singular_enough(self.Mp[n], Dp)
+                and low <= self.upper[n] * (1 + _CONSISTENCY_TOL))
+
+    def run(self, rows, xprev_of):
+        """Results for matrices ``rows``; ``xprev_of[n]`` is the x_prev of
+        matrix n, or, with ``xprev_of`` None, the matrices run in order with
+        the stand-in of :func:`_mixed_lower_batch`. Returns, per matrix, a
+        list: the result, the x_prev used, whether it was one of the starts
+        used, and the value a start needed to be used."""
+        info, starts_of, pending = {}, {}, []
+        x_prev = None
+        for n in rows:
+            if xprev_of is not None:
+                x_prev = xprev_of[n]
+            prev = None
+            starts = [(self.v0[n], self.zero)]
+            if x_prev is not None:
+                prev = (self.ms.values(np.array([n]), x_prev[None])[0], x_prev)
+                starts.append(prev)
+            starts += self.scan[n]
+            starts.sort(key=lambda item: -item[0])
+            starts_of[n] = (starts, prev)
+            info[n] = [None, x_prev, prev is not None and starts[0] is prev, starts[0][0]]
+            if starts[0][0] >= self.upper[n] * (1 - _MIXED_MEETS):
+                # the scaled power-iteration result meets the upper bound already
+                x = starts[0][1]
+                Dp = self.mls[n].perturbation(x)
+                if Dp is not None:
+                    info[n][0] = (1.0 / _unit_norm(Dp, self.st), Dp, x)
+                    if self.accepted(n, info[n][0]):
+                        x_prev = x
+                    continue
+            pending.append(n)
+            x_prev = starts[0][1]              # the polish starts here
+        best = {n: (0.0, None, None) for n in pending}
+        self._polish(best, pending, [starts_of[n][0][0][1] for n in pending])
+        below = [n for n in pending if best[n][0] < self.upper[n] * (1 - _MIXED_MEETS)]
+        if below and self.nrb <= 4:
+            self._fine_scans(below)
+            prow, x0s = [], []
+            for n in below:
+                starts, prev = starts_of[n]
+                more = sorted(starts[1:] + self.fine[n], key=lambda item: -item[0])[:3]
+                prow += [n] * len(more)
+                x0s += [item[1] for item in more]
+                info[n][2] |= any(item is prev for item in more)
+                info[n][3] = min(info[n][3], more[-1][0])
+            self._polish(best, prow, x0s)
+        for n in pending:
+            if best[n][0] < self.upper[n] * (1 - _MIXED_MEETS):
+                # the real blocks alone may close the loop (Delta_c = 0) where
+                # I - Mrr Delta_r is singular, which F(x) does not see
+                ml = self.mls[n]
+                for x, lam in _real_candidates(ml, self.dirs[n]):
+                    if abs(lam) > best[n][0]:
+                        Dp = np.zeros_like(self.Mp[n])
+                        Dp[ml.R, ml.R] = (x / lam)[ml.r_of]
+                        best[n] = (abs(lam), Dp, x / lam)
+            info[n][0] = best[n]
+        return info
+
+    def _polish(self, best, rows, x0s):
+        """Nelder-Mead from ``x0s`` on matrices ``rows``; keep the best
+        verified-size perturbation of each matrix in ``best``."""
+        if not rows:
+            return
+        xs = _nelder_mead_batch(self.ms, np.array(rows), np.array(x0s))
+        for n, x in zip(rows, xs):
+            Dp = self.mls[n].perturbation(x)
+            if Dp is not None:
+                low = 1.0 / _unit_norm(Dp, self.st)
+                if low > best[n][0]:
+                    best[n] = (low, Dp, x)
+
+    def _fine_scans(self, rows):
+        """Scans of every corner of the box of real scalars (the sign
+        patterns) on the fine grid, once per matrix."""
+        new = [n for n in rows if n not in self.fine]
+        if not new:
+            return
+        nrb = self.nrb
         signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * nrb)).reshape(nrb, -1).T
-        fine = np.geomspace(1e-3, 1e3, 49) * np.linalg.norm(Mp, 2)
-        more = sorted(starts[1:] + scanned(signs, fine), key=lambda item: -item[0])
-        for _, x0 in more[:3]:
-            polish(x0)
-    if best[0] < upper * (1 - 1e-6):
-        # the real blocks alone may close the loop (Delta_c = 0) where
-        # I - Mrr Delta_r is singular, which F(x) does not see
-        dirs = [q / np.max(np.abs(q)) for q in qs if np.max(np.abs(q)) > 0]
-        for x, lam in _real_candidates(ml, dirs):
-            if abs(lam) > best[0]:
-                Dp = np.zeros_like(Mp)
-                Dp[ml.R, ml.R] = (x / lam)[ml.r_of]
-                best = (abs(lam), Dp, x / lam)
-    return best
+        sidx = np.repeat(new, signs.shape[0])
+        fine = (np.geomspace(*_SCAN_RANGE, _FINE_SCAN_POINTS)[None, :]
+                * self.norms[sidx][:, None])
+        v, x = _scan_batch(self.ms, sidx, np.tile(signs, (len(new), 1)), fine)
+        for k, n in enumerate(new):
+            s = slice(k * signs.shape[0], (k + 1) * signs.shape[0])
+            self.fine[n] = list(zip(v[s], x[s]))
+
+
+def _mixed_lower_batch(Mp, Q, order, st, upper):
+    """Lower bound, padded perturbation and real scalars ``x`` of every
+    matrix of a structure with real and complex blocks: a list of
+    ``(low, Dp, x)`` (``Dp`` None where nothing was found).
+
+    ``Q`` (N, S, K, K) are the power iteration's results and ``order`` ranks
+    them by ``beta``. For each matrix, the starts are ``x = 0``, the
+    previous matrix's accepted solution ``x_prev``, and each direction
+    (the real scalars of the two best results, and the saturated sign
+    pattern of the best one) scaled by a scan of ``t`` in ``x = d / t``. If
+    the best start is within ``_MIXED_MEETS`` of ``upper`` it is the result;
+    otherwise it is polished by Nelder-Mead on ``lower(x)``, and if that
+    stays below ``upper`` (up to four real blocks) every corner of the box
+    of real scalars is scanned as a direction too and the three best of the
+    remaining starts are polished; last, the real blocks alone are tried
+    (:func:`_real_candidates`). The scans and polishes of all matrices run
+    in lockstep (:func:`_scan_batch`, :func:`_nelder_mead_batch`).
+
+    This is the frequency-by-frequency search of the previous version
+    (``_mixed_candidate``, with scipy's Nelder-Mead), with the same results
+    up to the rounding of batched linear algebra, including ``x_prev``,
+    which for a matrix that needs polishing is known only after the
+    batched polish. The first pass takes the best start before the polish
+    in its place; then every matrix whose ``x_prev`` changed, and on which
+    it can change the result (it was one of the starts used, or would now
+    rank among them), runs again, all such matrices at once, until no
+    ``x_prev`` changes. The earliest such matrix is exact after each pass,
+    so this ends; in practice after a few passes on a few matrices.
+    """
+    search = _MixedSearch(Mp, Q, order, st, upper)
+    todo = search.todo
+    out = [(0.0, None, None)] * Mp.shape[0]
+    if not todo:
+        return out
+    info = search.run(todo, None)
+    ok = {n: search.accepted(n, info[n][0]) for n in todo}
+    for _ in range(len(todo)):
+        # the x_prev each matrix should have had, from the results so far
+        true, x_prev = {}, None
+        for n in todo:
+            true[n] = x_prev
+            if ok[n]:
+                x_prev = info[n][0][2]
+        changed = [n for n in todo if not (
+            (true[n] is None and info[n][1] is None)
+            or (true[n] is not None and info[n][1] is not None
+                and np.array_equal(true[n], info[n][1])))]
+        cand = [n for n in changed if true[n] is not None]
+        val = dict(zip(cand, search.ms.values(np.array(cand, int),
+                                              np.array([true[n] for n in cand])))
+                   if cand else [])
+        redo = [n for n in changed if info[n][2] or val.get(n, -np.inf) >= info[n][3]]
+        # a matrix that needs no rerun has the result it would have with
+        # the true x_prev: record that one as used
+        for n in changed:
+            info[n][1] = true[n]
+        if not redo:
+            break
+        info.update(search.run(redo, true))
+        ok.update({n: search.accepted(n, info[n][0]) for n in redo})
+    for n in todo:
+        out[n] = info[n][0]
+    return out
 
 
 def _lower_bounds(Mp, st, seeds, upper):
@@ -2027,12 +2311,14 @@ def _lower_bounds(Mp, st, seeds, upper):
     a, w, q, beta = pit.run(Mp, b, w, q)
     Q = pit.structured_q(a, w, q)
     order = np.argsort(-beta, axis=1)
-    x_prev = None
-    for n in range(N):
-        if not np.any(Mp[n]):
-            continue                           # M = 0: mu = 0
-        low, Dp, x = _mixed_candidate(Mp[n], [Q[n, s] for s in order[n][:2]],
-                                      st, upper[n], x_prev)
+    if np.any(st.kinds != "real"):
+        # real and complex blocks: the searches of all matrices in lockstep
+        found = _mixed_lower_batch(Mp, Q, order, st, upper)
+    else:
+        found = [_real_lower(Mp[n], [Q[n, s] for s in order[n][:2]], st, upper[n])
+                 if np.any(Mp[n]) else (0.0, None, None)      # M = 0: mu = 0
+                 for n in range(N)]
+    for n, (low, Dp, _) in enumerate(found):
         if Dp is None or not low > 0 or not _singular_enough(Mp[n], Dp):
             continue
         if low > upper[n] * (1 + _CONSISTENCY_TOL):
@@ -2040,7 +2326,6 @@ def _lower_bounds(Mp, st, seeds, upper):
             # bound: mu jumps here (real data up to rounding); no lower bound
             continue
         lower[n], Dbest[n] = low, Dp
-        x_prev = x
     return lower, Dbest
 
 
@@ -2178,7 +2463,10 @@ def mussv(M, blk, omega=None, *, lower=True) -> MuResult:
        complex structures (``_complex_lower``, ``_complex_candidates``,
        ``_singular_batch``) the upper bound's start alone first and the
        other starts only where the bounds stay apart; with real blocks
-       ``_mixed_candidate`` (``_MixedLower``, ``_real_candidates``);
+       the searches of ``_mixed_lower_batch`` on all matrices at once
+       (``_MixedStack``, ``_scan_batch``, ``_nelder_mead_batch``,
+       ``_MixedLower``, ``_real_candidates``), or, for purely real
+       structures, ``_real_lower``;
     4. check every certificate and raise if one fails (``_verify``,
        ``_check_structure``).
 
