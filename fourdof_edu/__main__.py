@@ -1,4 +1,4 @@
-"""Command line: ``fourdof-edu reproduce NAME [NAME ...] --out DIR``.
+"""Command line: ``fourdof-edu reproduce NAME [NAME ...] --out DIR [--jobs N]``.
 
 Also ``python -m fourdof_edu ...``. ``fourdof-edu list`` lists the designs,
 ``fourdof-edu --version`` prints the version.
@@ -36,20 +36,50 @@ Every argument, every design file and the output folder are checked before
 any computation: a problem is one line ``error: ...`` on stderr and exit
 status 2. A folder that already holds files is never overwritten without
 ``--force``.
+
+The designs run in parallel, one worker process per design at a time:
+``--jobs N`` processes (default: the CPUs this process may use,
+``len(os.sched_getaffinity(0))`` or ``os.cpu_count()``, and never more than
+the designs given). The workers come from a fork server (not a fork of this
+process: its matplotlib and BLAS state stay here), draw with matplotlib's
+Agg backend and run single-threaded BLAS (``OPENBLAS_NUM_THREADS``,
+``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` are 1 unless already set). A
+worker keeps a design's progress lines and prints them as one block when the
+design finishes, so the lines of two designs never interleave. The files
+written are the same as with ``--jobs 1``, which runs the designs one after
+another in this process, printing as it goes; only the times
+(``run_time``, the DK history's ``seconds``) and the provenance (date, the
+command) differ.
+
+Exit status: 0 when every design is written; 1 when a design cannot be
+synthesised or simulated (one line ``error: design NAME: ...`` on stderr,
+no empty folder left; the designs after it are not started, those already
+running in other workers are finished and written); 2 for a bad argument,
+design file or output folder (nothing computed); 130 on Ctrl-C (the workers
+are stopped).
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import importlib.metadata
+import io
 import json
 import math
+import multiprocessing
+import multiprocessing.forkserver
+import multiprocessing.resource_tracker
+import os
 import platform
 import shlex
+import signal
 import sys
 import tempfile
+import threading
 import time
 import warnings
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import matplotlib
@@ -70,6 +100,14 @@ DIGITS = 8
 
 #: The distributions whose versions summary.json records.
 DEPENDENCIES = ("numpy", "scipy", "control", "matplotlib")
+
+#: A design that fails with one of these is reported (exit status 1), not a crash.
+DESIGN_ERRORS = (SynthesisError, AssumptionError, SimulationError)
+
+#: The numerical libraries' thread pools, one thread in each worker process
+#: (unless the user set them): the workers already use the cores, and BLAS
+#: threads fighting over them make every design slower.
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class UsageError(Exception):
@@ -424,6 +462,11 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     rep.add_argument("--out", required=True, type=Path, help="output folder")
     rep.add_argument("--force", action="store_true",
                      help="overwrite folders that already hold files")
+    # checked after parsing (one line naming --jobs, not argparse's usage)
+    rep.add_argument("--jobs", metavar="N", default=None,
+                     help="worker processes (default: the CPUs this process may "
+                          "use, at most one per design); 1 runs the designs one "
+                          "after another in this process")
     sub.add_parser("list", help="list the design names")
     return parser
 
@@ -451,6 +494,204 @@ def _chosen(args) -> list[str]:
     return list(args.names)
 
 
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity), else the machine's."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):       # not on every platform
+        return os.cpu_count() or 1
+
+
+def _jobs(value: str | None, designs_given: int) -> int:
+    """``--jobs`` checked: the number of processes to use; :class:`UsageError` if bad."""
+    try:
+        n = None if value is None else int(value, 10)
+    except ValueError:
+        n = 0
+    if n is not None and n < 1:
+        raise UsageError(
+            f"--jobs should be a whole number of worker processes, 1 or more, but "
+            f"got {value!r}; give for example --jobs {available_cpus()} (the CPUs "
+            "this process may use, the default), or --jobs 1 to run the designs "
+            "one after another in this process.")
+    return max(1, min(available_cpus() if n is None else n, designs_given))
+
+
+def _run_serial(chosen, built, args, command, prog) -> int:
+    """The designs one after another in this process, printing as they go."""
+    for n in chosen:
+        try:
+            reproduce(n, args.out, force=args.force, design=built[n], command=command)
+        except DESIGN_ERRORS as e:
+            # a design that cannot be computed is a result to report, not a
+            # crash: one line naming the design, and no empty folder left
+            _report_failure(prog, args.out, n, f"{type(e).__name__}: {e}")
+            return 1
+    return 0
+
+
+def _report_failure(prog, out, name, message) -> None:
+    folder = Path(out) / name
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
+    print(f"{prog}: error: design {name}: {message}", file=sys.stderr, flush=True)
+
+
+def _worker_init() -> None:
+    """A worker process: figures into files only; Ctrl-C is the parent's.
+
+    The parent stops the workers when interrupted; a worker that raised
+    KeyboardInterrupt on its own would lose its design's lines. (A worker of
+    our fork server has Ctrl-C blocked already; this covers a server started
+    before, by a tradeoff map in the same process, and spawned workers.)
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    matplotlib.use("Agg")
+
+
+def _reproduce_in_worker(name, out, force, command):
+    """One design in a worker: ``(name, printed, warnings, error or None)``.
+
+    Everything the design prints (its progress lines on stdout, warnings on
+    stderr) is kept and handed back, so the parent prints it as one block.
+    """
+    printed, stderr = io.StringIO(), io.StringIO()
+    error = None
+    try:
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(stderr):
+            try:
+                reproduce(name, out, force=force, command=command)
+            except DESIGN_ERRORS as e:
+                error = f"{type(e).__name__}: {e}"
+    except BaseException:
+        # a bug: what the design printed, then the parent raises the traceback
+        sys.stdout.write(printed.getvalue())
+        sys.stderr.write(stderr.getvalue())
+        raise
+    return name, printed.getvalue(), stderr.getvalue(), error
+
+
+def _importable(fn):
+    """``fn`` under a name a worker process can import.
+
+    ``python -m fourdof_edu`` runs this file as the module ``__main__``, and
+    multiprocessing does not import a package's ``__main__`` into its worker
+    processes (spawn and forkserver skip it), so a function pickled as
+    ``__main__.fn`` would not be found there. Pickled under the module's own
+    name, ``fourdof_edu.__main__.fn``, it is: the worker imports this file by
+    that name (the ``__name__`` guard at the end keeps it from running).
+    """
+    spec = globals().get("__spec__")
+    if fn.__module__ != "__main__" or spec is None or spec.name == "__main__":
+        return fn
+    here = sys.modules["__main__"]
+    module = sys.modules.setdefault(spec.name, here)
+    if module is not here:              # also imported by its name: use that copy
+        return getattr(module, fn.__name__)
+    fn.__module__ = spec.name
+    return fn
+
+
+def _pool(jobs: int) -> ProcessPoolExecutor:
+    """``jobs`` workers forked from a fork server that has loaded the command line.
+
+    The server is a fresh interpreter (started once, with the thread
+    variables already set, which numpy reads when it loads); each worker is
+    a fork of it, so it starts at once with the library loaded. Forking this
+    process would copy its matplotlib and BLAS thread state; spawning would
+    import the library again for every worker. The server is started with
+    Ctrl-C blocked, which it and the workers it forks inherit: the parent
+    alone handles Ctrl-C, and stops them.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("spawn")     # pragma: no cover
+    else:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["fourdof_edu.__main__"])
+        # (the resource tracker first: starting it unblocks Ctrl-C again)
+        multiprocessing.resource_tracker.ensure_running()
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            multiprocessing.forkserver.ensure_running()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                               initializer=_importable(_worker_init))
+
+
+@contextlib.contextmanager
+def _ctrl_c_held():
+    """Ctrl-C held back (not lost) while the workers start, then raised.
+
+    Starting a worker waits for the fork server to load the library; a
+    parent interrupted then would leave the server to fork a worker for a
+    pool that is gone (which prints a traceback). Held back, the Ctrl-C is
+    raised once the workers exist, and they are stopped.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield                                       # pragma: no cover
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def _stop_workers(pool) -> None:
+    """Terminate the pool's worker processes now (Ctrl-C, a crash)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(5)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_parallel(chosen, args, command, prog, jobs) -> int:
+    """The designs on ``jobs`` worker processes, each design's lines as one block."""
+    print(f"reproducing {len(chosen)} designs on {jobs} processes (each design's "
+          "lines are printed when it finishes)", flush=True)
+    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
+    for k in THREAD_VARIABLES:
+        os.environ.setdefault(k, "1")       # read by the fork server's numpy
+    status, finished, pool = 0, False, None
+    try:
+        with _ctrl_c_held():
+            pool = _pool(jobs)
+            worker = _importable(_reproduce_in_worker)
+            futures = [pool.submit(worker, n, args.out, args.force, command)
+                       for n in chosen]
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in sorted(done, key=futures.index):
+                name, printed, stderr, error = fut.result()
+                sys.stdout.write(printed)
+                sys.stdout.flush()
+                sys.stderr.write(stderr)
+                if error is not None:
+                    _report_failure(prog, args.out, name, error)
+                    status = 1
+                    # as --jobs 1: no design after a failed one is started
+                    pending = {f for f in pending if not f.cancel()}
+        finished = True
+    finally:
+        if pool is not None and finished:
+            pool.shutdown(wait=True)
+        elif pool is not None:          # Ctrl-C or a crash: stop the others now
+            _stop_workers(pool)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return status
+
+
 def _prog() -> str:
     """How the user called us: ``python -m fourdof_edu`` runs this very file."""
     try:
@@ -471,8 +712,9 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        0 on success, 2 for a bad argument, design file or output folder
-        (nothing computed), 130 when interrupted.
+        0 on success, 1 when a design cannot be synthesised or simulated, 2
+        for a bad argument, design file or output folder (nothing computed),
+        130 when interrupted.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     prog = _prog()
@@ -496,7 +738,9 @@ def main(argv=None) -> int:
             print(f"{prog}: error: {e}", file=sys.stderr)
         return 2 if bad else 0
     try:
+        jobs = _jobs(args.jobs, 1)      # checked first, before the design files
         chosen = _chosen(args)
+        jobs = _jobs(args.jobs, len(chosen))
         built = {}
         for n in chosen:
             built[n] = designs.build(n)   # cheap; a bad interconnection fails now
@@ -507,20 +751,15 @@ def main(argv=None) -> int:
     command = " ".join([prog, *map(shlex.quote, argv)])
     t0 = time.perf_counter()
     try:
-        for n in chosen:
-            try:
-                reproduce(n, args.out, force=args.force, design=built[n], command=command)
-            except (SynthesisError, AssumptionError, SimulationError) as e:
-                # a design that cannot be computed is a result to report, not a
-                # crash: one line naming the design, and no empty folder left
-                folder = Path(args.out) / n
-                if folder.is_dir() and not any(folder.iterdir()):
-                    folder.rmdir()
-                print(f"{prog}: error: design {n}: {type(e).__name__}: {e}", file=sys.stderr)
-                return 1
+        if jobs == 1:
+            status = _run_serial(chosen, built, args, command, prog)
+        else:
+            status = _run_parallel(chosen, args, command, prog, jobs)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    if status:
+        return status
     print(f"done: {len(chosen)} design(s) in {time.perf_counter() - t0:.1f} s")
     return 0
 

@@ -31,8 +31,8 @@ def no_synthesis(monkeypatch):
     monkeypatch.setattr(Design, "synthesize", refuse)
 
 
-def run_module(*args, cwd):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+def run_module(*args, cwd, env=None):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", **(env or {}))
     return subprocess.run([sys.executable, "-m", "fourdof_edu", *args], cwd=cwd,
                           env=env, capture_output=True, text=True, timeout=300)
 
@@ -245,3 +245,145 @@ def test_a_design_that_cannot_be_synthesised_is_one_line_and_leaves_no_folder(
     line = one_line_error(capsys.readouterr().err)
     assert NAME in line and "SynthesisError" in line and "No verified controller" in line
     assert not (out / NAME).exists()
+
+
+# ------------------------------------------------------------- --jobs
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
+def test_a_bad_jobs_value_is_refused_before_any_work(value, tmp_path, capsys, no_synthesis):
+    out = tmp_path / "out"
+    # --jobs is checked first: before the names, the design files and --out
+    for names in ([NAME, "pendulum-input"], ["nope"]):
+        assert main(["reproduce", *names, "--out", str(out), "--jobs", value]) == 2
+        line = one_line_error(capsys.readouterr().err)
+        assert f"--jobs should be a whole number of worker processes, 1 or more, " \
+               f"but got {value!r}" in line, line
+        assert "--jobs 1" in line          # what to do instead
+    assert not out.exists()
+
+
+def test_the_default_jobs_are_the_cpus_at_most_one_per_design():
+    from fourdof_edu.__main__ import _jobs, available_cpus
+    cpus = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+            else os.cpu_count())
+    assert available_cpus() == cpus
+    assert _jobs(None, 17) == min(cpus, 17)
+    assert _jobs(None, 1) == 1 and _jobs("8", 3) == 3 and _jobs("1", 17) == 1
+
+
+def _without_times(summary: dict) -> dict:
+    """summary.json without what may differ between two runs: times, date, command."""
+    s = dict(summary)
+    s.pop("run_time")
+    s["provenance"] = {k: v for k, v in s["provenance"].items()
+                       if k not in ("date", "command")}
+    s["dk"] = dict(s["dk"], history=[{k: v for k, v in h.items() if k != "seconds"}
+                                     for h in s["dk"]["history"]])
+    return s
+
+
+def _blocks(stdout: str) -> list[str]:
+    """The designs' names in the order their lines appear, one per run of lines."""
+    names = [m.group(1) for m in re.finditer(r"^\[([^\]]+)\]", stdout, re.M)]
+    return [n for i, n in enumerate(names) if i == 0 or names[i - 1] != n]
+
+
+@pytest.mark.slow
+def test_parallel_and_serial_runs_write_the_same_files(tmp_path):
+    # two small designs computed (no cache) one after another in one process,
+    # then on two worker processes: the same folders, the same numbers
+    two = [NAME, "pendulum-input"]
+    env = {"FOURDOF_EDU_CACHE": "off"}
+    runs = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}"
+        res = run_module("reproduce", *two, "--out", str(out), "--jobs", jobs,
+                         cwd=tmp_path, env=env)
+        assert res.returncode == 0, res.stderr
+        assert res.stderr == ""
+        runs[jobs] = (out, res.stdout)
+    serial, parallel = runs["1"][1], runs["2"][1]
+    assert "processes" not in serial            # --jobs 1: as before
+    first = parallel.splitlines()[0]
+    assert first.startswith("reproducing 2 designs on 2 processes"), first
+    # each design's lines are one block, never interleaved with the other's
+    assert sorted(_blocks(parallel)) == sorted(two) and _blocks(serial) == two
+    for text in (serial, parallel):
+        assert text.splitlines()[-1].startswith("done: 2 design(s)")
+    def lines_of(n, text, folder):
+        # the same lines but for the run time and the output folder
+        return [re.sub(r"\(\d+\.\d s\)$", "(time)", x).replace(str(folder), "OUT")
+                for x in text.splitlines() if x.startswith(f"[{n}]")]
+    for n in two:
+        assert lines_of(n, parallel, runs["2"][0]) == lines_of(n, serial, runs["1"][0])
+        a, b = runs["1"][0] / n, runs["2"][0] / n
+        files = sorted(p.name for p in a.iterdir())
+        assert files == sorted(p.name for p in b.iterdir()) and len(files) == 9
+        for f in files:
+            if f == "summary.json":
+                sa, sb = (json.loads((x / f).read_text()) for x in (a, b))
+                assert _without_times(sa) == _without_times(sb), n
+                assert sb["provenance"]["command"] == (
+                    f"python -m fourdof_edu reproduce {' '.join(two)} --out "
+                    f"{runs['2'][0]} --jobs 2")
+            else:       # CSV and PNG: byte for byte
+                assert (a / f).read_bytes() == (b / f).read_bytes(), (n, f)
+
+
+def test_a_failing_design_in_a_worker_is_one_line_and_the_running_one_finishes(tmp_path):
+    # the synthesis of article-incomplete fails in every process (the worker
+    # processes too: sitecustomize runs at each interpreter's start); the
+    # other design, already running in the second worker, is finished
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(
+        "from fourdof_edu.designs import Design\n"
+        "from fourdof_edu.hinf import SynthesisError\n"
+        "real = Design.synthesize\n"
+        "def synthesize(self, *args, **kwargs):\n"
+        f"    if self.name == {NAME!r}:\n"
+        "        raise SynthesisError('No verified controller: planted')\n"
+        "    return real(self, *args, **kwargs)\n"
+        "Design.synthesize = synthesize\n")
+    out = tmp_path / "out"
+    res = run_module("reproduce", NAME, "pendulum-input", "--out", str(out), "--jobs", "2",
+                     cwd=tmp_path, env={"PYTHONPATH": str(hook)})
+    assert res.returncode == 1
+    line = one_line_error(res.stderr)
+    assert f"design {NAME}: SynthesisError: No verified controller: planted" in line
+    assert not (out / NAME).exists()
+    assert (out / "pendulum-input" / "summary.json").is_file()
+    assert "done:" not in res.stdout
+
+
+@pytest.mark.parametrize("after", [0.3, 3.0])
+def test_ctrl_c_stops_the_workers(after, tmp_path):
+    # Ctrl-C in a terminal interrupts the whole process group: the command
+    # says so, exits 130, and no worker is left running; also while the
+    # workers' server is still loading the library (no traceback from it)
+    import signal
+    import time
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", FOURDOF_EDU_CACHE="off")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fourdof_edu", "reproduce", NAME, "pendulum-input",
+         "--out", str(tmp_path / "out"), "--jobs", "2"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    try:
+        assert proc.stdout.readline().startswith("reproducing 2 designs on 2 processes")
+        time.sleep(after)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip().endswith("interrupted") and "Traceback" not in err, err
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        ps = subprocess.run(["ps", "-o", "stat=", "--sid", str(proc.pid)],
+                            capture_output=True, text=True).stdout.split()
+        if all(s.startswith("Z") for s in ps):    # gone, or only waiting to be reaped
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail(f"worker processes still running after Ctrl-C: {ps}")
