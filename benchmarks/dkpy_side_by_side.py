@@ -42,14 +42,18 @@ performance block, 7 inputs by 8 outputs):
    default ``n_jobs``, orders [4, 4, 4].
 
 MOSEK is not available here (a commercial solver). For 3-6 the script
-records what happens as written (cvxpy refuses the missing solver), runs
-each once with Clarabel (cvxpy's default open solver) in place of MOSEK,
-and times them with dkpy's SLICOT synthesis ``HinfSynSlicot()`` in place
-of ``HinfSynLmi`` and the SSV LMI with its default solver (keeping every
-other setting of the example: iteration class, orders, ``n_jobs``,
-bisection tolerances). Ours is ``dkiter(P, n_y, n_u, blk, omega, order=4,
-target=None, iterations=ITERATIONS)``: it goes on while the refined mu peak
-improves (by ``DK_RTOL``), at most ITERATIONS designs, and returns the best.
+records, one run each, what happens as written (cvxpy refuses the missing
+solver), with Clarabel (cvxpy's default open solver) in place of MOSEK for
+the LMI synthesis (unless ``--no-clarabel``), and with dkpy's SLICOT
+synthesis ``HinfSynSlicot()`` and the SSV LMI keeping the example's
+tolerances on Clarabel. It times them as the example files advise
+without MOSEK ("see the DkIteration object settings from the first two
+examples"): ``HinfSynSlicot()`` and ``SsvLmiBisection`` with its defaults,
+keeping the example's iteration class, orders and ``n_jobs``. Ours is
+``dkiter(P, n_y, n_u, blk, omega, order=4, target=None,
+iterations=ITERATIONS)``: it goes on while the refined mu peak improves
+(by ``DK_RTOL``), at most ITERATIONS designs, and returns the best; and,
+once, with as many syntheses as dkpy ran (the same budget).
 
 Measured for both final closed loops (``N`` of dkpy, ``res.CL`` of ours),
 evaluated alike by python-control's dense evaluation ``N(1j * omega)``:
@@ -98,13 +102,17 @@ def _mosek(dkpy, eps):
 
 def _examples(dkpy):
     """(number, title, problem, builder(variant)) for dkpy's six DK examples.
-    ``variant`` is 'as written', 'clarabel' (MOSEK replaced by Clarabel)
-    or 'slicot' (LMI synthesis replaced by HinfSynSlicot, SSV LMI with its
-    default solver); examples 1 and 2 use SLICOT as written."""
+    ``variant`` is 'as written', 'clarabel' (MOSEK replaced by Clarabel),
+    'slicot' (LMI synthesis replaced by HinfSynSlicot, the SSV LMI with the
+    example's tolerances on its default solver) or 'advice' (what the
+    example files advise without MOSEK: the settings of examples 1 and 2,
+    HinfSynSlicot and SsvLmiBisection's defaults, keeping the example's
+    iteration class, orders and n_jobs); examples 1 and 2 use SLICOT as
+    written."""
     D = dkpy
 
     def synth(variant, strictness, eps):
-        if variant == "slicot":
+        if variant in ("slicot", "advice"):
             return D.HinfSynSlicot()
         solver = (dict(solver="CLARABEL") if variant == "clarabel"
                   else _mosek(D, eps))
@@ -113,9 +121,14 @@ def _examples(dkpy):
     def ssv(variant, n_jobs, eps, strictness=1e-7):
         kw = dict(bisection_atol=1e-5, bisection_rtol=1e-5, max_iterations=1000,
                   lmi_strictness=strictness)
+        if variant == "advice":
+            # the example files' own advice without MOSEK: "see the
+            # DkIteration object settings from the first two examples",
+            # i.e. SsvLmiBisection with its defaults (n_jobs as the example)
+            kw = {}
         if variant == "clarabel":
             kw["solver_params"] = dict(solver="CLARABEL")
-        elif variant != "slicot":
+        elif variant not in ("slicot", "advice"):
             kw["solver_params"] = _mosek(D, eps)
         if n_jobs != "default":
             kw["n_jobs"] = n_jobs
@@ -228,10 +241,10 @@ def run_dkpy(dkpy, builder, variant, problem, interactive):
                 order=K.nstates)
 
 
-def run_ours(problem):
+def run_ours(problem, iterations=ITERATIONS):
     from fourdof_edu.dk import dkiter
     P, n_y, n_u, omega, _, blk = problem
-    res = dkiter(P, n_y, n_u, blk, omega, iterations=ITERATIONS, order=4,
+    res = dkiter(P, n_y, n_u, blk, omega, iterations=iterations, order=4,
                  target=None)
     return dict(K=res.K, N=res.CL, mu=float(res.mu_peak), syntheses=len(res.history),
                 order=res.K.nstates, res=res)
@@ -283,23 +296,26 @@ def side_by_side(dkpy, number, title, pname, builder, lmi, repeats, clarabel):
     problem = _problem(dkpy, pname)
     _, _, _, omega, _, blk = problem
     row = dict(number=number, title=title, problem=pname, lmi=lmi)
-    if lmi:
-        try:                                  # as written: MOSEK
-            run_dkpy(dkpy, builder, "as written", problem, number == 4)
-            row["as_written"] = "ran"
+
+    def attempt(key, variant):
+        """One run of a variant that is recorded, not timed."""
+        t0 = time.perf_counter()
+        try:
+            out = run_dkpy(dkpy, builder, variant, problem, number == 4)
+            row[key] = (f"ran: mu {out['mu']:.4f} in {time.perf_counter() - t0:.0f} s")
         except BaseException as exc:           # noqa: BLE001 (reported)
             _reraise_interrupts(exc)
-            row["as_written"] = _first_line(exc)
+            row[key] = f"{_first_line(exc)} after {time.perf_counter() - t0:.0f} s"
+
+    if lmi:
+        attempt("as_written", "as written")   # MOSEK
         if clarabel is None or number in clarabel:
-            t0 = time.perf_counter()
-            try:
-                out = run_dkpy(dkpy, builder, "clarabel", problem, number == 4)
-                row["clarabel"] = f"ran: mu {out['mu']:.4f}"
-            except BaseException as exc:       # noqa: BLE001 (reported)
-                _reraise_interrupts(exc)
-                row["clarabel"] = (f"{_first_line(exc)} after "
-                                   f"{time.perf_counter() - t0:.0f} s")
-        variant = "slicot"
+            attempt("clarabel", "clarabel")
+        else:
+            row["clarabel"] = ("not run (--no-clarabel)" if clarabel == set()
+                               else "not run (--clarabel: other examples)")
+        attempt("tolerances", "slicot")
+        variant = "advice"
     else:
         variant = "as written"
     t_dkpy, t_ours = [], []
@@ -318,12 +334,24 @@ def side_by_side(dkpy, number, title, pname, builder, lmi, repeats, clarabel):
         o = run_ours(problem)
         t_ours.append(time.perf_counter() - t0)
     fine = fine_grid(omega)
+    # ours with dkpy's budget: as many syntheses as dkpy ran (one run)
+    same = run_ours(problem, d["syntheses"]) if d else None
     row.update(variant=variant, t_dkpy=float(np.median(t_dkpy)) if t_dkpy else np.nan,
                t_ours=float(np.median(t_ours)), dkpy=d, ours=o,
                check_dkpy=check_mu(d["N"], blk, omega, fine) if d else None,
                check_ours=check_mu(o["N"], blk, omega, fine),
+               same=same, check_same=check_mu(same["N"], blk, omega, fine) if same else None,
                nfine=fine.size)
     return row
+
+
+def _run_as(r):
+    if not r["lmi"]:
+        return "as written"
+    return (f"as written (MOSEK): {r['as_written']}; LMI synthesis on Clarabel: "
+            f"{r['clarabel']}; HinfSynSlicot + the example's SSV tolerances on "
+            f"Clarabel: {r['tolerances']}; timed: the examples' advice without "
+            "MOSEK (HinfSynSlicot, SsvLmiBisection defaults, the example's n_jobs)")
 
 
 def table(rows, repeats):
@@ -331,23 +359,19 @@ def table(rows, repeats):
         "| example | dkpy run as | dkpy time s | ours time s | dkpy / ours | "
         "syntheses dkpy / ours | K order dkpy / ours | mu dkpy (own LMI) | "
         "mussv grid dkpy / ours | mussv fine dkpy / ours | ab13md fine dkpy / ours | "
-        "max Re(pole) of the closed loop dkpy / ours | lowest (fine) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        "max Re(pole) of the closed loop dkpy / ours | ours with dkpy's number of "
+        "syntheses: mussv fine (max Re(pole)) | lowest (fine) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         d, o, cd, co = r["dkpy"], r["ours"], r["check_dkpy"], r["check_ours"]
         if d is None:
             lines.append(
-                f"| {r['number']} {r['title']}, {r['problem']} | "
-                f"MOSEK: {r.get('as_written', '')}; timed variant crashed: "
-                f"{r['dkpy_error']} | - | {r['t_ours']:.2f} | - | - / {o['syntheses']} | "
-                f"- / {o['order']} | - | - / {co[0]:.4f} | - / {co[1]:.4f} | "
-                f"- / {co[3]:.4f} | - / {co[2]:.2g} | **ours** (dkpy crashed) |")
+                f"| {r['number']} {r['title']}, {r['problem']} | {_run_as(r)}: "
+                f"**crashed**: {r['dkpy_error']} | - | {r['t_ours']:.2f} | - | "
+                f"- / {o['syntheses']} | - / {o['order']} | - | - / {co[0]:.4f} | "
+                f"- / {co[1]:.4f} | - / {co[3]:.4f} | - / {co[2]:.2g} | - | "
+                "ours (the only result: dkpy crashed) |")
             continue
-        run_as = "as written"
-        if r["lmi"]:
-            run_as = (f"MOSEK: {r['as_written']}; Clarabel: "
-                      f"{r.get('clarabel', 'not run here (--clarabel)')}; timed with "
-                      "HinfSynSlicot + SSV LMI default solver")
         stable_d, stable_o = cd[2] < 0, co[2] < 0
         if stable_d and stable_o:
             low = "**ours**" if co[1] < cd[1] else "**dkpy**"
@@ -357,12 +381,14 @@ def table(rows, repeats):
                    else "**dkpy** (our loop unstable)")
         else:
             low = "neither (both loops unstable)"
+        cs = r["check_same"]
         lines.append(
-            f"| {r['number']} {r['title']}, {r['problem']} | {run_as} | "
+            f"| {r['number']} {r['title']}, {r['problem']} | {_run_as(r)} | "
             f"{r['t_dkpy']:.1f} | {r['t_ours']:.2f} | {r['t_dkpy'] / r['t_ours']:.0f}x | "
             f"{d['syntheses']} / {o['syntheses']} | {d['order']} / {o['order']} | "
             f"{d['mu']:.4f} | {cd[0]:.4f} / {co[0]:.4f} | {cd[1]:.4f} / {co[1]:.4f} | "
-            f"{cd[3]:.4f} / {co[3]:.4f} | {cd[2]:.2g} / {co[2]:.2g} | {low} |")
+            f"{cd[3]:.4f} / {co[3]:.4f} | {cd[2]:.2g} / {co[2]:.2g} | "
+            f"{cs[1]:.4f} ({cs[2]:.2g}) | {low} |")
     lines.append("")
     sizes = ", ".join(f"{r['nfine']} for example {r['number']}" for r in rows)
     lines.append(f"Times: median of {repeats} interleaved runs in one process. "
