@@ -774,3 +774,71 @@ def test_upper_bound_only():
     assert one.upper == full.upper[0] and np.isnan(one.lower)
     with pytest.raises(TypeError, match="Parameter lower should be True or False"):
         mussv(M, blk, lower=1)
+
+
+@pytest.mark.parametrize("blk", [[[-1, 0], [-1, 0], [2, 2]], [[-1, 0], [1, 1], [1, 1]],
+                                 [[-2, 0], [-1, 0], [2, 2]],
+                                 [[-1, 0], [-1, 0], [-1, 0], [-1, 0], [1, 1]]], ids=str)
+def test_batched_nelder_mead_is_scipys(blk):
+    """The mixed lower bound polishes all frequencies in lockstep
+    (_nelder_mead_batch): each problem must end exactly where
+    scipy.optimize.minimize(method="Nelder-Mead") ends with the same
+    simplex, budget and tolerances, including problems that share a matrix."""
+    rng = np.random.default_rng(41)
+    st = mu_module._Structure(blk)
+    nc = int(np.sum(st.kinds[st.block_of] != "real"))
+    nr = int(np.sum(st.kinds == "real"))
+    Mp = st.pad(crandn(rng, 6, st.nrows, st.ncols))
+    ms = mu_module._MixedStack(Mp, st, np.broadcast_to(np.eye(nc), (6, nc, nc)))
+    idx = np.array([0, 1, 2, 3, 4, 5, 0, 3])
+    x0 = (rng.uniform(-1, 1, (idx.size, nr))
+          / np.linalg.norm(Mp[idx], ord=2, axis=(1, 2))[:, None])
+    got = mu_module._nelder_mead_batch(ms, idx, x0)
+    for p, n in enumerate(idx):
+        def f(x):
+            return -ms.values(np.array([n]), x[None])[0]
+        scale = np.max(np.abs(x0[p]))
+        simplex = np.vstack([x0[p], x0[p] + mu_module._NM_SIMPLEX * scale * np.eye(nr)])
+        res = scipy.optimize.minimize(f, x0[p], method="Nelder-Mead", options=dict(
+            initial_simplex=simplex, maxfev=mu_module._NM_FEV_PER_DIM * (nr + 1),
+            xatol=mu_module._NM_XATOL * scale, fatol=mu_module._NM_FATOL * -f(x0[p])))
+        np.testing.assert_array_equal(got[p], res.x if -res.fun >= -f(x0[p]) else x0[p])
+
+
+def test_batched_mixed_search_equals_the_sequential_one(monkeypatch):
+    """_mixed_lower_batch runs every frequency at once, then reruns the
+    frequencies whose warm start x_prev (the previous frequency's accepted
+    solution) it got wrong: the result must be that of running the
+    frequencies one after the other, each from the true x_prev. The case
+    (four real scalars along a frequency grid) needs several reruns."""
+    rng = np.random.default_rng(400)
+    A = rng.standard_normal((8, 8))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(8)
+    B, C = rng.standard_normal((8, 5)), rng.standard_normal((5, 8))
+    D = 0.3 * rng.standard_normal((5, 5))
+    s = 1j * np.logspace(-2, 2, 10)
+    G = C @ np.linalg.solve(s[:, None, None] * np.eye(8) - A, B) + D
+    blk = [[-1, 0]] * 4 + [[1, 1]]
+    seen, runs = [], []
+    batch, run = mu_module._mixed_lower_batch, mu_module._MixedSearch.run
+
+    def spy_batch(*args):
+        seen.append((args, batch(*args)))
+        return seen[-1][1]
+
+    def spy_run(self, rows, xprev_of):
+        runs.append(len(rows))
+        return run(self, rows, xprev_of)
+
+    monkeypatch.setattr(mu_module, "_mixed_lower_batch", spy_batch)
+    monkeypatch.setattr(mu_module._MixedSearch, "run", spy_run)
+    mussv(G, blk)
+    ((args, got),) = seen
+    assert len(runs) > 1                        # the first pass and reruns
+    search = mu_module._MixedSearch(*args)
+    x_prev = None
+    for n in search.todo:
+        want = run(search, [n], {n: x_prev})[n][0]
+        assert want[0] == got[n][0] and np.array_equal(want[2], got[n][2]), n
+        if search.accepted(n, want):
+            x_prev = want[2]
