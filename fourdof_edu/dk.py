@@ -3,7 +3,8 @@
 DK-iteration looks for the controller K and the D-scales that minimise the
 mu upper bound ``sup_w sigma_max(D M D^-1)`` of the closed loop ``M``. The
 thesis (4.4.2) writes it as four steps, repeated until mu converges or
-mu < 1:
+mu < 1 (:func:`dkiter`'s Notes give its stopping rules, which the user
+sets with ``iterations``, ``target`` and ``rtol``):
 
 1. fix D and find K with H-infinity theory;
 2. fix K and optimise the D-scales D(j w) at every frequency;
@@ -61,7 +62,8 @@ from .mu import mussv, mu_peak
 
 __all__ = ["DKIteration", "DKResult", "dkiter", "scaled_plant"]
 
-#: Relative decrease of the mu peak below which the iteration stops.
+#: Default of :func:`dkiter`'s ``rtol``: the relative decrease of the refined
+#: mu peak, against the best so far, below which the iteration stops.
 DK_RTOL = 1e-3
 # The D-scale data of every block are clipped to this many decades either
 # side of their median before the fit (see _clip_scales).
@@ -144,8 +146,10 @@ class DKResult:
     best_iteration : int
         The ``iteration`` number whose controller is returned.
     stop_reason : str
-        ``'target reached'``, ``'no improvement'``, ``'iteration limit'`` or
-        ``'nothing to scale'`` (a single block).
+        Why the iteration stopped: ``'mu below T'`` (T the ``target``, e.g.
+        ``'mu below 1'``), ``'no improvement'`` (also for a single block:
+        nothing to scale) or ``'iteration limit'``; the rules are in
+        :func:`dkiter`'s Notes.
     peak : fourdof_edu.mu.MuPeak
         The refined mu peak of ``CL`` (see :func:`fourdof_edu.mu.mu_peak`).
     """
@@ -532,16 +536,22 @@ def _progress_line(rec):
             f"order {rec.controller_order} ({rec.seconds:.1f} s)")
 
 
-def _check_target(target):
+def check_target(target):
+    """dkiter's ``target``: a float > 0, or None (no target)."""
     if target is None:
         return None
     return as_positive_float(target, "target")
 
 
+def check_rtol(rtol):
+    """dkiter's ``rtol``: a float >= 0 (0: go on while the peak decreases at all)."""
+    return as_positive_float(rtol, "rtol", allow_zero=True)
+
+
 def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
-                       target):
+                       target, rtol):
     """dkiter's arguments, checked and converted before any computation:
-    ``(P, nmeas, ncon, blocks, omega, iterations, orders, target)``."""
+    ``(P, nmeas, ncon, blocks, omega, iterations, orders, target, rtol)``."""
     P = as_statespace(P, "P", allow_static=False)
     nmeas, ncon = check_partition(P, nmeas, ncon)
     blocks = _check_loop_blk(P, nmeas, ncon, blk)
@@ -559,11 +569,12 @@ def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
         raise TypeError("Parameter callback should be callable (it is called "
                         "with each iteration's DKIteration record) or None, but "
                         f"got {describe(callback)}.")
-    return P, nmeas, ncon, blocks, omega, iterations, orders, _check_target(target)
+    return (P, nmeas, ncon, blocks, omega, iterations, orders, check_target(target),
+            check_rtol(rtol))
 
 
 def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
-           target=1.0, progress=False) -> DKResult:
+           target=1.0, rtol=DK_RTOL, progress=False) -> DKResult:
     """mu-synthesis by DK-iteration (thesis 4.4.2).
 
     Repeats the four steps of thesis 4.4.2 (see the module documentation,
@@ -596,7 +607,8 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
         within ``[omega[0], omega[-1]]``.
     iterations : int, optional
         Largest number of controller designs (the first one is the plain
-        H-infinity design). Default 4.
+        H-infinity design). Default 4. One of the three stopping rules (see
+        Notes), with ``target`` and ``rtol``.
     order : int or sequence of int, optional
         Order (0 to 8) of every fitted D-scale, or one order per block except
         the last. Default 4.
@@ -605,9 +617,15 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
         :class:`DKIteration` record (e.g. to print or draw progress). Default
         None: nothing is reported.
     target : float or None, optional
-        Stop as soon as the refined mu peak is below ``target`` (default 1:
-        robust performance reached). ``None``: go on while the peak improves
-        (see Notes), which can lower mu below 1 further.
+        Stop as soon as the refined mu peak is below ``target`` (a float
+        > 0; default 1: robust performance reached). ``None``: no target, go
+        on while the peak improves by ``rtol`` (see Notes), which can lower
+        mu below 1 further.
+    rtol : float, optional
+        Relative improvement of the refined mu peak, against the best so
+        far, below which the iteration stops with ``'no improvement'`` (a
+        float >= 0; default ``DK_RTOL = 1e-3``). A larger ``rtol`` stops
+        sooner; 0 goes on while the peak decreases at all.
     progress : bool, optional
         Print one plain text line per iteration (default False: silent).
 
@@ -629,13 +647,21 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
 
     Notes
     -----
-    The stopping rule: the iteration stops after ``iterations`` designs, when
-    the refined mu peak is below ``target`` (``stop_reason`` ``'mu below
-    1'`` for the default target), or when it did not decrease by at least
-    ``DK_RTOL = 1e-3`` relative to the best so far (``'no improvement'``);
-    then the best iteration's controller, by refined peak, is returned
-    (DK-iteration is not guaranteed to decrease mu: the fitted D-scales are
-    approximations).
+    The stopping rules, checked after each design in this order, with the
+    ``stop_reason`` each gives:
+
+    1. the refined mu peak is below ``target`` (skipped when ``target`` is
+       None): ``'mu below T'``, e.g. ``'mu below 1'`` for the default;
+    2. the peak did not decrease by more than ``rtol`` relative to the best
+       peak so far (``peak >= best * (1 - rtol)``), or ``blk`` has a single
+       block (nothing to scale, so another design would be the same):
+       ``'no improvement'``;
+    3. ``iterations`` designs are done: ``'iteration limit'``.
+
+    Whatever stopped it, the best iteration's controller, by refined peak,
+    is returned (DK-iteration is not guaranteed to decrease mu: the fitted
+    D-scales are approximations), so a design that did not improve costs
+    time but never a worse result.
 
     If the synthesis fails on a scaled plant (a fitted D-scale with roots
     far outside ``omega`` can make it too stiff), the D-scales are fitted
@@ -674,9 +700,22 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
     (True, True)
     >>> bool(res.mu_peak >= np.max(res.mu.upper))    # refined: never below the grid's
     True
+
+    The stopping rules: the default stops at once here (mu < 1 already);
+    with no target it goes on while mu improves; a large ``rtol`` stops it
+    as soon as an improvement is smaller than that:
+
+    >>> w = np.logspace(-2, 2, 30)
+    >>> on = dkiter(P, 1, 1, [[1, 1], [1, 1]], w, iterations=3, order=1, target=None)
+    >>> res.stop_reason, len(on.history), on.stop_reason, bool(on.mu_peak < res.mu_peak)
+    ('mu below 1', 3, 'iteration limit', True)
+    >>> dkiter(P, 1, 1, [[1, 1], [1, 1]], w, iterations=3, order=1, target=None,
+    ...        rtol=0.5).stop_reason
+    'no improvement'
     """
-    P, nmeas, ncon, blocks, omega, iterations, orders, target = _check_dkiter_args(
-        P, nmeas, ncon, blk, omega, iterations, order, callback, target)
+    (P, nmeas, ncon, blocks, omega, iterations, orders, target,
+     rtol) = _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order,
+                                callback, target, rtol)
     # the synthesis works on a minimal realisation (duplicated modes removed);
     # mu is computed on the closed loop of the plant as given
     Pmin = _minimal_plant(P, omega)
@@ -694,7 +733,7 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
         # step 2: fix K, optimise D(j w) at every frequency; mu of the design
         CL, mres, pk = _analysis_step(P, hres.K, nmeas, ncon, blk, omega, it)
         peak = float(pk.upper)
-        improved = best is None or peak < best[0] * (1 - DK_RTOL)
+        improved = best is None or peak < best[0] * (1 - rtol)
         if best is None or peak < best[0]:
             best = (peak, it, hres.K, CL, mres, pk)
         reached = target is not None and peak < target

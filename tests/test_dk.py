@@ -47,7 +47,7 @@ import control
 #   after 4.)
 
 from fourdof_edu._validate import check_blk
-from fourdof_edu.dk import DKIteration, DKResult, dkiter, scaled_plant
+from fourdof_edu.dk import DK_RTOL, DKIteration, DKResult, dkiter, scaled_plant
 from fourdof_edu.mu import mussv
 from fourdof_edu.lti import nd2sys, daug
 from fourdof_edu.interconnect import sysic
@@ -188,6 +188,73 @@ def test_dkiter_stops_when_mu_is_below_one():
     assert res.history[-1].mu_peak < 1 and res.mu_peak < 1
     assert all(r.mu_peak >= 1 for r in res.history[:-1])
     assert np.max(mussv(res.CL, SP_BLK, SP_OMEGA).upper) < 1
+
+
+@pytest.fixture(scope="module")
+def stopping_runs():
+    """The milder column (w_P halved: mu < 1 from the first, plain H-infinity
+    design) under each stopping rule, 4 designs at most."""
+    P = skogestad_distillation(wp_gain=0.25)
+
+    def run(**kw):
+        return dkiter(P, 2, 2, SP_BLK, SP_OMEGA, iterations=4, order=2, **kw)
+    return {"default": run(), "no target": run(target=None),
+            "no target, rtol 0.5": run(target=None, rtol=0.5)}
+
+
+def test_dkiter_without_a_target_goes_on_while_mu_improves(stopping_runs):
+    stop, on = stopping_runs["default"], stopping_runs["no target"]
+    # the default stops at the first design, whose mu is already below 1
+    assert stop.stop_reason == "mu below 1" and len(stop.history) == 1
+    assert stop.mu_peak < 1
+    # no target: more designs and a strictly lower refined peak (each of its
+    # designs improved by more than DK_RTOL, so it ran to the limit)
+    assert len(on.history) > len(stop.history)
+    assert on.mu_peak < stop.mu_peak * (1 - DK_RTOL)
+    assert on.stop_reason == "iteration limit" and len(on.history) == 4
+    assert on.best_iteration > 1
+    # the first design is the same plain H-infinity design in both
+    assert on.history[0].mu_peak == stop.history[0].mu_peak
+
+
+def test_dkiter_a_large_rtol_stops_sooner(stopping_runs):
+    loose, fine = stopping_runs["no target, rtol 0.5"], stopping_runs["no target"]
+    # the second design improves on the first by a few percent: more than
+    # the default rtol = 1e-3, less than 50 %
+    first, second = (h.mu_peak for h in fine.history[:2])
+    assert DK_RTOL < 1 - second / first < 0.5
+    assert loose.stop_reason == "no improvement" and len(loose.history) == 2
+    assert len(loose.history) < len(fine.history)
+    # rtol decides only when to stop: the same designs up to there
+    for a, b in zip(loose.history, fine.history):
+        assert a.mu_peak == pytest.approx(b.mu_peak, rel=1e-9)
+    assert loose.mu_peak > fine.mu_peak
+
+
+@pytest.mark.parametrize("rtol, exc, match", [
+    (-1e-3, ValueError, r"Parameter rtol should be finite and >= 0, but got -0\.001\."),
+    (float("nan"), ValueError, r"Parameter rtol should be finite and >= 0"),
+    (True, TypeError, r"Parameter rtol should be a real number, but got bool"),
+    ("1e-3", TypeError, r"Parameter rtol should be a real number"),
+])
+def test_dkiter_rtol_is_checked_before_any_design(rtol, exc, match):
+    with pytest.raises(exc, match=match):
+        dkiter(skogestad_distillation(), 2, 2, SP_BLK, SP_OMEGA, rtol=rtol)
+
+
+def test_dkiter_rtol_zero_goes_on_while_mu_decreases_at_all():
+    # the small two-block problem of dkiter's docstring: three designs, each
+    # lower than the last, so rtol = 0 runs to the limit
+    P = control.ss([[-1.0]], [[0.5, 1.0, 1.0]], [[0.5], [1.0], [1.0]],
+                   [[0.0, 0.0, 0.5], [0.0, 0.0, 0.1], [0.0, 0.1, 0.0]])
+    w = np.logspace(-2, 2, 30)
+    res = dkiter(P, 1, 1, [[1, 1], [1, 1]], w, iterations=3, order=1,
+                 target=None, rtol=0)
+    peaks = [h.mu_peak for h in res.history]
+    assert res.stop_reason == "iteration limit" and len(peaks) == 3
+    assert peaks[0] > peaks[1] > peaks[2]
+    assert dkiter(P, 1, 1, [[1, 1], [1, 1]], w, iterations=3, order=1,
+                  target=0.3).stop_reason == "mu below 0.3"
 
 
 def test_dkiter_single_full_block_is_one_hinf_design(capsys):

@@ -357,8 +357,10 @@ def test_dkiter_target_none_goes_on_while_mu_improves():
     stop = dkiter(P, 2, 2, DIST_BLK, w, iterations=4, order=2)
     on = dkiter(P, 2, 2, DIST_BLK, w, iterations=4, order=2, target=None)
     assert stop.stop_reason == "mu below 1" and stop.mu_peak < 1
-    assert len(on.history) >= len(stop.history)
-    assert on.mu_peak <= stop.mu_peak
+    # strictly: more designs and a lower refined peak (>= and <= would pass
+    # if target=None changed nothing)
+    assert len(on.history) > len(stop.history)
+    assert on.mu_peak < stop.mu_peak
     assert on.stop_reason in ("no improvement", "iteration limit")
     with pytest.raises(ValueError, match="target"):
         dkiter(P, 2, 2, DIST_BLK, w, target=-1.0)

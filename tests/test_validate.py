@@ -514,6 +514,13 @@ def _one_wording_rows():
                                                                  tol=-1), None),
     ])
 
+    # a negative tolerance where 0 is allowed: as_positive_float's sentence
+    rtol_text = _helper_message(lambda: v.as_positive_float(-1, "rtol",
+                                                            allow_zero=True))[1]
+    rows["rtol=-1"] = (ValueError, rtol_text, [
+        ("dkiter", lambda: f.dkiter(Pd, 1, 1, BLK, W, rtol=-1), None),
+    ])
+
     # a bool where a real number is wanted: as_float's sentence, exactly
     def real(name):
         return _helper_message(lambda: v.as_float(True, name))[1]
@@ -527,6 +534,7 @@ def _one_wording_rows():
         ("lowpass dc_gain", lambda: weights.lowpass(True, 1), real("dc_gain")),
         ("makeweight crossover", lambda: weights.makeweight(10, True, 0.1), real("crossover")),
         ("dkiter target", lambda: f.dkiter(Pd, 1, 1, BLK, W, target=True), real("target")),
+        ("dkiter rtol", lambda: f.dkiter(Pd, 1, 1, BLK, W, rtol=True), real("rtol")),
         ("direct_search_mu tol", lambda: robustness.direct_search_mu(
             np.eye(1), [[1, 1]], tol=True), real("tol")),
         ("real_stability_margin rtol", lambda: robustness.real_stability_margin(
