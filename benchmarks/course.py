@@ -20,8 +20,18 @@ cache (``FOURDOF_EDU_CACHE`` set to a new, empty folder at the start):
   ``jupyter execute``): kernel start, every cell, kernel shutdown; no pytest,
   no output comparison. This is what a student waits for.
 
+With ``--isolated`` a fourth pass runs each notebook's Run All alone from
+an empty cache of its own (**cold alone**): what a student waits who opens
+that chapter first.
+
+A warm pass that stores new cache entries was not warm: the script counts
+the entries before and after each pass and says so, and it checks that the
+library's code (``fourdof_edu.cache.code_fingerprint``, part of every key)
+did not change while it ran (an edit of the package makes every entry
+stale).
+
 Issue 17's budgets: no chapter over 30 s warm, the whole course within 2
-minutes. The table goes to standard output in Markdown, for
+minutes (warm). The table goes to standard output in Markdown, for
 benchmarks/RESULTS.md.
 """
 import argparse
@@ -70,36 +80,88 @@ def run_all(nb: Path, cache: str) -> tuple[float, str]:
     return dt, "ran" if res.returncode == 0 else "FAILED: " + res.stderr.strip()[-200:]
 
 
+def entries(cache: str) -> int:
+    """The number of results stored in the cache folder."""
+    return sum(1 for _ in Path(cache).rglob("*.joblib"))
+
+
+def fingerprint() -> str:
+    """The library's code fingerprint, as a fresh process computes it."""
+    return subprocess.run(
+        [sys.executable, "-c", "from fourdof_edu import cache; print(cache.code_fingerprint())"],
+        cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("notebooks", nargs="*", help="default: every chapter of course/")
     ap.add_argument("--exercises", action="store_true",
                     help="also the exercise notebooks of course/exercises/")
+    ap.add_argument("--isolated", action="store_true",
+                    help="also each notebook's Run All alone from an empty cache")
     args = ap.parse_args(argv)
     books = ([Path(b).resolve() for b in args.notebooks] if args.notebooks
              else sorted((ROOT / "course").glob("*.ipynb")))
     if args.exercises:
         books += sorted((ROOT / "course" / "exercises").glob("*.ipynb"))
+    code = fingerprint()
+    stored = {}
     with tempfile.TemporaryDirectory(prefix="fourdof-course-cache-") as cache:
-        cold = {nb: run_nbval(nb, cache) for nb in books}
-        warm = {nb: run_nbval(nb, cache) for nb in books}
-        runall = {nb: run_all(nb, cache) for nb in books}
-    print("| notebook | cold, nbval (s) | warm, nbval (s) | warm, Run All (s) | result (warm nbval) |")
-    print("|---|---:|---:|---:|---|")
+        passes = {}
+        for name, runner in (("cold", run_nbval), ("warm", run_nbval),
+                             ("runall", run_all)):
+            n0 = entries(cache)
+            passes[name] = {nb: runner(nb, cache) for nb in books}
+            stored[name] = entries(cache) - n0
+    cold, warm, runall = passes["cold"], passes["warm"], passes["runall"]
+    alone = {}
+    if args.isolated:
+        for nb in books:
+            with tempfile.TemporaryDirectory(prefix="fourdof-course-alone-") as own:
+                alone[nb] = run_all(nb, own)
+    head = "| notebook | cold, nbval (s) | warm, nbval (s) | warm, Run All (s) |"
+    rule = "|---|---:|---:|---:|"
+    if alone:
+        head, rule = head + " cold alone, Run All (s) |", rule + "---:|"
+    print(head + " result (warm nbval) |")
+    print(rule + "---|")
+
+    def cell(res):
+        return f"{res[0]:.1f}" + ("" if res[1] in ("ran",) or "passed" in res[1]
+                                  else " FAILED")
+
     for nb in books:
-        ra = f"{runall[nb][0]:.1f}" + ("" if runall[nb][1] == "ran" else " FAILED")
-        print(f"| `{nb.relative_to(ROOT)}` | {cold[nb][0]:.1f} | {warm[nb][0]:.1f} "
-              f"| {ra} | {warm[nb][1]} |")
+        row = (f"| `{nb.relative_to(ROOT)}` | {cold[nb][0]:.1f} | {warm[nb][0]:.1f} "
+               f"| {cell(runall[nb])} |")
+        if alone:
+            row += f" {cell(alone[nb])} |"
+        print(f"{row} {warm[nb][1]} |")
     tc, tw, tr = (sum(v[0] for v in d.values()) for d in (cold, warm, runall))
-    print(f"| **all** | **{tc:.1f}** | **{tw:.1f}** | **{tr:.1f}** | |")
-    for nb in books:
-        if runall[nb][1] != "ran":
-            print(f"\nRun All of {nb.name}: {runall[nb][1]}")
+    total = f"| **all** | **{tc:.1f}** | **{tw:.1f}** | **{tr:.1f}** |"
+    if alone:
+        total += f" **{sum(v[0] for v in alone.values()):.1f}** |"
+    print(total + " |")
+    for label, d in (("Run All", runall), ("cold alone", alone)):
+        for nb in d:
+            if d[nb][1] != "ran":
+                print(f"\n{label} of {nb.name}: {d[nb][1]}")
+    print(f"\ncache entries stored: cold pass {stored['cold']}, warm nbval pass "
+          f"{stored['warm']}, warm Run All pass {stored['runall']}"
+          + ("" if stored["warm"] == stored["runall"] == 0
+             else " (A WARM PASS COMPUTED: its times are not warm times)"))
+    if fingerprint() != code:
+        print("THE LIBRARY'S CODE CHANGED DURING THE RUN: the cache keys changed, "
+              "the warm passes were not warm; run again on a tree nobody edits")
     slow = [nb.name for nb in books
             if max(warm[nb][0], runall[nb][0]) > BUDGET_CHAPTER]
-    print(f"\nwarm over {BUDGET_CHAPTER:.0f} s: {', '.join(slow) if slow else 'none'}")
-    print(f"the whole course warm: {tr:.1f} s as Run All, {tw:.1f} s under nbval "
-          f"(budget {BUDGET_COURSE:.0f} s)")
+    print(f"warm over {BUDGET_CHAPTER:.0f} s: {', '.join(slow) if slow else 'none'}")
+    if alone:
+        slow = [nb.name for nb in books if alone[nb][0] > BUDGET_CHAPTER]
+        print(f"cold alone over {BUDGET_CHAPTER:.0f} s: {', '.join(slow) if slow else 'none'}")
+    what = "the whole course" if not args.notebooks else f"these {len(books)} notebooks"
+    verdict = "within" if tr <= BUDGET_COURSE else "OVER"
+    print(f"{what} warm: {tr:.1f} s as Run All ({verdict} the {BUDGET_COURSE:.0f} s budget), "
+          f"{tw:.1f} s under nbval (one pytest process per notebook)")
 
 
 if __name__ == "__main__":
