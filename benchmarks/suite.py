@@ -4,18 +4,23 @@ Run from the repository root (nothing else running, for a fair figure):
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/suite.py [--runs 3]
 
-Each run executes the command that ``.ci/run`` reads from README.md (the line
-after ``<!-- test-command -->``), unchanged, with ``FOURDOF_EDU_CACHE`` set to
-a new empty folder, and a JUnit report added so the time of every file is
-known. It prints, in Markdown for benchmarks/RESULTS.md:
+Each run executes the pytest part of the command that ``.ci/run`` reads from
+README.md (the line after ``<!-- test-command -->``): the venv and the
+``pip install`` before it are done once, beforehand, and are not timed (the
+budget is the suite's). The pytest invocation is the README's, with
+``FOURDOF_EDU_CACHE`` set to a new empty folder (as ``.ci/run`` does) and
+``-q --junitxml=...`` added so the time of every file is known. It prints,
+in Markdown for benchmarks/RESULTS.md:
 
 * the wall time of each run, their median, the tests passed/failed, and
   where the cores' time went during the run (busy, idle, and the steal time
   the hypervisor gave to other machines, /proc/stat);
 * the slowest files of the last run (sum of their tests' times);
 
-and writes ``tests/durations.json`` (file -> seconds, from the last run),
-which ``tests/ordering.py`` reads to hand the longest files out first.
+and rewrites ``tests/durations.json`` (file -> seconds, from the last run),
+which ``tests/ordering.py`` reads to hand the longest files out first: a
+tracked file, so commit it with the measurement it comes from (the order it
+sets is the order of the next run, not of the runs just timed).
 
 Issue 17's budget: the command within 5 minutes on this 2-core machine.
 """
