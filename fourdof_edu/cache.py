@@ -10,7 +10,8 @@ the result:
 * the generalized plant (every weight, overridden or not, is in it), the
   alarm post-filter, ``nmeas``, ``ncon``, ``blk``, the frequency grid;
 * the whole design file (its scenario, DK settings, thesis values);
-* the method and its settings (``iterations``, ``order``);
+* the method and its settings (``iterations``, ``order``, and the
+  stopping rules ``target`` and ``rtol``);
 * the source code of the library and the versions of numpy, scipy and
   python-control (a changed algorithm is a different result; the version
   number alone does not change while the library is being developed).
@@ -320,7 +321,8 @@ def design_key(design, method: str, settings: dict) -> str:
     method : str
         ``'dk'``, ``'hinf'`` or ``'h2'``.
     settings : dict
-        The method's settings (``iterations``, ``order``), as used.
+        The method's settings (``iterations``, ``order``, ``target``,
+        ``rtol``), as used: integers, floats or None.
 
     Returns
     -------
@@ -337,9 +339,20 @@ def design_key(design, method: str, settings: dict) -> str:
     """
     h = hashlib.sha256()
     for part in (design_fingerprint(design), method,
-                 {k: int(v) for k, v in settings.items()}):
+                 {k: _setting(v) for k, v in settings.items()}):
         _update(h, part)
     return h.hexdigest()
+
+
+def _setting(value):
+    """A setting as the key holds it: ``np.int64(2)`` and ``2`` are one key
+    (``target`` and ``rtol`` come as floats from their checks, so ``1`` and
+    ``1.0`` are too); a float is kept exactly (its repr round-trips)."""
+    if value is None:
+        return None
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return int(value)
+    return float(value)
 
 
 def result_token(result) -> str:

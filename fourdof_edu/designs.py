@@ -72,7 +72,7 @@ from fourdof_edu import cache as _cache
 from fourdof_edu._validate import (as_statespace, check_count, describe,
                                    format_poles, unstable_poles)
 from fourdof_edu.diagnosis import alarm_metrics
-from fourdof_edu.dk import dkiter
+from fourdof_edu.dk import DK_RTOL, check_rtol, check_target, dkiter
 from fourdof_edu.fourdof import FourDOF
 from fourdof_edu.hinf import h2syn, hinfsyn
 from fourdof_edu.interconnect import SysicError, sysic
@@ -589,8 +589,8 @@ class Design:
 
     # -- synthesis -----------------------------------------------------
     def synthesize(self, method: str = "dk", *, iterations=None, order=None,
-                   progress: bool = False, callback=None,
-                   cache: bool = True) -> "DesignResult":
+                   target=1.0, rtol=DK_RTOL, progress: bool = False,
+                   callback=None, cache: bool = True) -> "DesignResult":
         """Design the 4DOF controller.
 
         Parameters
@@ -604,6 +604,13 @@ class Design:
             closed loop.
         iterations, order : int, optional
             Override the design file's DK settings.
+        target : float or None, optional
+            DK-iteration stops as soon as the refined mu peak is below it
+            (default 1); None: no target, go on while mu improves by
+            ``rtol``. See :func:`~fourdof_edu.dk.dkiter`'s stopping rules.
+        rtol : float, optional
+            The relative improvement of the mu peak below which
+            DK-iteration stops (default ``fourdof_edu.dk.DK_RTOL``).
         progress : bool
             Show the DK progress bar.
         callback : callable, optional
@@ -626,7 +633,7 @@ class Design:
         if not isinstance(cache, bool):
             raise TypeError(f"Parameter cache should be True or False, but got "
                             f"{describe(cache)}.")
-        settings = self._settings(method, iterations, order)
+        settings = self._settings(method, iterations, order, target, rtol)
         # a callback watches the iterations happen, so it gets a computation;
         # otherwise the result is looked up by everything that decides it
         if not cache or callback is not None or _cache.location() is None:
@@ -636,21 +643,29 @@ class Design:
         # the cached result was built from an equal design; hand back this one
         return dataclasses.replace(result, design=self)
 
-    def _settings(self, method, iterations, order) -> dict:
+    def _settings(self, method, iterations, order, target=1.0, rtol=DK_RTOL) -> dict:
         """The DK settings as used (checked: they enter the cache key)."""
         if method != "dk":
-            if iterations is not None or order is not None:
+            # target and rtol at their defaults change nothing; any other
+            # value asks for a DK setting that this method would ignore
+            if (iterations is not None or order is not None
+                    or check_target(target) != 1.0 or check_rtol(rtol) != DK_RTOL):
                 raise ValueError(
-                    f"Parameters iterations and order set the DK-iteration, but "
-                    f"method is {method!r}: leave them out, or use method='dk'.")
+                    f"Parameters iterations, order, target and rtol set the "
+                    f"DK-iteration, but method is {method!r}: leave them out, "
+                    f"or use method='dk'.")
             return {}
         dk = self.spec["dk"]
         return {"iterations": dk["iterations"] if iterations is None else
                 check_count(iterations, "iterations", "DK iterations", low=1),
                 "order": dk["order"] if order is None else
-                check_count(order, "order", "the D-scale fits' order", low=0)}
+                check_count(order, "order", "the D-scale fits' order", low=0),
+                # the stopping rules decide how many designs are made, so the
+                # result: both enter the key, checked as dkiter checks them
+                "target": check_target(target), "rtol": check_rtol(rtol)}
 
-    def cache_key(self, method: str = "dk", *, iterations=None, order=None) -> str:
+    def cache_key(self, method: str = "dk", *, iterations=None, order=None,
+                  target=1.0, rtol=DK_RTOL) -> str:
         """The key under which :meth:`synthesize` caches this design's result.
 
         Everything that decides the result is in it (see
@@ -662,11 +677,13 @@ class Design:
         >>> build('pendulum-input').cache_key('hinf') == build('pendulum-input', Wn=0.002).cache_key('hinf')
         False
         """
-        return _cache.design_key(self, method, self._settings(method, iterations, order))
+        return _cache.design_key(self, method,
+                                 self._settings(method, iterations, order, target, rtol))
 
     def _synthesize(self, method, settings, progress=False, callback=None):
         if method == "dk":
             it, od = settings["iterations"], settings["order"]
+            stops = {"target": settings["target"], "rtol": settings["rtol"]}
             # dkiter's reporting keywords are changing (a progress bar, then a
             # callback): pass each only where this dkiter has it
             params = inspect.signature(dkiter).parameters
@@ -676,7 +693,7 @@ class Design:
             if callback is not None and "callback" in params:
                 extra["callback"] = callback
             res = dkiter(self.P, self.nmeas, self.ncon, self.blk, self.omega,
-                         iterations=it, order=od, **extra)
+                         iterations=it, order=od, **stops, **extra)
             best = res.history[res.best_iteration - 1]
             K_raw, CL, mu, gamma = res.K, res.CL, res.mu, best.gamma
             # dkiter refines the peak between grid points and chose the best

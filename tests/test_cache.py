@@ -40,6 +40,31 @@ def test_method_settings_and_grid_change_the_key():
     assert shifted.cache_key("dk") != d.cache_key("dk")
 
 
+def test_the_stopping_rules_change_the_key():
+    # target and rtol decide how many designs DK-iteration makes, so the result
+    d = build("pendulum-input")
+    keys = {d.cache_key("dk"), d.cache_key("dk", target=None),
+            d.cache_key("dk", target=0.9), d.cache_key("dk", rtol=0.5),
+            d.cache_key("dk", rtol=0.0), d.cache_key("dk", target=None, rtol=0.5)}
+    assert len(keys) == 6
+    # the defaults, given or not, and an integer target: one key
+    assert d.cache_key("dk", target=1, rtol=1e-3) == d.cache_key("dk")
+
+
+def test_synthesize_passes_the_stopping_rules_to_dkiter(fresh_cache):
+    # pendulum-nd: the second design reaches mu 0.5 (chapter 09), so the
+    # default stops there; without a target DK-iteration goes on
+    d = build("pendulum-nd")
+    stop = d.synthesize("dk")
+    on = d.synthesize("dk", target=None, iterations=3)
+    assert stop.dk.stop_reason == "mu below 1" and len(stop.dk.history) == 2
+    assert len(on.dk.history) == 3 and on.mu_peak < stop.mu_peak
+    assert on.cache_key == d.cache_key("dk", target=None, iterations=3) != stop.cache_key
+    again = build("pendulum-nd").synthesize("dk", target=None, iterations=3)   # from disk
+    assert len(again.dk.history) == 3 and again.mu_peak == on.mu_peak
+    assert d.synthesize("dk").mu_peak == stop.mu_peak      # not served the other one
+
+
 def test_a_change_of_the_library_code_changes_the_key(monkeypatch):
     d = build("article-incomplete")
     before = d.cache_key("hinf")
@@ -77,6 +102,16 @@ def test_dk_settings_are_checked_before_they_enter_the_key():
         d.cache_key("dk", iterations=2.5)
     with pytest.raises(ValueError, match="method is 'hinf'"):
         d.synthesize("hinf", iterations=3)
+    # the stopping rules: dkiter's checks, dkiter's words
+    with pytest.raises(ValueError, match="Parameter rtol should be finite and >= 0"):
+        d.cache_key("dk", rtol=-0.1)
+    with pytest.raises(TypeError, match="Parameter rtol should be a real number"):
+        d.synthesize("dk", rtol=True)
+    with pytest.raises(ValueError, match="Parameter target should be finite and > 0"):
+        d.synthesize("dk", target=0)
+    for kw in ({"target": None}, {"rtol": 0.5}):
+        with pytest.raises(ValueError, match="target and rtol set the DK-iteration"):
+            d.synthesize("hinf", **kw)
 
 
 def test_off_means_no_folder_and_a_computation(tmp_path, monkeypatch):
