@@ -257,10 +257,14 @@ def clear() -> None:
         shutil.rmtree(base / "results")
 
 
-def _fingerprint_now() -> str:
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _fingerprint_now(package: Path = _PACKAGE) -> str:
+    """The digest of the ``*.py`` files of ``package`` (their names and
+    contents, not their paths or times) and of the dependencies' versions."""
     h = hashlib.sha256()
-    package = Path(__file__).resolve().parent
-    for path in sorted(package.glob("*.py")):
+    for path in sorted(Path(package).glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())
     for module in (np, scipy, control):

@@ -1,6 +1,8 @@
 """The design cache: a key of everything that decides a result, nothing stale."""
 import dataclasses
+import os
 import pickle
+import shutil
 
 import control
 import numpy as np
@@ -70,6 +72,31 @@ def test_a_change_of_the_library_code_changes_the_key(monkeypatch):
     before = d.cache_key("hinf")
     monkeypatch.setattr(cache, "_code_fingerprint", lambda: "another algorithm")
     assert d.cache_key("hinf") != before
+
+
+def _package_copy(folder):
+    """The package's modules copied into ``folder`` (their times are new)."""
+    folder.mkdir(parents=True)
+    package = os.path.dirname(cache.__file__)
+    for name in sorted(os.listdir(package)):
+        if name.endswith(".py"):
+            shutil.copy(os.path.join(package, name), folder / name)
+    return folder
+
+
+def test_the_code_fingerprint_is_the_content_of_the_modules(tmp_path):
+    a = _package_copy(tmp_path / "a")
+    b = _package_copy(tmp_path / "elsewhere" / "b")
+    os.utime(b / "hinf.py", (0, 0))                  # another time only
+    assert cache._fingerprint_now(a) == cache._fingerprint_now(b)
+    # one byte of one module's content: another fingerprint
+    text = (b / "hinf.py").read_bytes()
+    i = text.index(b"gamma")
+    (b / "hinf.py").write_bytes(text[:i] + b"G" + text[i + 1:])
+    assert cache._fingerprint_now(a) != cache._fingerprint_now(b)
+    # and back: the same again, whatever the file's time
+    (b / "hinf.py").write_bytes(text)
+    assert cache._fingerprint_now(a) == cache._fingerprint_now(b)
 
 
 def test_a_cached_result_is_the_computed_one(fresh_cache):
