@@ -25,9 +25,17 @@ Where the cache lives
 ``FOURDOF_EDU_CACHE`` names the folder; unset or empty, it is
 ``$XDG_CACHE_HOME/fourdof_edu`` (``~/.cache/fourdof_edu``). ``off`` (or
 ``0`` or ``none``) switches the cache off. The results go into a subfolder
-``results`` of it, one file per key. CI points it at a fresh, empty
-folder, so every design of the test run is computed at least once there.
-:func:`clear` empties it.
+``results`` of it, one file per key. :func:`location` gives the folder.
+CI points it at a fresh, empty folder, so every design of the test run is
+computed at least once there. :func:`clear` empties it.
+
+A folder that cannot be written (a read-only home, a locked-down grading
+sandbox) does not stop a chapter: every result is computed as if the cache
+were off, and a :class:`CacheWarning` says once per process and folder
+that nothing is stored there and how to choose another folder or switch
+the cache off. An entry that cannot be read back (truncated, foreign,
+unreadable, or stored under another key) is computed again, never
+returned.
 
 What is not cached, and so always computed: a value that cannot be
 pickled; an analysis by a function defined in a notebook or as a lambda
@@ -62,6 +70,7 @@ import re
 import shutil
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 try:                    # POSIX: a lock per key, so parallel workers compute once
@@ -75,7 +84,7 @@ import numpy as np
 import scipy
 
 __all__ = ["location", "clear", "design_key", "call", "code_fingerprint",
-           "cached", "contains"]
+           "cached", "contains", "CacheWarning"]
 
 #: Values of FOURDOF_EDU_CACHE that switch the cache off.
 _OFF = ("off", "0", "none", "false", "no")
@@ -87,12 +96,43 @@ LOCK_WAIT = 900.0
 _LOCK_POLL = 0.05
 
 
+class CacheWarning(UserWarning):
+    """The design cache folder cannot be written: results are computed, not stored."""
+
+
+# the folders already warned about in this process: one warning each, not
+# one per design (a chapter asks for dozens)
+_WARNED = set()
+
+
+def _warn_unwritable(folder: Path, error: OSError) -> None:
+    """Say once per process and folder that nothing is stored in ``folder``."""
+    if str(folder) in _WARNED:
+        return
+    _WARNED.add(str(folder))
+    warnings.warn(
+        f"The design cache folder {str(folder)!r} cannot be written ({error}), so "
+        f"results are computed but not stored: a second run computes them "
+        f"again. Set FOURDOF_EDU_CACHE to a writable folder, or to 'off' to "
+        f"switch the cache off (and this warning with it).", CacheWarning,
+        stacklevel=3)
+
+
 def location() -> Path | None:
     """The cache folder, or None when the cache is off.
+
+    ``FOURDOF_EDU_CACHE`` if set (``off``, ``0`` or ``none``: None), else
+    ``$XDG_CACHE_HOME/fourdof_edu``, else ``~/.cache/fourdof_edu``. The
+    folder need not exist yet (it is made when the first result is stored)
+    nor be writable (then results are computed, not stored, with a
+    :class:`CacheWarning`).
 
     Examples
     --------
     >>> import os
+    >>> os.environ["FOURDOF_EDU_CACHE"] = "/tmp/my-designs"
+    >>> print(location())
+    /tmp/my-designs
     >>> os.environ["FOURDOF_EDU_CACHE"] = "off"
     >>> location() is None
     True
@@ -129,7 +169,8 @@ copyreg.pickle(control.StateSpace, _reduce_statespace)
 
 
 def _folder() -> Path | None:
-    """The results folder, created and checked writable; None when off."""
+    """The results folder, created and checked writable; None when the cache
+    is off or the folder cannot be written (then a CacheWarning, once)."""
     base = location()
     if base is None:
         return None
@@ -139,10 +180,10 @@ def _folder() -> Path | None:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
             pass
     except OSError as e:
-        raise OSError(
-            f"The design cache folder {str(folder)!r} cannot be written ({e}). "
-            f"Set FOURDOF_EDU_CACHE to a writable folder, or to 'off' to "
-            f"compute every design afresh.") from e
+        # a read-only home or a grading sandbox must not stop a chapter: the
+        # cache only saves time, so compute as if it were off, and say so
+        _warn_unwritable(folder, e)
+        return None
     return folder
 
 
@@ -171,12 +212,18 @@ def _load(path: Path, key: str):
 
 @contextlib.contextmanager
 def _key_lock(path: Path):
-    """Hold ``path``'s lock file while a value is computed, if locks exist."""
+    """Hold ``path``'s lock file while a value is computed, if locks exist
+    (and the lock file can be made: otherwise compute without it)."""
     if fcntl is None:
         yield
         return
     lock = path.with_name(path.name + ".lock")
-    with open(lock, "a") as f:
+    try:
+        f = open(lock, "a")
+    except OSError:             # the probe passed, yet this file cannot be made
+        yield
+        return
+    with f:
         deadline = time.monotonic() + LOCK_WAIT
         while True:
             try:
@@ -224,7 +271,11 @@ def cached(key: str, compute):
     found, value = _load(path, key)
     if found:
         return value
-    path.parent.mkdir(exist_ok=True)
+    try:
+        path.parent.mkdir(exist_ok=True)
+    except OSError as e:        # e.g. a full disk or a quota since the probe
+        _warn_unwritable(folder, e)
+        return compute()
     with _key_lock(path):
         found, value = _load(path, key)    # another process may have stored it
         if found:
@@ -235,18 +286,23 @@ def cached(key: str, compute):
 
 
 def _store(path: Path, key: str, value) -> None:
-    """Write ``(key, value)`` to ``path`` atomically, if it can be pickled."""
+    """Write ``(key, value)`` to ``path`` atomically, if it can be pickled;
+    a write that fails (full disk, ``path`` taken by a folder) is a
+    CacheWarning, not an error: the value is computed and correct."""
     try:
         pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception:          # not picklable (a closure, a widget): not stored
         return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
         with os.fdopen(fd, "wb") as f:
             joblib.dump((key, value), f)
         os.replace(tmp, path)      # atomic: a reader sees the old file or the new
+    except OSError as e:
+        _warn_unwritable(path.parent.parent, e)
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
 
 

@@ -3,6 +3,7 @@ import dataclasses
 import os
 import pickle
 import shutil
+import warnings
 
 import control
 import numpy as np
@@ -16,6 +17,10 @@ from fourdof_edu.designs import build
 def fresh_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("FOURDOF_EDU_CACHE", str(tmp_path / "cache"))
     return tmp_path / "cache"
+
+
+# POSIX only: the key locks (flock) and the tests that take permissions away
+posix_only = pytest.mark.skipif(cache.fcntl is None, reason="needs POSIX (flock, file modes)")
 
 
 def test_the_same_design_has_the_same_key():
@@ -122,6 +127,21 @@ def test_a_corrupt_entry_is_computed_again(fresh_cache):
     assert d.synthesize("hinf").gamma == first.gamma
 
 
+def test_an_unreadable_or_foreign_entry_is_computed_again(fresh_cache, monkeypatch):
+    monkeypatch.setattr(cache, "_WARNED", set())
+    path = cache._path(cache._folder(), "the key")
+    path.parent.mkdir(parents=True)
+    cache.joblib.dump(("another key", 13), path)   # a valid file of another key
+    assert cache.cached("the key", lambda: 42) == 42
+    assert cache.cached("the key", lambda: 0) == 42          # and stored over it
+    path.unlink()
+    path.mkdir()                                   # cannot be read, nor replaced
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cache.cached("the key", lambda: 7) == 7
+    assert [w.category for w in caught] == [cache.CacheWarning]
+
+
 def test_dk_settings_are_checked_before_they_enter_the_key():
     d = build("pendulum-input")
     assert d.cache_key("dk", iterations=np.int64(2)) == d.cache_key("dk", iterations=2)
@@ -148,12 +168,44 @@ def test_off_means_no_folder_and_a_computation(tmp_path, monkeypatch):
     assert np.isfinite(r.gamma)
 
 
-def test_an_unwritable_folder_is_a_clear_error(tmp_path, monkeypatch):
+def _designs_in(folder, monkeypatch):
+    """Two syntheses with the cache in ``folder``: (results, CacheWarnings)."""
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", str(folder))
+    monkeypatch.setattr(cache, "_WARNED", set())     # this test's process-wide state
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")          # so "once" is the cache's doing
+        results = [build("article-incomplete").synthesize("hinf"),
+                   build("article-incomplete", Wu=0.02).synthesize("hinf")]
+    return results, [w for w in caught if issubclass(w.category, cache.CacheWarning)]
+
+
+def test_an_unwritable_folder_computes_and_warns_once(tmp_path, monkeypatch):
+    # a file where the folder should be: unwritable for every user, root too
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    monkeypatch.setenv("FOURDOF_EDU_CACHE", str(blocker / "cache"))
-    with pytest.raises(OSError, match="FOURDOF_EDU_CACHE"):
-        build("article-incomplete").synthesize("hinf")
+    results, caught = _designs_in(blocker / "cache", monkeypatch)
+    computed = build("article-incomplete").synthesize("hinf", cache=False)
+    assert results[0].gamma == computed.gamma and np.isfinite(results[1].gamma)
+    assert len(caught) == 1 and issubclass(cache.CacheWarning, UserWarning)
+    text = str(caught[0].message)
+    assert str(blocker / "cache" / "results") in text and "not stored" in text
+    assert "FOURDOF_EDU_CACHE" in text and "'off'" in text
+    assert blocker.read_text() == "not a folder"
+
+
+@posix_only
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
+                    reason="root writes into a read-only folder")
+def test_a_read_only_folder_computes_and_warns_once(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    (folder / "results").mkdir(parents=True)
+    os.chmod(folder / "results", 0o555)
+    try:
+        results, caught = _designs_in(folder, monkeypatch)
+    finally:
+        os.chmod(folder / "results", 0o755)
+    assert np.isfinite(results[0].gamma) and len(caught) == 1
+    assert not any((folder / "results").iterdir())   # nothing written
 
 
 def test_an_empty_variable_is_the_default_folder(monkeypatch):
@@ -265,9 +317,6 @@ def _two_workers_ask(tmp_path):
     for w in workers:
         w.join(timeout=120)
     return out.read_text().split(), log.read_text().split()
-
-
-posix_only = pytest.mark.skipif(cache.fcntl is None, reason="key locks need POSIX flock")
 
 
 @posix_only
