@@ -263,12 +263,28 @@ def as_float(value, name: str) -> float:
             f"{describe(value)}.") from None
 
 
-def as_positive_float(value, name: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float > 0 (or >= 0), or raise."""
+def as_positive_float(value, name: str, *, allow_zero: bool = False,
+                      below: float | None = None, hint: str = "") -> float:
+    """Return ``value`` as a float > 0 (or >= 0, and < ``below``), or raise.
+
+    The one wording for a tolerance or a gain out of its range:
+    ``ValueError`` "Parameter tol should be finite and > 0, but got -1."
+    (with ``below=1``: "... finite, >= 0 and < 1, ..."), followed by
+    ``hint`` (a full sentence saying what the argument is or what to use;
+    may be empty). The value is shown as given (``0`` for ``0``, a numpy
+    scalar as its Python number); a bool or a string is refused by
+    :func:`as_float`.
+    """
     x = as_float(value, name)
-    if not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+    if (not np.isfinite(x) or x < 0 or (x == 0 and not allow_zero)
+            or (below is not None and x >= below)):
         bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"Parameter {name} should be finite and {bound}, but got {x!r}.")
+        bound = (f"finite, {bound} and < {below:g}" if below is not None
+                 else f"finite and {bound}")
+        given = value.item() if isinstance(value, np.generic) else value
+        shown = repr(given) if isinstance(given, (int, float)) else repr(x)
+        extra = f" {hint}" if hint else ""
+        raise ValueError(f"Parameter {name} should be {bound}, but got {shown}.{extra}")
     return x
 
 

@@ -610,7 +610,14 @@ class Design:
             ``rtol``. See :func:`~fourdof_edu.dk.dkiter`'s stopping rules.
         rtol : float, optional
             The relative improvement of the mu peak below which
-            DK-iteration stops (default ``fourdof_edu.dk.DK_RTOL``).
+            DK-iteration stops, ``0 <= rtol < 1`` (default
+            ``fourdof_edu.dk.DK_RTOL``). ``target`` and ``rtol`` are checked
+            by :func:`fourdof_edu.dk.check_target` and
+            :func:`~fourdof_edu.dk.check_rtol`, dkiter's own checks, so a
+            wrong one is refused in dkiter's words. With ``method='hinf'``
+            or ``'h2'`` the DK settings (``iterations``, ``order``, and
+            ``target``, ``rtol`` other than their defaults) are refused,
+            each named.
         progress : bool
             Show the DK progress bar.
         callback : callable, optional
@@ -648,12 +655,21 @@ class Design:
         if method != "dk":
             # target and rtol at their defaults change nothing; any other
             # value asks for a DK setting that this method would ignore
-            if (iterations is not None or order is not None
-                    or check_target(target) != 1.0 or check_rtol(rtol) != DK_RTOL):
+            # (checked first, in dkiter's words, then named)
+            given = [name for name, set_ in (
+                ("iterations", iterations is not None),
+                ("order", order is not None),
+                ("target", check_target(target) != 1.0),
+                ("rtol", check_rtol(rtol) != DK_RTOL)) if set_]
+            if given:
+                names = (given[0] if len(given) == 1 else
+                         ", ".join(given[:-1]) + " and " + given[-1])
+                one = len(given) == 1
                 raise ValueError(
-                    f"Parameters iterations, order, target and rtol set the "
-                    f"DK-iteration, but method is {method!r}: leave them out, "
-                    f"or use method='dk'.")
+                    f"Parameter{'' if one else 's'} {names} "
+                    f"set{'s' if one else ''} the DK-iteration, but method is "
+                    f"{method!r}: leave {'it' if one else 'them'} out, or use "
+                    f"method='dk'.")
             return {}
         dk = self.spec["dk"]
         return {"iterations": dk["iterations"] if iterations is None else

@@ -536,16 +536,39 @@ def _progress_line(rec):
             f"order {rec.controller_order} ({rec.seconds:.1f} s)")
 
 
+#: What :func:`check_target` adds to a refused ``target``.
+TARGET_HINT = ("target is the mu peak below which DK-iteration stops (1: robust "
+               "performance reached); use target=None for no target (go on "
+               "while mu improves by more than rtol).")
+#: What :func:`check_rtol` adds to a refused ``rtol``.
+RTOL_HINT = ("rtol is the relative improvement of the mu peak below which "
+             "DK-iteration stops (0.01: stop when a design lowers the peak by "
+             "less than 1 %; an improvement of 100 % or more can never be "
+             "reached); use rtol=0 to go on while mu decreases at all.")
+
+
 def check_target(target):
-    """dkiter's ``target``: a float > 0, or None (no target)."""
+    """dkiter's ``target``: a float > 0, or None (no target).
+
+    The one check of ``target`` (:func:`dkiter` and
+    :meth:`fourdof_edu.designs.Design.synthesize` call it), so both refuse
+    a wrong one in the same words.
+    """
     if target is None:
         return None
-    return as_positive_float(target, "target")
+    return as_positive_float(target, "target", hint=TARGET_HINT)
 
 
 def check_rtol(rtol):
-    """dkiter's ``rtol``: a float >= 0 (0: go on while the peak decreases at all)."""
-    return as_positive_float(rtol, "rtol", allow_zero=True)
+    """dkiter's ``rtol``: a float ``0 <= rtol < 1`` (0: go on while the peak
+    decreases at all; 1 or more would ask every design to lower the peak by
+    100 % or more, so every run would stop after its second design).
+
+    The one check of ``rtol`` (:func:`dkiter` and
+    :meth:`fourdof_edu.designs.Design.synthesize` call it).
+    """
+    return as_positive_float(rtol, "rtol", allow_zero=True, below=1.0,
+                             hint=RTOL_HINT)
 
 
 def _check_dkiter_args(P, nmeas, ncon, blk, omega, iterations, order, callback,
@@ -624,8 +647,10 @@ def dkiter(P, nmeas, ncon, blk, omega, iterations=4, order=4, callback=None, *,
     rtol : float, optional
         Relative improvement of the refined mu peak, against the best so
         far, below which the iteration stops with ``'no improvement'`` (a
-        float >= 0; default ``DK_RTOL = 1e-3``). A larger ``rtol`` stops
-        sooner; 0 goes on while the peak decreases at all.
+        float ``0 <= rtol < 1``; default ``DK_RTOL = 1e-3``). A larger
+        ``rtol`` stops sooner; 0 goes on while the peak decreases at all;
+        1 or more is refused (an improvement of 100 % or more can never be
+        reached, so every run would stop after its second design).
     progress : bool, optional
         Print one plain text line per iteration (default False: silent).
 

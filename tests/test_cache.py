@@ -150,15 +150,38 @@ def test_dk_settings_are_checked_before_they_enter_the_key():
     with pytest.raises(ValueError, match="method is 'hinf'"):
         d.synthesize("hinf", iterations=3)
     # the stopping rules: dkiter's checks, dkiter's words
-    with pytest.raises(ValueError, match="Parameter rtol should be finite and >= 0"):
+    with pytest.raises(ValueError, match=r"Parameter rtol should be finite, >= 0 and < 1"):
         d.cache_key("dk", rtol=-0.1)
     with pytest.raises(TypeError, match="Parameter rtol should be a real number"):
         d.synthesize("dk", rtol=True)
     with pytest.raises(ValueError, match="Parameter target should be finite and > 0"):
         d.synthesize("dk", target=0)
-    for kw in ({"target": None}, {"rtol": 0.5}):
-        with pytest.raises(ValueError, match="target and rtol set the DK-iteration"):
-            d.synthesize("hinf", **kw)
+
+
+@pytest.mark.parametrize("kw, named", [
+    ({"rtol": 0.1}, "Parameter rtol sets the DK-iteration, but method is 'hinf': "
+                    "leave it out, or use method='dk'."),
+    ({"target": None}, "Parameter target sets the DK-iteration, but method is 'hinf': "
+                       "leave it out, or use method='dk'."),
+    ({"iterations": 3}, "Parameter iterations sets the DK-iteration, but method is "
+                        "'hinf': leave it out, or use method='dk'."),
+    ({"order": 2, "rtol": 0.1}, "Parameters order and rtol set the DK-iteration, but "
+                                "method is 'hinf': leave them out, or use method='dk'."),
+    ({"iterations": 2, "order": 1, "target": 0.5},
+     "Parameters iterations, order and target set the DK-iteration, but method is "
+     "'hinf': leave them out, or use method='dk'."),
+])
+def test_a_dk_setting_with_another_method_is_named_alone(kw, named):
+    from fourdof_edu.dk import DK_RTOL
+    d = build("article-incomplete")
+    with pytest.raises(ValueError) as err:
+        d.synthesize("hinf", **kw)
+    assert str(err.value) == named
+    with pytest.raises(ValueError) as err:
+        d.cache_key("h2", **kw)
+    assert str(err.value) == named.replace("'hinf'", "'h2'")
+    # the defaults, given explicitly, change nothing and are not refused
+    assert d.cache_key("hinf", target=1.0, rtol=DK_RTOL) == d.cache_key("hinf")
 
 
 def test_off_means_no_folder_and_a_computation(tmp_path, monkeypatch):

@@ -11,6 +11,7 @@ nominal-performance H-infinity optimum as a lower bound on mu.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -231,15 +232,60 @@ def test_dkiter_a_large_rtol_stops_sooner(stopping_runs):
     assert loose.mu_peak > fine.mu_peak
 
 
+RTOL_WORDS = (r"rtol is the relative improvement of the mu peak below which DK-iteration "
+              r"stops \(0\.01: stop when a design lowers the peak by less than 1 %; an "
+              r"improvement of 100 % or more can never be reached\); use rtol=0 to go on "
+              r"while mu decreases at all\.")
+
+
 @pytest.mark.parametrize("rtol, exc, match", [
-    (-1e-3, ValueError, r"Parameter rtol should be finite and >= 0, but got -0\.001\."),
-    (float("nan"), ValueError, r"Parameter rtol should be finite and >= 0"),
-    (True, TypeError, r"Parameter rtol should be a real number, but got bool"),
-    ("1e-3", TypeError, r"Parameter rtol should be a real number"),
+    (-1e-3, ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but got -0\.001\. "
+     + RTOL_WORDS),
+    (-1, ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but got -1\. "
+     + RTOL_WORDS),                                    # as given, not -1.0
+    (np.float64(-0.5), ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but "
+     r"got -0\.5\. " + RTOL_WORDS),                   # not "np.float64(-0.5)"
+    (float("nan"), ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but got "
+     r"nan\. " + RTOL_WORDS),
+    # an improvement of 100 % or more can never be reached: every run would
+    # stop after its second design
+    (1, ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but got 1\. "
+     + RTOL_WORDS),
+    (1.5, ValueError, r"Parameter rtol should be finite, >= 0 and < 1, but got 1\.5\. "
+     + RTOL_WORDS),
+    (True, TypeError, r"Parameter rtol should be a real number, but got bool True\."),
+    ("1e-3", TypeError, r"Parameter rtol should be a real number, but got str '1e-3'\."),
 ])
 def test_dkiter_rtol_is_checked_before_any_design(rtol, exc, match):
-    with pytest.raises(exc, match=match):
+    with pytest.raises(exc) as err:
         dkiter(skogestad_distillation(), 2, 2, SP_BLK, SP_OMEGA, rtol=rtol)
+    assert re.fullmatch(match, str(err.value)), str(err.value)
+
+
+TARGET_WORDS = (r"target is the mu peak below which DK-iteration stops \(1: robust "
+                r"performance reached\); use target=None for no target \(go on while mu "
+                r"improves by more than rtol\)\.")
+
+
+@pytest.mark.parametrize("target, exc, match", [
+    (0, ValueError, r"Parameter target should be finite and > 0, but got 0\. " + TARGET_WORDS),
+    (-1, ValueError, r"Parameter target should be finite and > 0, but got -1\. "
+     + TARGET_WORDS),
+    (-0.5, ValueError, r"Parameter target should be finite and > 0, but got -0\.5\. "
+     + TARGET_WORDS),
+    (float("inf"), ValueError, r"Parameter target should be finite and > 0, but got inf\. "
+     + TARGET_WORDS),
+    (True, TypeError, r"Parameter target should be a real number, but got bool True\."),
+])
+def test_dkiter_target_is_checked_before_any_design(target, exc, match):
+    with pytest.raises(exc) as err:
+        dkiter(skogestad_distillation(), 2, 2, SP_BLK, SP_OMEGA, target=target)
+    assert re.fullmatch(match, str(err.value)), str(err.value)
+
+
+def test_dkiter_rtol_just_below_one_is_accepted():
+    assert dkmod.check_rtol(0.999) == 0.999 and dkmod.check_rtol(0) == 0.0
+    assert dkmod.check_target(None) is None and dkmod.check_target(2) == 2.0
 
 
 def test_dkiter_rtol_zero_goes_on_while_mu_decreases_at_all():

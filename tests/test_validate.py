@@ -79,6 +79,27 @@ def test_vectors_and_floats():
         as_positive_float("a", "tol")
 
 
+@pytest.mark.parametrize("value, shown", [
+    (0, "0"), (-1, "-1"), (-1.0, "-1.0"), (np.int64(-2), "-2"),
+    (np.float64(-0.25), "-0.25"), (float("nan"), "nan"), (float("inf"), "inf")])
+def test_as_positive_float_shows_the_value_as_given(value, shown):
+    with pytest.raises(ValueError) as err:
+        as_positive_float(value, "tol")
+    assert str(err.value) == f"Parameter tol should be finite and > 0, but got {shown}."
+
+
+def test_as_positive_float_bound_below_and_hint():
+    assert as_positive_float(0, "rtol", allow_zero=True, below=1.0) == 0.0
+    assert as_positive_float(0.5, "rtol", allow_zero=True, below=1.0) == 0.5
+    with pytest.raises(ValueError) as err:
+        as_positive_float(1, "rtol", allow_zero=True, below=1.0, hint="Use 0.1.")
+    assert str(err.value) == ("Parameter rtol should be finite, >= 0 and < 1, but got 1. "
+                              "Use 0.1.")
+    with pytest.raises(ValueError) as err:
+        as_positive_float(-3, "gain", hint="It is a gain.")
+    assert str(err.value) == "Parameter gain should be finite and > 0, but got -3. It is a gain."
+
+
 def test_unspecified_sampling_period_named():
     # dt=True has no period: the message must say so and say what to pass,
     # not only "continuous-time expected".
@@ -514,12 +535,23 @@ def _one_wording_rows():
                                                                  tol=-1), None),
     ])
 
-    # a negative tolerance where 0 is allowed: as_positive_float's sentence
-    rtol_text = _helper_message(lambda: v.as_positive_float(-1, "rtol",
-                                                            allow_zero=True))[1]
-    rows["rtol=-1"] = (ValueError, rtol_text, [
-        ("dkiter", lambda: f.dkiter(Pd, 1, 1, BLK, W, rtol=-1), None),
-    ])
+    # DK-iteration's stopping rules out of range: as_positive_float's
+    # sentence with dk's hint (dk.check_rtol, dk.check_target: the checks
+    # dkiter and Design.synthesize share), exactly, the value as given
+    design = importlib.import_module("fourdof_edu.designs").build("article-incomplete")
+    for label, kw, text in [
+            ("rtol=-1", {"rtol": -1}, _helper_message(lambda: v.as_positive_float(
+                -1, "rtol", allow_zero=True, below=1.0, hint=dk.RTOL_HINT))[1]),
+            ("rtol=1.5", {"rtol": 1.5}, _helper_message(lambda: v.as_positive_float(
+                1.5, "rtol", allow_zero=True, below=1.0, hint=dk.RTOL_HINT))[1]),
+            ("target=0", {"target": 0}, _helper_message(lambda: v.as_positive_float(
+                0, "target", hint=dk.TARGET_HINT))[1])]:
+        rows[label] = (ValueError, text, [
+            ("dkiter", lambda kw=kw: f.dkiter(Pd, 1, 1, BLK, W, **kw), None),
+            ("Design.synthesize", lambda kw=kw: design.synthesize("dk", **kw), None),
+            ("Design.synthesize hinf", lambda kw=kw: design.synthesize("hinf", **kw), None),
+            ("Design.cache_key", lambda kw=kw: design.cache_key("dk", **kw), None),
+        ])
 
     # a bool where a real number is wanted: as_float's sentence, exactly
     def real(name):
