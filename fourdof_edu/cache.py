@@ -24,18 +24,24 @@ Where the cache lives
 ---------------------
 ``FOURDOF_EDU_CACHE`` names the folder; unset or empty, it is
 ``$XDG_CACHE_HOME/fourdof_edu`` (``~/.cache/fourdof_edu``). ``off`` (or
-``0`` or ``none``) switches the cache off. The results go into a subfolder
-``results`` of it, one file per key. :func:`location` gives the folder.
+``0``, ``none``, ``false``, ``no``; any case) switches the cache off. The
+results go into a subfolder ``results`` of it, one file per key.
+:func:`location` gives the folder.
 CI points it at a fresh, empty folder, so every design of the test run is
 computed at least once there. :func:`clear` empties it.
 
 A folder that cannot be written (a read-only home, a locked-down grading
-sandbox) does not stop a chapter: every result is computed as if the cache
-were off, and a :class:`CacheWarning` says once per process and folder
-that nothing is stored there and how to choose another folder or switch
-the cache off. An entry that cannot be read back (truncated, foreign,
-unreadable, or stored under another key) is computed again, never
-returned.
+sandbox, a lecturer's pre-filled shared cache) does not stop a chapter:
+the results already stored in it are still read, the others are computed
+and not stored (no lock is taken either), and a :class:`CacheWarning`
+says once per process and folder which folder it is (the one
+``FOURDOF_EDU_CACHE`` names, or the default), that new results are not
+stored there and how to choose another folder or switch the cache off;
+the warning points at the user's call (the first caller outside this
+package), not at this module. Where the folder cannot even be made,
+every result is computed as with the cache off, with the same warning.
+An entry that cannot be read back (truncated, foreign, unreadable, or stored under
+another key) is computed again, never returned.
 
 What is not cached, and so always computed: a value that cannot be
 pickled; an analysis by a function defined in a notebook or as a lambda
@@ -68,6 +74,7 @@ import os
 import pickle
 import re
 import shutil
+import sys
 import tempfile
 import time
 import warnings
@@ -86,7 +93,8 @@ import scipy
 __all__ = ["location", "clear", "design_key", "call", "code_fingerprint",
            "cached", "contains", "CacheWarning"]
 
-#: Values of FOURDOF_EDU_CACHE that switch the cache off.
+#: Values of FOURDOF_EDU_CACHE that switch the cache off (any case; the
+#: module docstring, location() and README's cache section list them all).
 _OFF = ("off", "0", "none", "false", "no")
 #: Seconds a process waits for another one computing the same key before it
 #: computes the value itself (longer than the slowest design, a few minutes;
@@ -97,7 +105,7 @@ _LOCK_POLL = 0.05
 
 
 class CacheWarning(UserWarning):
-    """The design cache folder cannot be written: results are computed, not stored."""
+    """The design cache folder cannot be written: new results are computed, not stored."""
 
 
 # the folders already warned about in this process: one warning each, not
@@ -105,27 +113,84 @@ class CacheWarning(UserWarning):
 _WARNED = set()
 
 
-def _warn_unwritable(folder: Path, error: OSError) -> None:
-    """Say once per process and folder that nothing is stored in ``folder``."""
-    if str(folder) in _WARNED:
+def _origin() -> str:
+    """Where :func:`location`'s folder comes from, for a message."""
+    if os.environ.get("FOURDOF_EDU_CACHE", "").strip():
+        return "set by FOURDOF_EDU_CACHE"
+    if os.environ.get("XDG_CACHE_HOME"):
+        return ("the default, $XDG_CACHE_HOME/fourdof_edu: FOURDOF_EDU_CACHE "
+                "is not set")
+    return "the default: FOURDOF_EDU_CACHE is not set"
+
+
+def _reason(base: Path, error: OSError) -> str:
+    """``error`` in words, with the part of ``base`` that failed (the
+    ``results`` subfolder, an entry's folder), not a temporary file's name."""
+    text = error.strerror or str(error)
+    if not os.path.isdir(base):       # the folder itself cannot be made: why
+        above = base
+        while not os.path.lexists(above) and above.parent != above:
+            above = above.parent
+        if os.path.lexists(above) and not os.path.isdir(above):
+            return f"{str(above)!r} is a file, not a folder"
+        return f"{text}: it does not exist and cannot be made"
+    if error.filename:
+        failed = Path(os.fsdecode(error.filename))
+        if failed.name.startswith((".probe-", ".tmp-")):
+            failed = failed.parent
+        try:
+            inside = failed.relative_to(base)
+        except ValueError:          # above the folder (a parent that is a file)
+            return f"{text}: {str(failed)!r}"
+        if inside.parts:
+            return f"{text} in its subfolder {inside.as_posix()!r}"
+    return text
+
+
+def _user_stacklevel() -> int:
+    """The ``stacklevel`` that makes a warning point at the first frame
+    outside this package: the user's call (a notebook cell, a script), not
+    a line of the library. ``warnings.warn``'s ``skip_file_prefixes`` does
+    this from Python 3.12 on; the package supports 3.10."""
+    frame, level = sys._getframe(1), 1      # level 1: the caller of warn
+    while frame is not None and _in_package(frame.f_code.co_filename):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def _in_package(filename: str) -> bool:
+    return os.path.realpath(filename).startswith(str(_PACKAGE) + os.sep)
+
+
+def _warn_unwritable(base: Path, error: OSError, reading: bool) -> None:
+    """Say once per process and folder that new results are not stored in
+    ``base`` (the folder the user configured), and whether stored ones are
+    read."""
+    if str(base) in _WARNED:
         return
-    _WARNED.add(str(folder))
+    _WARNED.add(str(base))
+    if reading:
+        what = ("so the results stored there are read, but new ones are "
+                "computed and not stored: a second run computes them again")
+    else:
+        what = ("so results are computed but not stored: a second run "
+                "computes them again")
     warnings.warn(
-        f"The design cache folder {str(folder)!r} cannot be written ({error}), so "
-        f"results are computed but not stored: a second run computes them "
-        f"again. Set FOURDOF_EDU_CACHE to a writable folder, or to 'off' to "
-        f"switch the cache off (and this warning with it).", CacheWarning,
-        stacklevel=3)
+        f"The design cache folder {str(base)!r} ({_origin()}) cannot be "
+        f"written ({_reason(base, error)}), {what}. Set FOURDOF_EDU_CACHE "
+        f"to a writable folder, or to 'off' to switch the cache off (and "
+        f"this warning with it).", CacheWarning, stacklevel=_user_stacklevel())
 
 
 def location() -> Path | None:
     """The cache folder, or None when the cache is off.
 
-    ``FOURDOF_EDU_CACHE`` if set (``off``, ``0`` or ``none``: None), else
+    ``FOURDOF_EDU_CACHE`` if set (``off``, ``0``, ``none``, ``false`` or
+    ``no``, in any case: None), else
     ``$XDG_CACHE_HOME/fourdof_edu``, else ``~/.cache/fourdof_edu``. The
     folder need not exist yet (it is made when the first result is stored)
-    nor be writable (then results are computed, not stored, with a
-    :class:`CacheWarning`).
+    nor be writable (then stored results are read and new ones computed,
+    not stored, with a :class:`CacheWarning`).
 
     Examples
     --------
@@ -168,23 +233,26 @@ def _reduce_statespace(sys):
 copyreg.pickle(control.StateSpace, _reduce_statespace)
 
 
-def _folder() -> Path | None:
-    """The results folder, created and checked writable; None when the cache
-    is off or the folder cannot be written (then a CacheWarning, once)."""
+def _folder() -> tuple[Path | None, bool]:
+    """``(results folder, writable)``: the folder created and checked
+    writable; ``(folder, False)`` when it exists but cannot be written (its
+    entries are read, nothing is stored; a CacheWarning, once);
+    ``(None, False)`` when the cache is off or the folder cannot be made."""
     base = location()
     if base is None:
-        return None
+        return None, False
     folder = base / "results"
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
             pass
     except OSError as e:
-        # a read-only home or a grading sandbox must not stop a chapter: the
-        # cache only saves time, so compute as if it were off, and say so
-        _warn_unwritable(folder, e)
-        return None
-    return folder
+        # a read-only home, a grading sandbox or a lecturer's shared cache
+        # must not stop a chapter: read what is there, store nothing, say so
+        reading = os.path.isdir(folder)
+        _warn_unwritable(base, e, reading)
+        return (folder if reading else None), False
+    return folder, True
 
 
 def _path(folder: Path, key: str) -> Path:
@@ -194,18 +262,20 @@ def _path(folder: Path, key: str) -> Path:
 
 def contains(key: str) -> bool:
     """Whether a value is stored under ``key`` (False when the cache is off)."""
-    folder = _folder()
-    return folder is not None and _path(folder, key).exists()
+    folder, _ = _folder()
+    return folder is not None and os.path.exists(_path(folder, key))
 
 
 def _load(path: Path, key: str):
     """``(True, value)`` stored under ``key`` at ``path``, else ``(False, None)``."""
-    if path.exists():
+    # os.path.exists, not Path.exists: a folder the user may not enter is
+    # False here, not a PermissionError
+    if os.path.exists(path):
         try:
             stored_key, value = joblib.load(path)
             if stored_key == key:
                 return True, value
-        except Exception:      # a truncated or foreign file: compute again
+        except Exception:      # a truncated, foreign or unreadable file: compute again
             pass
     return False, None
 
@@ -264,17 +334,19 @@ def cached(key: str, compute):
     (42, 42)
     >>> del os.environ["FOURDOF_EDU_CACHE"]
     """
-    folder = _folder()
+    folder, writable = _folder()
     if folder is None:
         return compute()
     path = _path(folder, key)
     found, value = _load(path, key)
     if found:
         return value
+    if not writable:            # read-only (warned): compute, take no lock, store nothing
+        return compute()
     try:
         path.parent.mkdir(exist_ok=True)
     except OSError as e:        # e.g. a full disk or a quota since the probe
-        _warn_unwritable(folder, e)
+        _warn_unwritable(folder.parent, e, reading=True)
         return compute()
     with _key_lock(path):
         found, value = _load(path, key)    # another process may have stored it
@@ -300,7 +372,7 @@ def _store(path: Path, key: str, value) -> None:
             joblib.dump((key, value), f)
         os.replace(tmp, path)      # atomic: a reader sees the old file or the new
     except OSError as e:
-        _warn_unwritable(path.parent.parent, e)
+        _warn_unwritable(path.parent.parent.parent, e, reading=True)
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)

@@ -129,7 +129,7 @@ def test_a_corrupt_entry_is_computed_again(fresh_cache):
 
 def test_an_unreadable_or_foreign_entry_is_computed_again(fresh_cache, monkeypatch):
     monkeypatch.setattr(cache, "_WARNED", set())
-    path = cache._path(cache._folder(), "the key")
+    path = cache._path(cache._folder()[0], "the key")
     path.parent.mkdir(parents=True)
     cache.joblib.dump(("another key", 13), path)   # a valid file of another key
     assert cache.cached("the key", lambda: 42) == 42
@@ -191,6 +191,33 @@ def test_off_means_no_folder_and_a_computation(tmp_path, monkeypatch):
     assert np.isfinite(r.gamma)
 
 
+@pytest.mark.parametrize("value", ["off", "0", "none", "false", "no", "OFF", " No "])
+def test_every_documented_off_value_switches_the_cache_off(value, monkeypatch):
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", value)
+    assert cache.location() is None
+
+
+def _readme_cache_section():
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    return text.split("### The design cache", 1)[1].split("\n## ", 1)[0]
+
+
+def test_the_docs_list_exactly_the_off_values():
+    """The module docstring, location() and README's cache section name
+    every value of _OFF, and no other value is said to switch it off."""
+    import re
+    for where, text in [("cache module docstring", cache.__doc__),
+                        ("cache.location", cache.location.__doc__),
+                        ("README", _readme_cache_section())]:
+        # the sentence that says what switches the cache off
+        sentences = [t for t in re.split(r"\.\s", " ".join(text.split()))
+                     if "switches the cache off" in t or ": None)" in t]
+        assert len(sentences) == 1, (where, sentences)
+        listed = set(re.findall(r"`+(?:FOURDOF_EDU_CACHE=)?(\w+)`+", sentences[0]))
+        assert listed - {"FOURDOF_EDU_CACHE"} == set(cache._OFF), (where, sentences[0])
+
+
 def _designs_in(folder, monkeypatch):
     """Two syntheses with the cache in ``folder``: (results, CacheWarnings)."""
     monkeypatch.setenv("FOURDOF_EDU_CACHE", str(folder))
@@ -211,24 +238,111 @@ def test_an_unwritable_folder_computes_and_warns_once(tmp_path, monkeypatch):
     assert results[0].gamma == computed.gamma and np.isfinite(results[1].gamma)
     assert len(caught) == 1 and issubclass(cache.CacheWarning, UserWarning)
     text = str(caught[0].message)
-    assert str(blocker / "cache" / "results") in text and "not stored" in text
-    assert "FOURDOF_EDU_CACHE" in text and "'off'" in text
+    # the folder the user configured, and where it came from; not the
+    # internal results subfolder
+    assert f"{str(blocker / 'cache')!r} (set by FOURDOF_EDU_CACHE)" in text
+    assert f"cannot be written ({str(blocker)!r} is a file, not a folder)" in text
+    assert "results" not in text.replace("so results are computed", "")
+    assert "computed but not stored" in text and "'off'" in text
     assert blocker.read_text() == "not a folder"
+    # it points at the user's call (here, this file), not at the library
+    assert caught[0].filename == __file__
+
+
+def test_the_warning_names_the_default_folder_as_the_default(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.delenv("FOURDOF_EDU_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+    monkeypatch.setattr(cache, "_WARNED", set())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cache.cached("a key", lambda: 5) == 5
+    (w,) = caught
+    assert (f"{str(blocker / 'fourdof_edu')!r} (the default, $XDG_CACHE_HOME/fourdof_edu: "
+            "FOURDOF_EDU_CACHE is not set)") in str(w.message)
+    assert w.filename == __file__
+
+
+def _deny_writes(monkeypatch):
+    """Make cache's write probe (and its store) fail as on a read-only
+    folder: root writes through chmod, so the test cannot rely on modes."""
+    import tempfile
+    import types
+
+    def deny(*args, dir=None, **kwargs):
+        raise PermissionError(13, "Permission denied", os.path.join(str(dir), ".probe-x"))
+    monkeypatch.setattr(cache, "tempfile", types.SimpleNamespace(
+        NamedTemporaryFile=deny, mkstemp=deny, gettempdir=tempfile.gettempdir))
+
+
+def test_a_read_only_folder_with_results_is_read(fresh_cache, monkeypatch):
+    """A lecturer's pre-filled, read-only shared cache: what it holds is
+    read, what it does not is computed and not stored, one warning."""
+    monkeypatch.setattr(cache, "_WARNED", set())
+    calls = []
+
+    def compute(value):
+        def f():
+            calls.append(value)
+            return value
+        return f
+    assert cache.cached("stored", compute(1)) == 1              # filled while writable
+    files = sorted((fresh_cache / "results").rglob("*"))
+    _deny_writes(monkeypatch)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cache.cached("stored", compute(2)) == 1          # read back
+        assert cache.contains("stored") and not cache.contains("new")
+        assert cache.cached("new", compute(3)) == 3             # computed
+        assert cache.cached("new", compute(4)) == 4             # not stored: again
+    assert calls == [1, 3, 4]
+    assert sorted((fresh_cache / "results").rglob("*")) == files   # nothing written
+    assert [w.category for w in caught] == [cache.CacheWarning]
+    text = str(caught[0].message)
+    assert f"{str(fresh_cache)!r} (set by FOURDOF_EDU_CACHE)" in text
+    assert "Permission denied in its subfolder 'results'" in text
+    assert "results stored there are read, but new ones are computed and not stored" in text
+    assert caught[0].filename == __file__
+
+
+def test_a_read_only_folder_serves_a_design_at_the_users_line(fresh_cache, monkeypatch):
+    """Through Design.synthesize (many library frames deep): the stored
+    design is read, not computed, and the warning points at this file."""
+    d = build("article-incomplete")
+    first = d.synthesize("hinf")
+    monkeypatch.setattr(cache, "_WARNED", set())
+    _deny_writes(monkeypatch)
+    import fourdof_edu.designs as designs
+    monkeypatch.setattr(designs.Design, "_synthesize",
+                        lambda *a, **k: pytest.fail("computed, not read"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        again = build("article-incomplete").synthesize("hinf")
+    assert again.gamma == first.gamma
+    (w,) = caught
+    assert issubclass(w.category, cache.CacheWarning) and w.filename == __file__
 
 
 @posix_only
 @pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
                     reason="root writes into a read-only folder")
 def test_a_read_only_folder_computes_and_warns_once(tmp_path, monkeypatch):
+    # the real thing (not as root): a stored design is read, a new one computed
     folder = tmp_path / "cache"
-    (folder / "results").mkdir(parents=True)
-    os.chmod(folder / "results", 0o555)
+    monkeypatch.setenv("FOURDOF_EDU_CACHE", str(folder))
+    stored = build("article-incomplete").synthesize("hinf")
+    files = sorted((folder / "results").rglob("*"))
+    for sub in [folder / "results", *(p for p in files if p.is_dir())]:
+        os.chmod(sub, 0o555)
     try:
         results, caught = _designs_in(folder, monkeypatch)
     finally:
-        os.chmod(folder / "results", 0o755)
-    assert np.isfinite(results[0].gamma) and len(caught) == 1
-    assert not any((folder / "results").iterdir())   # nothing written
+        for sub in [folder / "results", *(p for p in files if p.is_dir())]:
+            os.chmod(sub, 0o755)
+    assert results[0].gamma == stored.gamma and np.isfinite(results[1].gamma)
+    assert len(caught) == 1 and "are read" in str(caught[0].message)
+    assert sorted((folder / "results").rglob("*")) == files   # nothing written
 
 
 def test_an_empty_variable_is_the_default_folder(monkeypatch):
@@ -361,7 +475,7 @@ def test_without_the_lock_both_processes_compute(tmp_path, monkeypatch):
 def test_a_lock_held_past_the_waiting_limit_still_gives_the_value(fresh_cache, monkeypatch):
     """A lock another holder keeps past LOCK_WAIT: compute rather than hang."""
     monkeypatch.setattr(cache, "LOCK_WAIT", 0.2)
-    path = cache._path(cache._folder(), "busy key")
+    path = cache._path(cache._folder()[0], "busy key")
     path.parent.mkdir(exist_ok=True)
     with open(path.with_name(path.name + ".lock"), "a") as held:
         cache.fcntl.flock(held, cache.fcntl.LOCK_EX)   # another open file: another holder
