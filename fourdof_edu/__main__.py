@@ -72,6 +72,7 @@ import multiprocessing.forkserver
 import multiprocessing.resource_tracker
 import os
 import platform
+import re
 import shlex
 import signal
 import sys
@@ -504,10 +505,8 @@ def available_cpus() -> int:
 
 def _jobs(value: str | None, designs_given: int) -> int:
     """``--jobs`` checked: the number of processes to use; :class:`UsageError` if bad."""
-    try:
-        n = None if value is None else int(value, 10)
-    except ValueError:
-        n = 0
+    # digits only: int() would also take '2_0' (20), ' 2' and other scripts' digits
+    n = None if value is None else (int(value) if re.fullmatch(r"[0-9]+", value) else 0)
     if n is not None and n < 1:
         raise UsageError(
             f"--jobs should be a whole number of worker processes, 1 or more, but "

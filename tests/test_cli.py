@@ -248,7 +248,8 @@ def test_a_design_that_cannot_be_synthesised_is_one_line_and_leaves_no_folder(
 
 
 # ------------------------------------------------------------- --jobs
-@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", "", "2_0", " 2", "2 ",
+                                   "\u0662", "+2"])
 def test_a_bad_jobs_value_is_refused_before_any_work(value, tmp_path, capsys, no_synthesis):
     out = tmp_path / "out"
     # --jobs is checked first: before the names, the design files and --out
@@ -268,6 +269,7 @@ def test_the_default_jobs_are_the_cpus_at_most_one_per_design():
     assert available_cpus() == cpus
     assert _jobs(None, 17) == min(cpus, 17)
     assert _jobs(None, 1) == 1 and _jobs("8", 3) == 3 and _jobs("1", 17) == 1
+    assert _jobs("02", 17) == 2
 
 
 def _without_times(summary: dict) -> dict:
