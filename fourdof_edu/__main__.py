@@ -35,28 +35,47 @@ figures, the messages, the CSV columns and ``summary.json``). Numbers in
 Every argument, every design file and the output folder are checked before
 any computation: a problem is one line ``error: ...`` on stderr and exit
 status 2. A folder that already holds files is never overwritten without
-``--force``.
+``--force``. The design folders are not made up front: each design is
+written into a hidden folder beside its own, ``DIR/.NAME.partial-PID``, and
+renamed to ``DIR/NAME`` when complete (with ``--force``, an old folder is
+replaced only then), so a design that fails, is stopped or never starts
+leaves no folder, empty or half-written. The design cache folder is checked
+once too: if it cannot be written, one line ``warning: ...`` says so (the
+worker processes do not repeat it).
 
 The designs run in parallel, one worker process per design at a time:
-``--jobs N`` processes (default: the CPUs this process may use,
-``len(os.sched_getaffinity(0))`` or ``os.cpu_count()``, and never more than
-the designs given). The workers come from a fork server (not a fork of this
-process: its matplotlib and BLAS state stay here), draw with matplotlib's
-Agg backend and run single-threaded BLAS (``OPENBLAS_NUM_THREADS``,
-``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` are 1 unless already set). A
-worker keeps a design's progress lines and prints them as one block when the
-design finishes, so the lines of two designs never interleave. The files
-written are the same as with ``--jobs 1``, which runs the designs one after
-another in this process, printing as it goes; only the times
-(``run_time``, the DK history's ``seconds``) and the provenance (date, the
-command) differ.
+``--jobs N`` processes (``N`` in digits; default: the CPUs this process may
+use, ``len(os.sched_getaffinity(0))`` or ``os.cpu_count()``, and never more
+than the designs given). At most ``N`` designs are handed to the workers at
+a time, the next one when one finishes. The workers come from a fork server
+(not a fork of this process: its matplotlib and BLAS state stay here), draw
+with matplotlib's Agg backend and run single-threaded BLAS
+(``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` are 1
+unless already set). A worker keeps a design's progress lines and hands
+them back when the design finishes; they are printed as one block under a
+line ``done K of N: NAME (T s)`` (``failed ...`` for a design that failed),
+so the lines of two designs never interleave. The files written are the
+same as with ``--jobs 1``, which runs the designs one after another in this
+process, printing as it goes; only the times (``run_time``, the DK
+history's ``seconds``) and the provenance (date, the command) differ.
+
+Stopping: Ctrl-C, SIGTERM and SIGHUP stop the workers and remove the
+folders of the designs they were writing; one line on stderr says which
+designs were written and which were stopped or not started (``interrupted:
+written pendulum-input; stopped pendulum-nd``). Nothing outlives the
+command: if this process is killed outright (SIGKILL, the out-of-memory
+killer), the fork server ends with it, and each worker notices within about
+half a second that its parent is gone, removes its unfinished folder and
+exits, so no design is written afterwards and the command's stdout and
+stderr are closed.
 
 Exit status: 0 when every design is written; 1 when a design cannot be
 synthesised or simulated (one line ``error: design NAME: ...`` on stderr,
-no empty folder left; the designs after it are not started, those already
+no folder left for it; the designs after it are not started, those already
 running in other workers are finished and written); 2 for a bad argument,
-design file or output folder (nothing computed); 130 on Ctrl-C (the workers
-are stopped).
+design file or output folder (nothing computed); 130 on Ctrl-C, 143 on
+SIGTERM and 129 on SIGHUP (128 + the signal's number; the workers are
+stopped).
 """
 from __future__ import annotations
 
@@ -73,7 +92,9 @@ import multiprocessing.resource_tracker
 import os
 import platform
 import re
+import select
 import shlex
+import shutil
 import signal
 import sys
 import tempfile
@@ -81,6 +102,7 @@ import threading
 import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import matplotlib
@@ -88,7 +110,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import fourdof_edu
-from fourdof_edu import designs, plotting
+from fourdof_edu import cache, designs, plotting
 from fourdof_edu.diagnosis import (TRACKING_MAX_RELATIVE_ERROR,
                                    TRACKING_MIN_CORRELATION)
 from fourdof_edu.implementation import implement
@@ -338,7 +360,13 @@ def _iteration_line(name, rec) -> str:
 
 
 def _check_folder(out: Path, chosen, force: bool) -> list[Path]:
-    """Create and try ``out/NAME`` for every design; :class:`UsageError` if not usable."""
+    """Check ``out`` and ``out/NAME`` for every design; :class:`UsageError` if not usable.
+
+    ``out`` is created (and a file tried in it); the design folders are not:
+    each is written as a hidden sibling ``out/.NAME.partial-PID`` and renamed
+    into place when complete. Returns the folders created (``out`` and the
+    parents it needed), the outermost last.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder; give a folder "
@@ -352,19 +380,49 @@ def _check_folder(out: Path, chosen, force: bool) -> list[Path]:
     if busy and not force:
         raise UsageError(f"{', '.join(busy)} already hold(s) files; pass --force "
                          "to overwrite them, or choose another --out folder.")
-    for f in folders:
-        try:
-            f.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryFile(dir=f):
-                pass
-        except OSError as e:
-            raise UsageError(f"cannot write into the output folder {f}: "
-                             f"{e.strerror or e}; choose a writable --out folder.") from None
-    return folders
+    created = []
+    above = out
+    while not os.path.lexists(above) and above.parent != above:
+        created.append(above)
+        above = above.parent
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        raise UsageError(f"cannot write into the output folder {out}: "
+                         f"{e.strerror or e}; choose a writable --out folder.") from None
+    return created
+
+
+def _partial_folder(out, name: str, pid: int | None = None) -> Path:
+    """Where design ``name`` is written until complete: ``out/.NAME.partial-PID``."""
+    return Path(out) / f".{name}.partial-{os.getpid() if pid is None else pid}"
+
+
+def _put_in_place(work: Path, folder: Path) -> None:
+    """Rename the complete folder ``work`` to ``folder``.
+
+    An existing ``folder`` (empty, or replaced with --force) is moved aside
+    first and removed only once the new one is in place.
+    """
+    old = None
+    if os.path.lexists(folder):
+        old = work.with_name(work.name.replace(".partial-", ".old-", 1))
+        shutil.rmtree(old, ignore_errors=True)
+        os.rename(folder, old)
+    try:
+        os.rename(work, folder)
+    except BaseException:
+        if old is not None:
+            os.rename(old, folder)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
-              command=None) -> dict:
+              command=None, partial=None) -> dict:
     """Design, simulate and write one design's folder ``out/name``.
 
     Parameters
@@ -381,6 +439,10 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
         ``designs.build(name)`` if already built.
     command : str, optional
         The command line, recorded in ``summary.json``.
+    partial : path-like, optional
+        The folder to write into until the design is complete (default
+        ``out/.NAME.partial-PID``); it is then renamed to ``out/name``
+        (replacing an old one only then), and removed if the design fails.
 
     Returns
     -------
@@ -396,7 +458,23 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
         design = designs.build(name) if design is None else design
     except (ValueError, TypeError) as e:
         raise UsageError(str(e)) from None
-    folder, = _check_folder(out, [name], force)
+    _check_folder(out, [name], force)
+    folder = Path(out) / name
+    work = Path(partial) if partial is not None else _partial_folder(out, name)
+    shutil.rmtree(work, ignore_errors=True)     # left by a killed run of this pid
+    work.mkdir()
+    try:
+        summ, written = _write_design(name, design, work, log, command)
+        _put_in_place(work, folder)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    log(f"[{name}] wrote {folder}: {', '.join(written)}")
+    return summ
+
+
+def _write_design(name, design, folder: Path, log, command) -> tuple[dict, list[str]]:
+    """Design, simulate and write one design's files into ``folder``."""
     t0 = time.perf_counter()
     log(f"[{name}] DK-iteration ({design.P.nstates} plant states, "
         f"{len(design.omega)} frequencies)")
@@ -444,8 +522,7 @@ def reproduce(name: str, out: Path, *, force=False, log=print, design=None,
     log(f"[{name}] mu {result.mu_peak:.4g}, controller order "
         f"{result.controller_order}, {_tracking_count(evaluation.metrics)} "
         f"({summ['run_time']:.1f} s)")
-    log(f"[{name}] wrote {folder}: {', '.join(written)}")
-    return summ
+    return summ, written
 
 
 def _parser(prog: str) -> argparse.ArgumentParser:
@@ -516,50 +593,200 @@ def _jobs(value: str | None, designs_given: int) -> int:
     return max(1, min(available_cpus() if n is None else n, designs_given))
 
 
-def _run_serial(chosen, built, args, command, prog) -> int:
+class _Signalled(BaseException):
+    """SIGTERM or SIGHUP received: stop as on Ctrl-C (exit status 128 + signal)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _Run:
+    """Which designs are written, running and waiting, and the stopping signals.
+
+    While a run is on, SIGINT (Ctrl-C), SIGTERM and SIGHUP in this process
+    stop it: the first raises KeyboardInterrupt or :class:`_Signalled` (while
+    held, once the workers exist), a second one during the clean-up is
+    ignored so the clean-up finishes.
+    """
+    SIGNALS = tuple(getattr(signal, s) for s in ("SIGINT", "SIGTERM", "SIGHUP")
+                    if hasattr(signal, s))
+
+    def __init__(self, chosen):
+        self.waiting = list(chosen)
+        self.running, self.written = [], []
+        self.signum = None
+        self._quiet = False
+
+    def _handler(self, signum, frame):
+        if self.signum is not None:
+            return                          # already stopping
+        self.signum = signum
+        if not self._quiet:
+            self._raise()
+
+    def _raise(self):
+        if self.signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise _Signalled(self.signum)
+
+    @contextlib.contextmanager
+    def handling(self):
+        """The stopping signals handled here, the previous handlers back after."""
+        if threading.current_thread() is not threading.main_thread():
+            yield                                   # pragma: no cover
+            return
+        previous = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
+        try:
+            yield
+        finally:
+            for s, h in previous.items():
+                signal.signal(s, h)
+
+    @contextlib.contextmanager
+    def held(self):
+        """A stopping signal held back (not lost) while the workers start, then raised.
+
+        Starting a worker waits for the fork server to load the library; a
+        parent stopped then would leave the server to fork a worker for a
+        pool that is gone (which prints a traceback). Held back, the signal
+        is raised once the workers exist, and they are stopped.
+        """
+        self._quiet = True
+        try:
+            yield
+        finally:
+            self._quiet = False
+        if self.signum is not None:
+            self._raise()
+
+    def stopping(self) -> None:
+        """The clean-up has begun: a further signal is only recorded."""
+        self._quiet = True
+
+    def start(self, name) -> None:
+        self.waiting.remove(name)
+        self.running.append(name)
+
+    def finish(self, name, written: bool) -> None:
+        self.running.remove(name)
+        if written:
+            self.written.append(name)
+
+    def stopped_message(self) -> str:
+        """'written A; stopped B; not started C' (the groups that are not empty)."""
+        parts = [f"{what} {', '.join(names)}" for what, names in
+                 (("written", self.written), ("stopped", self.running),
+                  ("not started", self.waiting)) if names]
+        return "; ".join(parts) or "nothing started"
+
+
+def _run_serial(chosen, built, args, command, prog, run) -> int:
     """The designs one after another in this process, printing as they go."""
     for n in chosen:
+        run.start(n)
         try:
             reproduce(n, args.out, force=args.force, design=built[n], command=command)
         except DESIGN_ERRORS as e:
             # a design that cannot be computed is a result to report, not a
-            # crash: one line naming the design, and no empty folder left
-            _report_failure(prog, args.out, n, f"{type(e).__name__}: {e}")
+            # crash: one line naming the design, and no folder left
+            run.finish(n, written=False)
+            _report_failure(prog, n, f"{type(e).__name__}: {e}")
             return 1
+        run.finish(n, written=True)
     return 0
 
 
-def _report_failure(prog, out, name, message) -> None:
-    folder = Path(out) / name
-    if folder.is_dir() and not any(folder.iterdir()):
-        folder.rmdir()
+def _report_failure(prog, name, message) -> None:
     print(f"{prog}: error: design {name}: {message}", file=sys.stderr, flush=True)
 
 
-def _worker_init() -> None:
-    """A worker process: figures into files only; Ctrl-C is the parent's.
+#: In a worker: the partial folder of the design it is writing, for the
+#: watchdog to remove if the main process goes away.
+_WRITING = {}
+
+
+def _main_ended(main_pid: int, pidfd: int | None) -> bool:
+    """Whether the main process has ended, also if it is not yet reaped.
+
+    A killed main process stays a zombie until whoever started it waits
+    for it, and a zombie still answers ``kill(pid, 0)``; a grading script
+    that reads our output to the end before it waits would then wait for
+    ever (each worker holds the fork server's pipe from the main process,
+    so the server, our parent, does not end before us either). A pidfd
+    (Linux 5.3 and later) is readable once the process has ended; without
+    one, ``/proc/PID/stat`` shows a zombie, and ``kill(pid, 0)`` the rest.
+    """
+    if pidfd is not None:
+        return bool(select.select([pidfd], [], [], 0)[0])
+    try:
+        os.kill(main_pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:         # exists, not ours to signal
+        pass
+    try:
+        with open(f"/proc/{main_pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except (OSError, IndexError):
+        return False
+
+
+def _watch_parent(main_pid: int, ppid: int, every: float = 0.5) -> None:
+    """End this worker (its partial folder removed) once the main process is gone.
+
+    Covers what no signal handler can: the main process killed by SIGKILL or
+    the out-of-memory killer. Without this the worker would finish its
+    design, write it after the command ended and keep the command's
+    stdout and stderr open. Checked every ``every`` seconds: the main
+    process has ended, or our parent (the fork server) has.
+    """
+    try:
+        pidfd = os.pidfd_open(main_pid)
+    except (AttributeError, OSError):       # not Linux, an old kernel
+        pidfd = None
+    while os.getppid() == ppid and not _main_ended(main_pid, pidfd):
+        time.sleep(every)
+    for work in list(_WRITING.values()):
+        shutil.rmtree(work, ignore_errors=True)
+    os._exit(1)
+
+
+def _worker_init(main_pid: int, cache_warned: bool) -> None:
+    """A worker process: figures into files only; Ctrl-C and hang-up are the parent's.
 
     The parent stops the workers when interrupted; a worker that raised
     KeyboardInterrupt on its own would lose its design's lines. (A worker of
-    our fork server has Ctrl-C blocked already; this covers a server started
-    before, by a tradeoff map in the same process, and spawned workers.)
+    our fork server has Ctrl-C and hang-up blocked already; this covers a
+    server started before, by a tradeoff map in the same process, and
+    spawned workers.) A daemon thread ends the worker when the main
+    process is gone. The cache folder's warning, once shown by the main
+    process, is not repeated by each worker.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
     matplotlib.use("Agg")
+    if cache_warned:
+        warnings.filterwarnings("ignore", category=cache.CacheWarning)
+    threading.Thread(target=_watch_parent, args=(main_pid, os.getppid()),
+                     name="fourdof-edu-watch-parent", daemon=True).start()
 
 
-def _reproduce_in_worker(name, out, force, command):
-    """One design in a worker: ``(name, printed, warnings, error or None)``.
+def _reproduce_in_worker(name, out, force, command, partial):
+    """One design in a worker: ``(name, printed, warnings, error or None, seconds)``.
 
     Everything the design prints (its progress lines on stdout, warnings on
     stderr) is kept and handed back, so the parent prints it as one block.
     """
     printed, stderr = io.StringIO(), io.StringIO()
     error = None
+    t0 = time.perf_counter()
+    _WRITING[name] = partial
     try:
         with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(stderr):
             try:
-                reproduce(name, out, force=force, command=command)
+                reproduce(name, out, force=force, command=command, partial=partial)
             except DESIGN_ERRORS as e:
                 error = f"{type(e).__name__}: {e}"
     except BaseException:
@@ -567,7 +794,9 @@ def _reproduce_in_worker(name, out, force, command):
         sys.stdout.write(printed.getvalue())
         sys.stderr.write(stderr.getvalue())
         raise
-    return name, printed.getvalue(), stderr.getvalue(), error
+    finally:
+        _WRITING.pop(name, None)
+    return name, printed.getvalue(), stderr.getvalue(), error, time.perf_counter() - t0
 
 
 def _importable(fn):
@@ -591,7 +820,7 @@ def _importable(fn):
     return fn
 
 
-def _pool(jobs: int) -> ProcessPoolExecutor:
+def _pool(jobs: int, cache_warned: bool) -> ProcessPoolExecutor:
     """``jobs`` workers forked from a fork server that has loaded the command line.
 
     The server is a fresh interpreter (started once, with the thread
@@ -599,9 +828,12 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
     a fork of it, so it starts at once with the library loaded. Forking this
     process would copy its matplotlib and BLAS thread state; spawning would
     import the library again for every worker. The server is started with
-    Ctrl-C blocked, which it and the workers it forks inherit: the parent
-    alone handles Ctrl-C, and stops them.
+    Ctrl-C and hang-up blocked, which it and the workers it forks inherit:
+    the parent alone handles them, and stops the workers. The server ends
+    when this process ends (however it ends: its pipe from us closes), and
+    each worker when the server or this process is gone (:func:`_watch_parent`).
     """
+    held_signals = {signal.SIGINT} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
     if "forkserver" not in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("spawn")     # pragma: no cover
     else:
@@ -609,39 +841,18 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
         ctx.set_forkserver_preload(["fourdof_edu.__main__"])
         # (the resource tracker first: starting it unblocks Ctrl-C again)
         multiprocessing.resource_tracker.ensure_running()
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, held_signals)
         try:
             multiprocessing.forkserver.ensure_running()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, held)
     return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
-                               initializer=_importable(_worker_init))
-
-
-@contextlib.contextmanager
-def _ctrl_c_held():
-    """Ctrl-C held back (not lost) while the workers start, then raised.
-
-    Starting a worker waits for the fork server to load the library; a
-    parent interrupted then would leave the server to fork a worker for a
-    pool that is gone (which prints a traceback). Held back, the Ctrl-C is
-    raised once the workers exist, and they are stopped.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield                                       # pragma: no cover
-        return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
+                               initializer=_importable(_worker_init),
+                               initargs=(os.getpid(), cache_warned))
 
 
 def _stop_workers(pool) -> None:
-    """Terminate the pool's worker processes now (Ctrl-C, a crash)."""
+    """Terminate the pool's worker processes now (Ctrl-C, SIGTERM, a crash)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())
     for p in processes:
         p.terminate()
@@ -650,45 +861,95 @@ def _stop_workers(pool) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_parallel(chosen, args, command, prog, jobs) -> int:
-    """The designs on ``jobs`` worker processes, each design's lines as one block."""
-    print(f"reproducing {len(chosen)} designs on {jobs} processes (each design's "
+def _run_parallel(chosen, args, command, prog, jobs, run, cache_warned=False) -> int:
+    """The designs on ``jobs`` worker processes, each design's lines as one block.
+
+    At most ``jobs`` designs are handed to the pool at a time (the next when
+    one finishes), so after a failure no design is started: a
+    ProcessPoolExecutor hands out one call more than it has workers, and
+    that one can no longer be cancelled.
+    """
+    total = len(chosen)
+    print(f"reproducing {total} designs on {jobs} processes (each design's "
           "lines are printed when it finishes)", flush=True)
     saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
     for k in THREAD_VARIABLES:
         os.environ.setdefault(k, "1")       # read by the fork server's numpy
-    status, finished, pool = 0, False, None
+    status, finished, pool, futures = 0, False, None, {}
+    worker = _importable(_reproduce_in_worker)
+
+    def start_next():
+        name = run.waiting[0]
+        run.start(name)
+        futures[pool.submit(worker, name, args.out, args.force, command,
+                            str(_partial_folder(args.out, name)))] = name
+
     try:
-        with _ctrl_c_held():
-            pool = _pool(jobs)
-            worker = _importable(_reproduce_in_worker)
-            futures = [pool.submit(worker, n, args.out, args.force, command)
-                       for n in chosen]
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in sorted(done, key=futures.index):
-                name, printed, stderr, error = fut.result()
+        with run.held():
+            pool = _pool(jobs, cache_warned)
+            while run.waiting and len(futures) < jobs:
+                start_next()
+        count = 0
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for fut in sorted(done, key=lambda f: chosen.index(futures[f])):
+                del futures[fut]
+                name, printed, stderr, error, seconds = fut.result()
+                count += 1
+                run.finish(name, written=error is None)
+                print(f"{'done' if error is None else 'failed'} {count} of {total}: "
+                      f"{name} ({seconds:.1f} s)")
                 sys.stdout.write(printed)
                 sys.stdout.flush()
                 sys.stderr.write(stderr)
                 if error is not None:
-                    _report_failure(prog, args.out, name, error)
+                    _report_failure(prog, name, error)
                     status = 1
-                    # as --jobs 1: no design after a failed one is started
-                    pending = {f for f in pending if not f.cancel()}
+            # as --jobs 1: no design after a failed one is started
+            while status == 0 and run.waiting and len(futures) < jobs:
+                start_next()
         finished = True
     finally:
+        if not finished:
+            run.stopping()
         if pool is not None and finished:
             pool.shutdown(wait=True)
-        elif pool is not None:          # Ctrl-C or a crash: stop the others now
+        elif pool is not None:          # stopped or a crash: stop the others now
             _stop_workers(pool)
+            for name in run.running:    # what the stopped workers had begun
+                shutil.rmtree(_partial_folder(args.out, name), ignore_errors=True)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
     return status
+
+
+def _check_cache(prog: str) -> bool:
+    """The design cache folder checked once, before any design: True if it warned.
+
+    An unwritable folder is one line ``warning: ...`` on stderr here, not one
+    CacheWarning in every worker process (the workers are told not to repeat
+    it). The user's warning filters still apply (``-W error`` makes it an
+    error, ``ignore`` hides it).
+    """
+    shown = []
+    previous = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, cache.CacheWarning):
+            shown.append(message)
+            print(f"{prog}: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            previous(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        # contains() makes the folder check every cache use makes first (and
+        # its warning, once per process and folder); the key does not matter
+        cache.contains("fourdof-edu reproduce: cache folder check")
+    return bool(shown)
 
 
 def _prog() -> str:
@@ -713,7 +974,8 @@ def main(argv=None) -> int:
     int
         0 on success, 1 when a design cannot be synthesised or simulated, 2
         for a bad argument, design file or output folder (nothing computed),
-        130 when interrupted.
+        130 when interrupted (Ctrl-C), 128 + the signal's number for SIGTERM
+        (143) and SIGHUP (129).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     prog = _prog()
@@ -743,20 +1005,44 @@ def main(argv=None) -> int:
         built = {}
         for n in chosen:
             built[n] = designs.build(n)   # cheap; a bad interconnection fails now
-        _check_folder(args.out, chosen, args.force)
+        created = _check_folder(args.out, chosen, args.force)
     except (UsageError, ValueError, TypeError, FileNotFoundError) as e:
+        return fail(e)
+    try:
+        cache_warned = _check_cache(prog)
+    except cache.CacheWarning as e:     # the user's -W error
         return fail(e)
     matplotlib.use("Agg")   # files only: the command line never opens windows
     command = " ".join([prog, *map(shlex.quote, argv)])
     t0 = time.perf_counter()
+    run = _Run(chosen)
+    status = None
     try:
-        if jobs == 1:
-            status = _run_serial(chosen, built, args, command, prog)
-        else:
-            status = _run_parallel(chosen, args, command, prog, jobs)
+        with run.handling():
+            try:
+                if jobs == 1:
+                    status = _run_serial(chosen, built, args, command, prog, run)
+                else:
+                    status = _run_parallel(chosen, args, command, prog, jobs, run,
+                                           cache_warned)
+            except BrokenProcessPool:
+                if run.signum is None:      # a worker died on its own: a bug
+                    raise
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        status = None
+    except _Signalled:
+        status = None
+    finally:
+        if status != 0:
+            for folder in created:          # the --out folders we made, if still empty
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+    if status is None:                      # stopped by a signal
+        signum = run.signum or signal.SIGINT
+        how = ("interrupted" if signum == signal.SIGINT
+               else f"stopped by {signal.Signals(signum).name}")
+        print(f"{prog}: {how}: {run.stopped_message()}", file=sys.stderr, flush=True)
+        return 128 + signum
     if status:
         return status
     print(f"done: {len(chosen)} design(s) in {time.perf_counter() - t0:.1f} s")

@@ -245,6 +245,21 @@ def test_a_design_that_cannot_be_synthesised_is_one_line_and_leaves_no_folder(
     line = one_line_error(capsys.readouterr().err)
     assert NAME in line and "SynthesisError" in line and "No verified controller" in line
     assert not (out / NAME).exists()
+    # nothing is made for the design after it either (no folder up front),
+    # and the --out folder this run made, left empty, is gone too (--jobs 1:
+    # worker processes would not see the monkeypatch)
+    assert main(["reproduce", NAME, "pendulum-input", "--out", str(out), "--jobs", "1"]) == 1
+    capsys.readouterr()
+    assert not out.exists()
+    # with --force an old folder is replaced only by a complete new one
+    (out / NAME).mkdir(parents=True)
+    (out / NAME / "summary.json").write_text("{}")
+    assert main(["reproduce", NAME, "pendulum-input", "--out", str(out), "--force",
+                 "--jobs", "1"]) == 1
+    capsys.readouterr()
+    assert sorted(p.name for p in out.iterdir()) == [NAME]
+    assert [p.name for p in (out / NAME).iterdir()] == ["summary.json"]
+    assert (out / NAME / "summary.json").read_text() == "{}"
 
 
 # ------------------------------------------------------------- --jobs
@@ -311,6 +326,11 @@ def test_parallel_and_serial_runs_write_the_same_files(tmp_path):
     assert sorted(_blocks(parallel)) == sorted(two) and _blocks(serial) == two
     for text in (serial, parallel):
         assert text.splitlines()[-1].startswith("done: 2 design(s)")
+    # one progress line above each design's block, counting the finished ones
+    progress = [x for x in parallel.splitlines() if re.match(r"done \d of 2: ", x)]
+    assert [x[:11] for x in progress] == ["done 1 of 2", "done 2 of 2"], parallel
+    assert sorted(re.match(r"done \d of 2: (\S+) \(\d+\.\d s\)$", x).group(1)
+                  for x in progress) == sorted(two)
     def lines_of(n, text, folder):
         # the same lines but for the run time and the output folder
         return [re.sub(r"\(\d+\.\d s\)$", "(time)", x).replace(str(folder), "OUT")
@@ -355,6 +375,7 @@ def test_a_failing_design_in_a_worker_is_one_line_and_the_running_one_finishes(t
     assert not (out / NAME).exists()
     assert (out / "pendulum-input" / "summary.json").is_file()
     assert "done:" not in res.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["pendulum-input"]   # no partial folder
 
 
 @pytest.mark.parametrize("after", [0.3, 3.0])
@@ -379,7 +400,13 @@ def test_ctrl_c_stops_the_workers(after, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, err
-    assert err.strip().endswith("interrupted") and "Traceback" not in err, err
+    assert "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    # which designs were written and which were stopped, in one line
+    assert re.fullmatch(r"python -m fourdof_edu: interrupted: .*", last), err
+    assert NAME in last and "pendulum-input" in last, last
+    out_dir = tmp_path / "out"      # removed when it is left empty
+    assert not out_dir.exists() or not any(".partial-" in p.name for p in out_dir.iterdir())
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline:
         ps = subprocess.run(["ps", "-o", "stat=", "--sid", str(proc.pid)],
@@ -389,3 +416,192 @@ def test_ctrl_c_stops_the_workers(after, tmp_path):
         time.sleep(0.2)
     else:
         pytest.fail(f"worker processes still running after Ctrl-C: {ps}")
+
+
+# ------------------------------------------------------------- stopping, planted designs
+# A design's synthesis replaced in every process of the run (sitecustomize
+# runs at each interpreter's start, the fork server's too): it marks that it
+# started, then fails at once (FAIL) or waits for a file RELEASE, then fails.
+# Nothing is computed, so these runs take no CPU while they wait.
+PLANT = """\
+import os, time
+from pathlib import Path
+from fourdof_edu.designs import Design
+from fourdof_edu.hinf import SynthesisError
+MARKS = Path(os.environ["FOURDOF_TEST_MARKS"])
+def synthesize(self, *args, **kwargs):
+    (MARKS / ("started-" + self.name)).write_text(str(os.getpid()))
+    if os.environ.get("FOURDOF_TEST_CACHE_PROBE"):
+        from fourdof_edu import cache
+        cache.cached("fourdof-test-probe", lambda: 1)
+    if self.name == os.environ.get("FOURDOF_TEST_FAIL"):
+        raise SynthesisError("No verified controller: planted")
+    deadline = time.monotonic() + 120       # a bound, in case nothing stops us
+    while not (MARKS / "release").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    raise SynthesisError("No verified controller: released")
+Design.synthesize = synthesize
+"""
+THREE = [NAME, "pendulum-input", "pendulum-nd"]
+
+
+def _planted(tmp_path, names, *extra, env_extra=None):
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(PLANT)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=str(hook),
+               FOURDOF_TEST_MARKS=str(marks), FOURDOF_EDU_CACHE="off")
+    env.update(env_extra or {})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fourdof_edu", "reproduce", *names,
+         "--out", str(tmp_path / "out"), *extra],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    return proc, marks
+
+
+def _until(condition, what, guard=120.0):
+    """Poll ``condition`` until true; ``guard`` seconds only against a hang."""
+    import time
+    deadline = time.monotonic() + guard
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"still waiting for {what} after {guard:g} s")
+        time.sleep(0.05)
+
+
+def _session_processes(sid) -> list[str]:
+    """The processes of session ``sid`` that still run (zombies only wait to be reaped)."""
+    ps = subprocess.run(["ps", "-o", "pid=,stat=,args=", "--sid", str(sid)],
+                        capture_output=True, text=True).stdout.splitlines()
+    return [x for x in ps if x.split()[1:2] and not x.split()[1].startswith("Z")]
+
+
+def _end_session(proc) -> None:
+    import signal
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    if proc.poll() is None:
+        proc.kill()
+    proc.communicate()
+
+
+def test_after_a_failure_no_queued_design_is_started(tmp_path):
+    # three designs on two workers: the first fails while the second runs;
+    # the third, which a ProcessPoolExecutor would already have handed to
+    # a worker, is never started
+    import select
+    proc, marks = _planted(tmp_path, THREE, "--jobs", "2",
+                           env_extra={"FOURDOF_TEST_FAIL": NAME})
+    try:
+        err = ""
+        import time
+        deadline = time.monotonic() + 120
+        while f"design {NAME}:" not in err:
+            assert time.monotonic() < deadline, f"no error line after 120 s: {err}"
+            ready, _, _ = select.select([proc.stderr], [], [], 1.0)
+            if ready:
+                line = proc.stderr.readline()
+                assert line, f"stderr closed before the error line: {err}"
+                err += line
+        # the second was handed out with the first: it runs (and waits)
+        _until(lambda: (marks / "started-pendulum-input").exists(), "the second design")
+        (marks / "release").write_text("")
+        out, rest = proc.communicate(timeout=120)
+        err += rest
+    finally:
+        _end_session(proc)
+    assert proc.returncode == 1, err
+    assert not (marks / "started-pendulum-nd").exists()
+    assert "pendulum-nd" not in out and "pendulum-nd" not in err, (out, err)
+    lines = err.splitlines()
+    assert f"python -m fourdof_edu: error: design {NAME}: SynthesisError: " \
+           "No verified controller: planted" in lines, err
+    # the running one was finished (here: it failed too), and nothing is left
+    assert "python -m fourdof_edu: error: design pendulum-input: SynthesisError: " \
+           "No verified controller: released" in lines, err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("signame", ["SIGKILL", "SIGTERM", "SIGHUP"])
+def test_nothing_outlives_the_main_process(signame, tmp_path):
+    # a grading script that captures the output and kills only the main
+    # process: the fork server, the resource tracker and the workers end
+    # too, the pipes close (communicate returns), no folder is left
+    import signal
+    sig = getattr(signal, signame)
+    proc, marks = _planted(tmp_path, [NAME, "pendulum-input"], "--jobs", "2")
+    try:
+        _until(lambda: all((marks / f"started-{n}").exists()
+                           for n in (NAME, "pendulum-input")), "the two workers")
+        os.kill(proc.pid, sig)
+        try:
+            out, err = proc.communicate(timeout=60)     # a guard, not a speed claim
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the output pipes are still open after {signame} of the "
+                        f"main process: {_session_processes(proc.pid)}")
+        _until(lambda: not _session_processes(proc.pid),
+               f"the processes of the run to end: {_session_processes(proc.pid)}",
+               guard=30.0)
+    finally:
+        _end_session(proc)
+    assert not (marks / "release").exists()
+    if sig == signal.SIGKILL:
+        assert proc.returncode == -signal.SIGKILL
+    else:
+        assert proc.returncode == 128 + sig, err
+        assert "Traceback" not in err, err
+        assert err.strip().splitlines()[-1] == (
+            f"python -m fourdof_edu: stopped by {signame}: stopped {NAME}, "
+            "pendulum-input"), err
+    # the workers removed (SIGKILL) or the main process removed their
+    # unfinished folders; the empty --out folder is gone or empty
+    out_dir = tmp_path / "out"
+    assert not out_dir.exists() or list(out_dir.iterdir()) == [], list(out_dir.iterdir())
+
+
+def test_the_cache_warning_is_shown_once_not_once_per_worker(tmp_path):
+    # a cache folder that cannot be made (a file is in the way; root too
+    # cannot write there): one warning line from the main process, none
+    # from the two workers that both use the cache
+    (tmp_path / "afile").write_text("x")
+    proc, marks = _planted(
+        tmp_path, [NAME, "pendulum-input"], "--jobs", "2",
+        env_extra={"FOURDOF_EDU_CACHE": str(tmp_path / "afile" / "cache"),
+             "FOURDOF_TEST_CACHE_PROBE": "1", "FOURDOF_TEST_FAIL": NAME})
+    try:
+        _until(lambda: all((marks / f"started-{n}").exists()
+                           for n in (NAME, "pendulum-input")), "the two workers")
+        (marks / "release").write_text("")
+        out, err = proc.communicate(timeout=120)
+    finally:
+        _end_session(proc)
+    assert proc.returncode == 1, err
+    warned = [x for x in err.splitlines() if "cannot be written" in x]
+    assert len(warned) == 1, err
+    assert warned[0].startswith("python -m fourdof_edu: warning: The design cache "
+                                f"folder {str(tmp_path / 'afile' / 'cache')!r}"), err
+    assert err.splitlines()[0] == warned[0]            # before any design's lines
+
+
+def test_sigterm_stops_a_serial_run_too(tmp_path):
+    # --jobs 1: the design is running in the command's own process; SIGTERM
+    # stops it as Ctrl-C would, its unfinished folder removed, one line
+    import signal
+    proc, marks = _planted(tmp_path, [NAME, "pendulum-input"], "--jobs", "1")
+    try:
+        _until(lambda: (marks / f"started-{NAME}").exists(), "the first design")
+        os.kill(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)         # a guard only
+    finally:
+        _end_session(proc)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines() == [
+        f"python -m fourdof_edu: stopped by SIGTERM: stopped {NAME}; not started "
+        "pendulum-input"], err
+    assert not (marks / "started-pendulum-input").exists()
+    assert not (tmp_path / "out").exists()
