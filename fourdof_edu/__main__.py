@@ -64,10 +64,10 @@ folders of the designs they were writing; one line on stderr says which
 designs were written and which were stopped or not started (``interrupted:
 written pendulum-input; stopped pendulum-nd``). Nothing outlives the
 command: if this process is killed outright (SIGKILL, the out-of-memory
-killer), the fork server ends with it, and each worker notices within about
-half a second that its parent is gone, removes its unfinished folder and
-exits, so no design is written afterwards and the command's stdout and
-stderr are closed.
+killer), each worker notices within about half a second that it has ended
+(also while it is not yet reaped), removes its unfinished folder and exits;
+the fork server and the resource tracker end with the last worker. No design
+is written afterwards, and the command's stdout and stderr are closed.
 
 Exit status: 0 when every design is written; 1 when a design cannot be
 synthesised or simulated (one line ``error: design NAME: ...`` on stderr,
@@ -829,9 +829,10 @@ def _pool(jobs: int, cache_warned: bool) -> ProcessPoolExecutor:
     process would copy its matplotlib and BLAS thread state; spawning would
     import the library again for every worker. The server is started with
     Ctrl-C and hang-up blocked, which it and the workers it forks inherit:
-    the parent alone handles them, and stops the workers. The server ends
-    when this process ends (however it ends: its pipe from us closes), and
-    each worker when the server or this process is gone (:func:`_watch_parent`).
+    the parent alone handles them, and stops the workers. Each worker ends
+    when this process is gone, however it ended (:func:`_watch_parent`);
+    the server ends once its pipe from us is closed, by us and by every
+    worker (each holds it), and the resource tracker after them.
     """
     held_signals = {signal.SIGINT} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
     if "forkserver" not in multiprocessing.get_all_start_methods():

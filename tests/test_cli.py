@@ -605,3 +605,45 @@ def test_sigterm_stops_a_serial_run_too(tmp_path):
         "pendulum-input"], err
     assert not (marks / "started-pendulum-input").exists()
     assert not (tmp_path / "out").exists()
+
+
+def test_a_complete_folder_replaces_the_old_one_only_in_place(tmp_path):
+    from fourdof_edu.__main__ import _partial_folder, _put_in_place
+    old = tmp_path / NAME
+    old.mkdir()
+    (old / "stale.png").write_text("old")
+    work = _partial_folder(tmp_path, NAME)
+    assert work.name == f".{NAME}.partial-{os.getpid()}"
+    work.mkdir()
+    (work / "summary.json").write_text("{}")
+    _put_in_place(work, old)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [NAME]      # nothing aside
+    assert [p.name for p in old.iterdir()] == ["summary.json"]
+
+
+def test_the_watchdog_sees_a_main_process_that_is_not_yet_reaped():
+    # a killed main process stays a zombie until its starter waits for it;
+    # kill(pid, 0) still succeeds then, so the watchdog must not rely on it
+    import signal
+    import time
+    from fourdof_edu.__main__ import _main_ended
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    fds = []
+    try:
+        pidfd = None
+        if hasattr(os, "pidfd_open"):
+            pidfd = os.pidfd_open(child.pid)
+            fds.append(pidfd)
+        for fd in {pidfd, None}:
+            assert not _main_ended(child.pid, fd)
+        os.kill(child.pid, signal.SIGKILL)
+        deadline = time.monotonic() + 30            # a guard only
+        while not all(_main_ended(child.pid, fd) for fd in {pidfd, None}):
+            assert time.monotonic() < deadline, "a killed process still looks alive"
+            time.sleep(0.05)
+        os.kill(child.pid, 0)           # still there (a zombie): kill alone would not see it
+    finally:
+        for fd in fds:
+            os.close(fd)
+        child.kill()
+        child.wait()
