@@ -351,49 +351,22 @@ def test_parallel_and_serial_runs_write_the_same_files(tmp_path):
                 assert (a / f).read_bytes() == (b / f).read_bytes(), (n, f)
 
 
-def test_a_failing_design_in_a_worker_is_one_line_and_the_running_one_finishes(tmp_path):
-    # the synthesis of article-incomplete fails in every process (the worker
-    # processes too: sitecustomize runs at each interpreter's start); the
-    # other design, already running in the second worker, is finished
-    hook = tmp_path / "hook"
-    hook.mkdir()
-    (hook / "sitecustomize.py").write_text(
-        "from fourdof_edu.designs import Design\n"
-        "from fourdof_edu.hinf import SynthesisError\n"
-        "real = Design.synthesize\n"
-        "def synthesize(self, *args, **kwargs):\n"
-        f"    if self.name == {NAME!r}:\n"
-        "        raise SynthesisError('No verified controller: planted')\n"
-        "    return real(self, *args, **kwargs)\n"
-        "Design.synthesize = synthesize\n")
-    out = tmp_path / "out"
-    res = run_module("reproduce", NAME, "pendulum-input", "--out", str(out), "--jobs", "2",
-                     cwd=tmp_path, env={"PYTHONPATH": str(hook)})
-    assert res.returncode == 1
-    line = one_line_error(res.stderr)
-    assert f"design {NAME}: SynthesisError: No verified controller: planted" in line
-    assert not (out / NAME).exists()
-    assert (out / "pendulum-input" / "summary.json").is_file()
-    assert "done:" not in res.stdout
-    assert sorted(p.name for p in out.iterdir()) == ["pendulum-input"]   # no partial folder
-
-
-@pytest.mark.parametrize("after", [0.3, 3.0])
-def test_ctrl_c_stops_the_workers(after, tmp_path):
+@pytest.mark.parametrize("when", ["starting", "running"])
+def test_ctrl_c_stops_the_workers(when, tmp_path):
     # Ctrl-C in a terminal interrupts the whole process group: the command
     # says so, exits 130, and no worker is left running; also while the
-    # workers' server is still loading the library (no traceback from it)
+    # workers' server is still loading the library (no traceback from it).
+    # Planted designs (below): nothing is computed, the workers only wait.
     import signal
     import time
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", FOURDOF_EDU_CACHE="off")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fourdof_edu", "reproduce", NAME, "pendulum-input",
-         "--out", str(tmp_path / "out"), "--jobs", "2"],
-        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True, start_new_session=True)
+    proc, marks = _planted(tmp_path, [NAME, "pendulum-input"], "--jobs", "2")
     try:
         assert proc.stdout.readline().startswith("reproducing 2 designs on 2 processes")
-        time.sleep(after)
+        if when == "starting":
+            time.sleep(0.3)                 # the server is loading the library
+        else:
+            _until(lambda: all((marks / f"started-{n}").exists()
+                               for n in (NAME, "pendulum-input")), "the two workers")
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:
@@ -424,23 +397,28 @@ def test_ctrl_c_stops_the_workers(after, tmp_path):
 # started, then fails at once (FAIL) or waits for a file RELEASE, then fails.
 # Nothing is computed, so these runs take no CPU while they wait.
 PLANT = """\
-import os, time
-from pathlib import Path
-from fourdof_edu.designs import Design
-from fourdof_edu.hinf import SynthesisError
-MARKS = Path(os.environ["FOURDOF_TEST_MARKS"])
-def synthesize(self, *args, **kwargs):
-    (MARKS / ("started-" + self.name)).write_text(str(os.getpid()))
-    if os.environ.get("FOURDOF_TEST_CACHE_PROBE"):
-        from fourdof_edu import cache
-        cache.cached("fourdof-test-probe", lambda: 1)
-    if self.name == os.environ.get("FOURDOF_TEST_FAIL"):
-        raise SynthesisError("No verified controller: planted")
-    deadline = time.monotonic() + 120       # a bound, in case nothing stops us
-    while not (MARKS / "release").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    raise SynthesisError("No verified controller: released")
-Design.synthesize = synthesize
+import os, sys, time
+def _plant():
+    from pathlib import Path
+    from fourdof_edu.designs import Design
+    from fourdof_edu.hinf import SynthesisError
+    MARKS = Path(os.environ["FOURDOF_TEST_MARKS"])
+    def synthesize(self, *args, **kwargs):
+        (MARKS / ("started-" + self.name)).write_text(str(os.getpid()))
+        if os.environ.get("FOURDOF_TEST_CACHE_PROBE"):
+            from fourdof_edu import cache
+            cache.cached("fourdof-test-probe", lambda: 1)
+        if self.name == os.environ.get("FOURDOF_TEST_FAIL"):
+            raise SynthesisError("No verified controller: planted")
+        deadline = time.monotonic() + 120       # a bound, in case nothing stops us
+        while not (MARKS / "release").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        raise SynthesisError("No verified controller: released")
+    Design.synthesize = synthesize
+# multiprocessing's resource tracker is a fresh interpreter too; it runs no
+# design, so it is spared the library's import (two seconds of CPU a run)
+if "resource_tracker" not in " ".join(getattr(sys, "orig_argv", [])):
+    _plant()
 """
 THREE = [NAME, "pendulum-input", "pendulum-nd"]
 
@@ -527,7 +505,16 @@ def test_after_a_failure_no_queued_design_is_started(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("signame", ["SIGKILL", "SIGTERM", "SIGHUP"])
+def test_sighup_stops_a_run_as_sigterm_does():
+    # SIGHUP (a terminal hang-up) has SIGTERM's handler (one _Run._handler for
+    # both, exit status 128 + signal); the SIGTERM runs below cover it, so the
+    # suite does not start a third run for it
+    import signal
+    from fourdof_edu.__main__ import _Run
+    assert {signal.SIGINT, signal.SIGTERM, signal.SIGHUP} <= set(_Run.SIGNALS)
+
+
+@pytest.mark.parametrize("signame", ["SIGKILL", "SIGTERM"])
 def test_nothing_outlives_the_main_process(signame, tmp_path):
     # a grading script that captures the output and kills only the main
     # process: the fork server, the resource tracker and the workers end
