@@ -105,6 +105,9 @@ def main(argv=None):
     if args.exercises:
         books += sorted((ROOT / "course" / "exercises").glob("*.ipynb"))
     code = fingerprint()
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from suite import calibration          # the machine's speed, as suite.py reports it
+    speed = calibration()
     stored = {}
     with tempfile.TemporaryDirectory(prefix="fourdof-course-cache-") as cache:
         passes = {}
@@ -145,7 +148,9 @@ def main(argv=None):
         for nb in d:
             if d[nb][1] != "ran":
                 print(f"\n{label} of {nb.name}: {d[nb][1]}")
-    print(f"\ncache entries stored: cold pass {stored['cold']}, warm nbval pass "
+    print(f"\nthe machine before the passes: import fourdof_edu {speed:.2f} s "
+          "(median of 3, as benchmarks/suite.py reports it)")
+    print(f"cache entries stored: cold pass {stored['cold']}, warm nbval pass "
           f"{stored['warm']}, warm Run All pass {stored['runall']}"
           + ("" if stored["warm"] == stored["runall"] == 0
              else " (A WARM PASS COMPUTED: its times are not warm times)"))

@@ -12,9 +12,12 @@ budget is the suite's). The pytest invocation is the README's, with
 ``-q --junitxml=...`` added so the time of every file is known. It prints,
 in Markdown for benchmarks/RESULTS.md:
 
-* the wall time of each run, their median, the tests passed/failed, and
+* the wall time of each run, their median, the tests passed/failed,
   where the cores' time went during the run (busy, idle, and the steal time
-  the hypervisor gave to other machines, /proc/stat);
+  the hypervisor gave to other machines, /proc/stat), and the machine's
+  speed just before it (``import fourdof_edu`` in a fresh process, median
+  of 3: 1.6 to 2.0 s on this machine on 2026-12-20, and the suite's time
+  moved with it);
 * the slowest files of the last run (sum of their tests' times);
 
 and rewrites ``tests/durations.json`` (file -> seconds, from the last run),
@@ -91,6 +94,20 @@ def cpu_share(before: list[float], after: list[float]) -> str:
             f"steal {100 * d[7] / total:.0f} %")
 
 
+def calibration() -> float:
+    """Seconds for ``import fourdof_edu`` in a fresh interpreter, the median
+    of 3: the machine's speed at the moment. Most of a run is processes
+    that start this way (kernels, the CLI, nbgrader), and this shared
+    machine's speed drifts by half within a day without steal time showing,
+    so runs are compared with this number beside them."""
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import fourdof_edu"], cwd=ROOT, check=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def durations(junit: Path) -> dict[str, float]:
     per = collections.Counter()
     for case in ET.parse(junit).getroot().iter("testcase"):
@@ -103,11 +120,12 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=3)
     args = ap.parse_args(argv)
     cmd = pytest_part(test_command())
-    walls, results, shares, last = [], [], [], {}
+    walls, results, shares, speeds, last = [], [], [], [], {}
     for run in range(args.runs):
         with tempfile.TemporaryDirectory(prefix="fourdof-suite-") as tmp:
             junit = Path(tmp) / "junit.xml"
             env = dict(os.environ, FOURDOF_EDU_CACHE=str(Path(tmp) / "cache"))
+            speeds.append(calibration())
             t0, c0 = time.perf_counter(), cpu_times()
             res = subprocess.run(f"{cmd} -q --junitxml={junit}", shell=True, cwd=ROOT,
                                  env=env, capture_output=True, text=True)
@@ -116,18 +134,19 @@ def main(argv=None) -> int:
             tail = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else res.stderr[-300:]
             results.append(re.sub(r"=+", "", tail).strip())
             last = durations(junit)
-            print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]} ({shares[-1]})",
-                  file=sys.stderr)
+            print(f"run {run + 1}: {walls[-1]:.1f} s, {results[-1]} ({shares[-1]}; "
+                  f"import fourdof_edu {speeds[-1]:.2f} s before)", file=sys.stderr)
             for line in res.stdout.splitlines():        # what failed, for the record
                 if line.startswith(("FAILED", "ERROR")):
                     print(f"  {line}", file=sys.stderr)
     load = os.getloadavg()
     print(f"`{cmd}` ({args.runs} runs, fresh design cache each; load average after: "
           f"{load[0]:.1f}, {load[1]:.1f}, {load[2]:.1f})\n")
-    print("| run | wall (s) | result | the cores during the run |\n|---|---:|---|---|")
-    for k, (w, r, c) in enumerate(zip(walls, results, shares), 1):
-        print(f"| {k} | {w:.1f} | {r} | {c} |")
-    print(f"| **median** | **{statistics.median(walls):.1f}** | | |\n")
+    print("| run | wall (s) | result | the cores during the run | import fourdof_edu "
+          "before (s) |\n|---|---:|---|---|---:|")
+    for k, (w, r, c, v) in enumerate(zip(walls, results, shares, speeds), 1):
+        print(f"| {k} | {w:.1f} | {r} | {c} | {v:.2f} |")
+    print(f"| **median** | **{statistics.median(walls):.1f}** | | | |\n")
     total = sum(last.values())
     print(f"Slowest files of the last run (sum of their tests' times; all files: "
           f"{total:.0f} s on {os.cpu_count()} cores):\n")
